@@ -1,0 +1,347 @@
+"""The one typed configuration of proleg: Tables I and II, physics, scenario, learner.
+
+A configuration is a tree of frozen dataclasses. It is built from layers of TOML, each
+overriding the one before:
+
+1. the defaults of the dataclasses (the paper's values where it gives them);
+2. the scenario file (``--scenario NAME`` for a file shipped in ``proleg/scenarios``, or
+   a path), itself a partial configuration;
+3. the user's configuration file (``--config FILE``);
+4. single values from the command line (``--set section.key=value``).
+
+Unknown keys, wrong types and out-of-range values are refused with a ``ConfigError`` that
+names the key and the file it came from, before anything runs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import tomllib
+import types
+import typing
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Literal
+
+import tomli_w
+
+from proleg.control.controller import ControllerConfig
+from proleg.control.policy import LearnerConfig, PolicyConfig
+from proleg.world.physics import PhysicsConfig
+from proleg.world.robot import RobotConfig
+from proleg.world.terrain import TerrainConfig
+
+DEFAULT_SCENARIO = "climb"
+
+
+class ConfigError(ValueError):
+    """A configuration value that cannot be used; the message names the key and source."""
+
+
+@dataclass(frozen=True)
+class EpisodeConfig:
+    """Start pose, length and success rule of an episode.
+
+    Attributes:
+        steps: control steps per episode (fixed, as in the paper).
+        head_x_m: x of the head segment's centre at the start.
+        success_x_m: the episode is crossed once the tail passes this x; a negative value
+            means the end of the terrain's obstacles.
+    """
+
+    steps: int = 4000
+    head_x_m: float = 0.75
+    success_x_m: float = -1.0
+
+    def __post_init__(self) -> None:
+        if self.steps < 1:
+            raise ValueError(f"episode.steps must be >= 1, got {self.steps}")
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Eq. 10: reward = η v/v0 + (1 - η) mean(S).
+
+    Attributes:
+        eta: η, the weight of the speed term (the paper: 0.8).
+        flat_steps: control steps of the open-loop run on flat ground that measures v0.
+    """
+
+    eta: float = 0.8
+    flat_steps: int = 800
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.eta <= 1.0:
+            raise ValueError(f"reward.eta must be in [0, 1], got {self.eta}")
+        if self.flat_steps < 20:
+            raise ValueError(f"reward.flat_steps must be >= 20, got {self.flat_steps}")
+
+
+@dataclass(frozen=True)
+class TrainingConfig:
+    """The episodic training loop.
+
+    Attributes:
+        episodes: number of episodes (the paper: 1000).
+        seed: seed of the weight initialisation and the exploration noise.
+        checkpoint_every: episodes between checkpoints.
+        episodes_per_update: episodes run under the same weights before one update
+            (gradients averaged); the paper's update is 1.
+    """
+
+    episodes: int = 1000
+    seed: int = 0
+    checkpoint_every: int = 25
+    episodes_per_update: int = 1
+
+    def __post_init__(self) -> None:
+        if self.episodes < 1:
+            raise ValueError(f"training.episodes must be >= 1, got {self.episodes}")
+        if self.seed < 0:
+            raise ValueError(f"training.seed must be >= 0, got {self.seed}")
+        if self.checkpoint_every < 1:
+            raise ValueError(f"training.checkpoint_every must be >= 1, got {self.checkpoint_every}")
+        if self.episodes_per_update < 1:
+            raise ValueError(
+                f"training.episodes_per_update must be >= 1, got {self.episodes_per_update}"
+            )
+
+
+@dataclass(frozen=True)
+class ScenarioInfo:
+    """Which scenario the configuration was built on.
+
+    Attributes:
+        name: the scenario's name (a file in ``proleg/scenarios`` or a user's file).
+        description: one line on what it is for.
+    """
+
+    name: str = DEFAULT_SCENARIO
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class Config:
+    """Everything a run needs; each section is a TOML table of the same name."""
+
+    scenario: ScenarioInfo = field(default_factory=ScenarioInfo)
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    terrain: TerrainConfig = field(default_factory=TerrainConfig)
+    physics: PhysicsConfig = field(default_factory=PhysicsConfig)
+    episode: EpisodeConfig = field(default_factory=EpisodeConfig)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    policy: PolicyConfig = field(default_factory=PolicyConfig)
+    learner: LearnerConfig = field(default_factory=LearnerConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    training: TrainingConfig = field(default_factory=TrainingConfig)
+
+    def replace(self, **sections: Any) -> Config:
+        """A copy with whole sections replaced."""
+        return dataclasses.replace(self, **sections)
+
+
+# -- building dataclasses from TOML tables, strictly -------------------------------------------
+def _check_type(value: Any, hint: Any, key: str, source: str) -> Any:
+    origin = typing.get_origin(hint)
+    if origin is Literal:
+        if value not in typing.get_args(hint):
+            choices = ", ".join(repr(c) for c in typing.get_args(hint))
+            raise ConfigError(f"{source}: {key} must be one of {choices}, got {value!r}")
+        return value
+    if origin in (types.UnionType, typing.Union):
+        errors = []
+        for option in typing.get_args(hint):
+            try:
+                return _check_type(value, option, key, source)
+            except ConfigError as error:
+                errors.append(error)
+        raise errors[0]
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{source}: {key} must be true or false, got {value!r}")
+        return value
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{source}: {key} must be an integer, got {value!r}")
+        return value
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(f"{source}: {key} must be a number, got {value!r}")
+        return float(value)
+    if hint is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{source}: {key} must be a string, got {value!r}")
+        return value
+    if origin is tuple:
+        if not isinstance(value, list | tuple):
+            raise ConfigError(f"{source}: {key} must be a list, got {value!r}")
+        (item,) = typing.get_args(hint)[:1]
+        return tuple(_check_type(v, item, f"{key}[{i}]", source) for i, v in enumerate(value))
+    return value
+
+
+def build(cls: type, table: dict[str, Any], where: str, sources: dict[str, str]) -> Any:
+    """Build dataclass ``cls`` from a TOML table, refusing unknown keys and wrong types.
+
+    Args:
+        cls: the dataclass.
+        table: its values; missing keys keep their defaults.
+        where: the dotted name of the table (``""`` for the root).
+        sources: for each dotted key, where its value came from (for messages).
+    """
+    hints = typing.get_type_hints(cls)
+    names = [f.name for f in dataclasses.fields(cls)]
+    kwargs: dict[str, Any] = {}
+    for key, value in table.items():
+        dotted = f"{where}.{key}" if where else key
+        source = sources.get(dotted, "config")
+        if key not in names:
+            close = difflib.get_close_matches(key, names, n=1)
+            hint = f" (did you mean '{close[0]}'?)" if close else ""
+            known = "" if hint else f"; known keys: {', '.join(names)}"
+            raise ConfigError(f"{source}: unknown key '{dotted}'{hint}{known}")
+        if dataclasses.is_dataclass(hints[key]):
+            if not isinstance(value, dict):
+                raise ConfigError(f"{source}: '{dotted}' must be a table")
+            kwargs[key] = build(hints[key], value, dotted, sources)
+        else:
+            kwargs[key] = _check_type(value, hints[key], dotted, source)
+    try:
+        return cls(**kwargs)
+    except ValueError as error:
+        message = str(error)
+        mentioned = [k for k in sources if k in message]
+        culprit = sources[max(mentioned, key=len)] if mentioned else "config"
+        raise ConfigError(f"{culprit}: {message}") from None
+
+
+def _merge(
+    base: dict[str, Any],
+    layer: dict[str, Any],
+    source: str,
+    sources: dict[str, str],
+    prefix: str = "",
+) -> None:
+    for key, value in layer.items():
+        dotted = f"{prefix}.{key}" if prefix else key
+        if isinstance(value, dict) and isinstance(base.get(key), dict):
+            _merge(base[key], value, source, sources, dotted)
+        else:
+            base[key] = value
+            if isinstance(value, dict):
+                for inner in _flatten(value, dotted):
+                    sources[inner] = source
+            sources[dotted] = source
+
+
+def _flatten(table: dict[str, Any], prefix: str) -> list[str]:
+    keys = []
+    for key, value in table.items():
+        dotted = f"{prefix}.{key}"
+        keys.append(dotted)
+        if isinstance(value, dict):
+            keys.extend(_flatten(value, dotted))
+    return keys
+
+
+def _read_toml(path: Path) -> dict[str, Any]:
+    try:
+        return tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such file") from None
+    except tomllib.TOMLDecodeError as error:
+        raise ConfigError(f"{path}: not valid TOML ({error})") from None
+
+
+def scenario_names() -> list[str]:
+    """The scenarios shipped with proleg."""
+    folder = resources.files("proleg") / "scenarios"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def scenario_path(name_or_path: str) -> Path:
+    """The TOML file of a shipped scenario name, or the user's scenario file."""
+    candidate = Path(name_or_path)
+    if candidate.suffix == ".toml" or candidate.exists():
+        return candidate
+    shipped = resources.files("proleg") / "scenarios" / f"{name_or_path}.toml"
+    if not shipped.is_file():
+        raise ConfigError(
+            f"unknown scenario '{name_or_path}' (shipped: {', '.join(scenario_names())}; "
+            "or give a path to a .toml file)"
+        )
+    return Path(str(shipped))
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """Parse ``section.key=value``; the value is read as TOML, else taken as a string."""
+    if "=" not in text:
+        raise ConfigError(f"--set {text!r}: expected section.key=value")
+    key, raw = text.split("=", 1)
+    parts = key.strip().split(".")
+    if len(parts) < 2 or not all(parts):
+        raise ConfigError(f"--set {text!r}: expected section.key=value")
+    try:
+        value = tomllib.loads(f"v = {raw.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw.strip()
+    return parts, value
+
+
+def load_config(
+    scenario: str | None = None,
+    config_file: str | Path | None = None,
+    overrides: typing.Sequence[str] = (),
+) -> Config:
+    """Resolve the layers into one checked ``Config`` (see the module docstring).
+
+    Args:
+        scenario: a shipped scenario name or a scenario file; None takes the one the
+            config file names, or ``climb``.
+        config_file: the user's TOML file, or None.
+        overrides: ``section.key=value`` strings.
+
+    Raises:
+        ConfigError: naming the key and its source.
+    """
+    user: dict[str, Any] = _read_toml(Path(config_file)) if config_file else {}
+    if scenario is None:
+        scenario = user.get("scenario", {}).get("name", DEFAULT_SCENARIO)
+    path = scenario_path(str(scenario))
+    data: dict[str, Any] = {}
+    sources: dict[str, str] = {}
+    _merge(data, _read_toml(path), str(path), sources)
+    data.setdefault("scenario", {}).setdefault("name", path.stem)
+    if config_file:
+        _merge(data, user, str(config_file), sources)
+    for text in overrides:
+        parts, value = parse_override(text)
+        nested: dict[str, Any] = {parts[-1]: value}
+        for part in reversed(parts[:-1]):
+            nested = {part: nested}
+        _merge(data, nested, f"--set {text}", sources)
+    return build(Config, data, "", sources)
+
+
+def to_dict(config: Any) -> dict[str, Any]:
+    """The configuration as plain TOML-able tables."""
+    return dataclasses.asdict(config)
+
+
+def dumps(config: Config) -> str:
+    """The configuration as TOML, every value written out."""
+    return tomli_w.dumps(to_dict(config))
+
+
+def from_dict(data: dict[str, Any], source: str = "config") -> Config:
+    """Build a ``Config`` from tables (e.g. a run folder's ``config.toml``)."""
+    sources: dict[str, str] = {}
+    _merge({}, data, source, sources)
+    return build(Config, data, "", sources)
+
+
+def read_config(path: str | Path) -> Config:
+    """Read a resolved configuration written by ``dumps`` (a run folder's config.toml)."""
+    return from_dict(_read_toml(Path(path)), str(path))

@@ -1,0 +1,40 @@
+"""The controller stack of the paper's Fig. 1, in numpy only (no simulator is imported).
+
+- ``sinusoidal_generator``: eq. 1;
+- ``sensor_filter``: eqs. 2-3;
+- ``behaviour_adapter``: eq. 4;
+- ``policy``: eqs. 5-9 (network, Gaussian units, episodic REINFORCE);
+- ``feedback``: open loop, touch reflex and the learned policy as sources of λ;
+- ``controller``: all of it, one control step at a time;
+- ``policy_file``: trained weights on disk.
+"""
+
+from proleg.control.behaviour_adapter import BehaviourAdapter
+from proleg.control.controller import Controller, ControllerConfig, ControlStep
+from proleg.control.feedback import NeuralFeedback, OpenLoop, SensoryFeedback, TouchReflex
+from proleg.control.policy import (
+    EpisodicReinforce,
+    GaussianPolicy,
+    LearnerConfig,
+    PolicyConfig,
+)
+from proleg.control.sensor_filter import SensorFilter, instantaneous_contact
+from proleg.control.sinusoidal_generator import SinusoidalGenerator
+
+__all__ = [
+    "BehaviourAdapter",
+    "ControlStep",
+    "Controller",
+    "ControllerConfig",
+    "EpisodicReinforce",
+    "GaussianPolicy",
+    "LearnerConfig",
+    "NeuralFeedback",
+    "OpenLoop",
+    "PolicyConfig",
+    "SensorFilter",
+    "SensoryFeedback",
+    "SinusoidalGenerator",
+    "TouchReflex",
+    "instantaneous_contact",
+]

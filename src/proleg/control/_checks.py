@@ -1,0 +1,38 @@
+"""Input checks shared by the controller stack: each names the offending parameter."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def positive(name: str, value: float) -> float:
+    """Return ``value`` as a float if it is finite and > 0, else raise ``ValueError``."""
+    value = float(value)
+    if not np.isfinite(value) or value <= 0:
+        raise ValueError(f"{name} must be > 0, got {value}")
+    return value
+
+
+def batch_array(name: str, value: np.ndarray, width: int, batch: int | None = None) -> np.ndarray:
+    """Return ``value`` as a float64 (batch, width) array of finite numbers.
+
+    Args:
+        name: the parameter's name, used in the error message.
+        value: an array of shape (batch, width).
+        width: the required length of the last axis.
+        batch: the required batch size, or None for any.
+
+    Raises:
+        ValueError: if the shape is wrong or an entry is NaN or infinite.
+    """
+    array = np.asarray(value, dtype=np.float64)
+    if (
+        array.ndim != 2
+        or array.shape[1] != width
+        or (batch is not None and array.shape[0] != batch)
+    ):
+        want = f"({'batch' if batch is None else batch}, {width})"
+        raise ValueError(f"{name} must have shape {want}, got {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} contains NaN or infinite values")
+    return array

@@ -1,0 +1,60 @@
+"""The behaviour adapter of the paper's Section III-C, eq. 4.
+
+τ dΩ_i/dt = -Ω_i + A_i λ_i, a leaky integrator that moves the offset Ω of each sinusoidal
+generator smoothly towards A_i λ_i.
+
+Discretisation: the sensory input λ is computed once per control step and held for that
+step, so eq. 4 is integrated exactly over one step with λ constant (zero-order hold):
+
+    Ω_(t) = Ω_(t-1) + (1 - e^(-1/τ)) · (A λ_(t) - Ω_(t-1)),   τ in control steps.
+
+Unlike forward Euler (gain 1/τ), this is exact for a held input, never overshoots A λ and
+is stable for every τ > 0. For Table II's τ = 5 the gain is 0.181 instead of Euler's 0.2.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from proleg.control._checks import batch_array, positive
+
+
+class BehaviourAdapter:
+    """Eq. 4 for a batch of robots.
+
+    Args:
+        amplitude_rad: A_i per joint, shape (n,).
+        tau_steps: τ, the time constant in control steps (> 0).
+        batch_size: number of robots B.
+    """
+
+    def __init__(self, amplitude_rad: np.ndarray, tau_steps: float, batch_size: int = 1) -> None:
+        self.amplitude_rad = np.asarray(amplitude_rad, dtype=np.float64).reshape(-1)
+        self.tau_steps = positive("tau_steps", tau_steps)
+        if int(batch_size) < 1:
+            raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+        self.gain = float(-np.expm1(-1.0 / self.tau_steps))
+        self.offset_rad = np.zeros((int(batch_size), self.amplitude_rad.shape[0]))
+
+    @property
+    def n_joints(self) -> int:
+        """Number of joints n."""
+        return int(self.amplitude_rad.shape[0])
+
+    def reset(self) -> None:
+        """Set Ω back to zero: the undistorted linear gait."""
+        self.offset_rad[...] = 0.0
+
+    def step(self, sensory_input: np.ndarray) -> np.ndarray:
+        """Advance Ω by one control step under the sensory input λ.
+
+        Args:
+            sensory_input: λ, shape (batch, n); clipped to [-1, 1] as the paper requires.
+
+        Returns:
+            The new offset Ω in radians, shape (batch, n) (a copy).
+        """
+        lam = batch_array("sensory_input", sensory_input, self.n_joints, self.offset_rad.shape[0])
+        target = self.amplitude_rad * np.clip(lam, -1.0, 1.0)
+        self.offset_rad += self.gain * (target - self.offset_rad)
+        return self.offset_rad.copy()

@@ -1,0 +1,150 @@
+"""The whole controller of Fig. 1: raw pad forces in, joint targets out, once per step.
+
+Data flows one way: sensor filter (eqs. 2-3) → high level (λ) → behaviour adapter (eq. 4)
+→ sinusoidal generator (eq. 1).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from proleg.control._checks import batch_array, positive
+from proleg.control.behaviour_adapter import BehaviourAdapter
+from proleg.control.feedback import SensoryFeedback
+from proleg.control.sensor_filter import SensorFilter
+from proleg.control.sinusoidal_generator import SinusoidalGenerator
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Table II and the sensor filter's constants.
+
+    Attributes:
+        amplitude_deg: A, the amplitude of every generator (Table II: 20°).
+        period_steps: T, control steps per gait period (Table II: 20).
+        phase_difference_deg: θ (Table II: 2π/3 = 120°); > 0 runs the wave tail to head.
+        tau_steps: τ of eq. 4 in control steps (Table II: 5).
+        touch_threshold_n: Θ of eq. 2 in newtons.
+        filter_k: k of eq. 3, the window length in gait periods.
+    """
+
+    amplitude_deg: float = 20.0
+    period_steps: int = 20
+    phase_difference_deg: float = 120.0
+    tau_steps: float = 5.0
+    touch_threshold_n: float = 0.5
+    filter_k: int = 1
+
+    def __post_init__(self) -> None:
+        if not np.isfinite(self.amplitude_deg) or not 0 <= self.amplitude_deg <= 90:
+            raise ValueError(
+                f"controller.amplitude_deg must be in [0, 90], got {self.amplitude_deg}"
+            )
+        if int(self.period_steps) != self.period_steps or self.period_steps <= 0:
+            raise ValueError(
+                f"controller.period_steps must be an integer > 0, got {self.period_steps}"
+            )
+        if not np.isfinite(self.phase_difference_deg):
+            raise ValueError("controller.phase_difference_deg must be finite")
+        positive("controller.tau_steps", self.tau_steps)
+        if not np.isfinite(self.touch_threshold_n) or self.touch_threshold_n < 0:
+            raise ValueError(
+                f"controller.touch_threshold_n must be >= 0, got {self.touch_threshold_n}"
+            )
+        if int(self.filter_k) != self.filter_k or self.filter_k < 1:
+            raise ValueError(f"controller.filter_k must be an integer >= 1, got {self.filter_k}")
+
+
+@dataclass(frozen=True)
+class ControlStep:
+    """What the controller computed in one control step, each (B, ·).
+
+    Attributes:
+        step: the control step t.
+        force_n: raw pad forces R (B, I).
+        contact: s of eq. 2 (B, I).
+        module_state: S of eq. 3 (B, I).
+        inputs: x, what the high level read (B, I').
+        mean: y of eq. 5 (B, J).
+        sensory_input: λ of eq. 7 (B, J).
+        offset_rad: Ω of eq. 4 (B, J).
+        target_rad: φ of eq. 1 (B, J).
+    """
+
+    step: int
+    force_n: np.ndarray
+    contact: np.ndarray
+    module_state: np.ndarray
+    inputs: np.ndarray
+    mean: np.ndarray
+    sensory_input: np.ndarray
+    offset_rad: np.ndarray
+    target_rad: np.ndarray
+
+
+class Controller:
+    """Fig. 1 for a batch of B robots with I touch pads and J joints.
+
+    Args:
+        config: Table II's parameters.
+        n_joints: J.
+        n_modules: I, the number of touch pads.
+        feedback: the high level producing λ (open loop, reflex or the learned policy).
+        batch_size: B.
+    """
+
+    def __init__(
+        self,
+        config: ControllerConfig,
+        n_joints: int,
+        n_modules: int,
+        feedback: SensoryFeedback,
+        batch_size: int = 1,
+    ) -> None:
+        if feedback.n_outputs != n_joints:
+            raise ValueError(f"feedback has {feedback.n_outputs} outputs for {n_joints} joints")
+        self.config = config
+        self.batch_size = int(batch_size)
+        self.n_modules = int(n_modules)
+        self.generator = SinusoidalGenerator.uniform(
+            n_joints, config.amplitude_deg, config.period_steps, config.phase_difference_deg
+        )
+        self.sensor_filter = SensorFilter(
+            n_modules, config.touch_threshold_n, config.period_steps, config.filter_k, batch_size
+        )
+        self.adapter = BehaviourAdapter(self.generator.amplitude_rad, config.tau_steps, batch_size)
+        self.feedback = feedback
+        self.t = 0
+        self.last: ControlStep | None = None
+
+    @property
+    def n_joints(self) -> int:
+        """Number of joints J."""
+        return self.generator.n_joints
+
+    def reset(self) -> None:
+        """Back to step 0, Ω = 0, the filter in "periodic touch"."""
+        self.sensor_filter.reset()
+        self.adapter.reset()
+        self.t = 0
+        self.last = None
+
+    def step(self, force_n: np.ndarray) -> np.ndarray:
+        """One control step of Fig. 1.
+
+        Args:
+            force_n: raw pad forces R, shape (B, I), newtons.
+
+        Returns:
+            Joint targets φ in radians, shape (B, J). ``self.last`` holds every quantity.
+        """
+        force = batch_array("force_n", force_n, self.n_modules, self.batch_size)
+        contact, state = self.sensor_filter.step(force)
+        inputs, mean, lam = self.feedback.sensory_input(contact, state)
+        offset = self.adapter.step(lam)
+        target = self.generator.joint_angles_rad(self.t, offset)
+        self.last = ControlStep(self.t, force, contact, state, inputs, mean, lam, offset, target)
+        self.t += 1
+        return target

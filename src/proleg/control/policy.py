@@ -1,0 +1,314 @@
+"""The stochastic policy and its episodic learner, the paper's Section III-D, eqs. 5-9.
+
+A two-layer network maps the module states x (I inputs) to J outputs
+
+    net_j = Σ_i x_i w_ij,      y_j = tanh(net_j),                              (eq. 5)
+
+and a Gaussian unit on each output draws the sensory input λ_j = y_j + σ n, n ~ N(0, 1)
+(eqs. 6-7), with joint density g = Π_j g_j (eq. 8).
+
+**Eq. 5 as printed** is y = (1 - e^net) / (1 + e^net) = -tanh(net / 2). Its slope,
+dy/dnet = -(1 - y²)/2, has the opposite sign of the (1 - y²) factor of eq. 9, so eq. 9
+applied to the printed eq. 5 climbs *down* the reward. With y = tanh(net) the factor is the
+exact derivative, and eq. 9 is the exact log-likelihood gradient
+
+    ∂ ln g / ∂w_ij = (λ_j - y_j)(1 - y_j²) x_i / σ²,
+
+whose constant 1/σ² the learning rate α' of eq. 9 absorbs. We use y = tanh(net).
+
+Every array carries a leading batch axis B: weights are (B, I, J) so that B independent
+learners (one per seed) step together; B = 1 is the same code.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from proleg.control._checks import batch_array, positive
+
+BaselineKind = Literal["zero", "moving_average"]
+EligibilityKind = Literal["sum", "mean"]
+
+
+def with_bias(module_state: np.ndarray, use_bias: bool) -> np.ndarray:
+    """The network's input units x: the module states, plus a constant 1 if ``use_bias``."""
+    if not use_bias:
+        return module_state
+    ones = np.ones(module_state.shape[:-1] + (1,), dtype=module_state.dtype)
+    return np.concatenate([module_state, ones], axis=-1)
+
+
+def mean_output(weights: np.ndarray, inputs: np.ndarray) -> np.ndarray:
+    """Eq. 5 (corrected): y_j = tanh(Σ_i x_i w_ij).
+
+    Args:
+        weights: w, shape (B, I, J).
+        inputs: x, shape (B, I).
+
+    Returns:
+        y, shape (B, J).
+    """
+    return np.tanh(np.einsum("bi,bij->bj", inputs, weights))
+
+
+def log_density(sensory_input: np.ndarray, mean: np.ndarray, std: float) -> np.ndarray:
+    """Eqs. 6 and 8: ln g = Σ_j ln N(λ_j; y_j, σ²), shape (B,)."""
+    z = (sensory_input - mean) / std
+    return np.sum(-0.5 * z**2 - np.log(np.sqrt(2.0 * np.pi) * std), axis=-1)
+
+
+def eligibility_increment(
+    inputs: np.ndarray, mean: np.ndarray, sensory_input: np.ndarray
+) -> np.ndarray:
+    """Eq. 9's characteristic eligibility of one step: (λ_j - y_j)(1 - y_j²) x_i.
+
+    This is σ² · ∂ ln g / ∂w_ij (tested against finite differences of ``log_density``).
+
+    Args:
+        inputs: x, shape (B, I).
+        mean: y, shape (B, J).
+        sensory_input: λ, shape (B, J).
+
+    Returns:
+        Shape (B, I, J).
+    """
+    delta = (sensory_input - mean) * (1.0 - mean**2)
+    return inputs[:, :, None] * delta[:, None, :]
+
+
+@dataclass(frozen=True)
+class PolicyConfig:
+    """Parameters of the network and its Gaussian units.
+
+    Attributes:
+        exploration_std: σ of the Gaussian units (eq. 6); the paper uses 0.1.
+        use_bias: append a constant input unit (the paper has none).
+        init_weight_std: standard deviation of the random initial weights.
+    """
+
+    exploration_std: float = 0.1
+    use_bias: bool = False
+    init_weight_std: float = 0.1
+
+    def __post_init__(self) -> None:
+        positive("policy.exploration_std", self.exploration_std)
+        if not np.isfinite(self.init_weight_std) or self.init_weight_std < 0:
+            raise ValueError(f"policy.init_weight_std must be >= 0, got {self.init_weight_std}")
+
+
+class GaussianPolicy:
+    """The network of Fig. 4 with its Gaussian units, for a batch of B weight sets.
+
+    Args:
+        weights: w, shape (B, I, J) (I counts the bias unit when ``use_bias``).
+        config: σ and the bias flag.
+        rngs: one ``numpy.random.Generator`` per batch row for the exploration noise, so
+            that row b draws the same numbers whatever else is in the batch.
+        deterministic: remove the Gaussian units (λ = y), as after training.
+    """
+
+    def __init__(
+        self,
+        weights: np.ndarray,
+        config: PolicyConfig,
+        rngs: Sequence[np.random.Generator] | None = None,
+        deterministic: bool = False,
+    ) -> None:
+        weights = np.array(weights, dtype=np.float64)
+        if weights.ndim != 3:
+            raise ValueError(
+                f"weights must have shape (batch, inputs, outputs), got {weights.shape}"
+            )
+        if not np.all(np.isfinite(weights)):
+            raise ValueError("weights contain NaN or infinite values")
+        if not deterministic and (rngs is None or len(rngs) != weights.shape[0]):
+            raise ValueError("rngs must hold one numpy.random.Generator per batch row")
+        self.weights = weights
+        self.config = config
+        self.rngs = list(rngs) if rngs is not None else []
+        self.deterministic = bool(deterministic)
+
+    @classmethod
+    def random(
+        cls,
+        n_inputs: int,
+        n_outputs: int,
+        config: PolicyConfig,
+        rngs: Sequence[np.random.Generator],
+        deterministic: bool = False,
+    ) -> GaussianPolicy:
+        """Initial weights w ~ N(0, init_weight_std²), drawn from each row's own generator."""
+        rows = n_inputs + int(config.use_bias)
+        weights = np.stack(
+            [rng.normal(0.0, config.init_weight_std, size=(rows, n_outputs)) for rng in rngs]
+        )
+        return cls(weights, config, rngs, deterministic)
+
+    @property
+    def batch_size(self) -> int:
+        """Number of weight sets B."""
+        return int(self.weights.shape[0])
+
+    @property
+    def n_inputs(self) -> int:
+        """Number of module-state inputs (the bias unit not counted)."""
+        return int(self.weights.shape[1]) - int(self.config.use_bias)
+
+    @property
+    def n_outputs(self) -> int:
+        """Number of outputs J."""
+        return int(self.weights.shape[2])
+
+    def inputs(self, module_state: np.ndarray) -> np.ndarray:
+        """The input units x for module states S of shape (B, I)."""
+        state = batch_array("module_state", module_state, self.n_inputs, self.batch_size)
+        return with_bias(state, self.config.use_bias)
+
+    def act(self, module_state: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Eqs. 5 and 7 for one control step.
+
+        Args:
+            module_state: S, shape (B, I).
+
+        Returns:
+            (x, y, λ), shapes (B, I'), (B, J), (B, J); λ = y when deterministic.
+        """
+        x = self.inputs(module_state)
+        y = mean_output(self.weights, x)
+        if self.deterministic:
+            return x, y, y.copy()
+        noise = np.stack([rng.standard_normal(self.n_outputs) for rng in self.rngs])
+        return x, y, y + self.config.exploration_std * noise
+
+
+@dataclass(frozen=True)
+class LearnerConfig:
+    """The episodic update of eq. 9.
+
+    Attributes:
+        learning_rate: α' of eq. 9 (the paper: 0.1).
+        baseline: "zero" for the paper's b = 0, or "moving_average" of past rewards.
+        baseline_decay: weight of the old baseline in the moving average.
+        eligibility: "sum" over the episode's steps (the paper's Σ_t) or their "mean".
+    """
+
+    learning_rate: float = 0.1
+    baseline: BaselineKind = "zero"
+    baseline_decay: float = 0.9
+    eligibility: EligibilityKind = "sum"
+
+    def __post_init__(self) -> None:
+        positive("learner.learning_rate", self.learning_rate)
+        if self.baseline not in ("zero", "moving_average"):
+            raise ValueError(
+                f"learner.baseline must be 'zero' or 'moving_average', got {self.baseline!r}"
+            )
+        if not 0.0 <= self.baseline_decay < 1.0:
+            raise ValueError(f"learner.baseline_decay must be in [0, 1), got {self.baseline_decay}")
+        if self.eligibility not in ("sum", "mean"):
+            raise ValueError(
+                f"learner.eligibility must be 'sum' or 'mean', got {self.eligibility!r}"
+            )
+
+
+class EpisodicReinforce:
+    """Episodic REINFORCE (eq. 9): Δw = α'(r - b) Σ_t (λ_t - y_t)(1 - y_t²) x_t.
+
+    Call ``accumulate`` once per control step and ``update`` once per episode.
+
+    Args:
+        config: learning rate, baseline and eligibility normalisation.
+        weight_shape: (B, I, J).
+    """
+
+    def __init__(self, config: LearnerConfig, weight_shape: tuple[int, int, int]) -> None:
+        self.config = config
+        self.eligibility = np.zeros(weight_shape)
+        self.steps = 0
+        self.baseline = np.zeros(weight_shape[0])
+        self.episodes = 0
+        self._pending: list[tuple[np.ndarray, np.ndarray]] = []
+
+    @property
+    def pending_episodes(self) -> int:
+        """Episodes finished since the last update."""
+        return len(self._pending)
+
+    def accumulate(self, inputs: np.ndarray, mean: np.ndarray, sensory_input: np.ndarray) -> None:
+        """Add one step's eligibility (λ - y)(1 - y²) x."""
+        self.eligibility += eligibility_increment(inputs, mean, sensory_input)
+        self.steps += 1
+
+    def end_episode(self, reward: np.ndarray) -> None:
+        """Close the episode: keep its eligibility and reward r (B,) for the next update."""
+        reward = np.asarray(reward, dtype=np.float64).reshape(-1)
+        if reward.shape[0] != self.eligibility.shape[0] or not np.all(np.isfinite(reward)):
+            raise ValueError(
+                f"reward must be {self.eligibility.shape[0]} finite values, got {reward}"
+            )
+        eligibility = self.eligibility
+        if self.config.eligibility == "mean":
+            eligibility = eligibility / max(self.steps, 1)
+        self._pending.append((eligibility, reward))
+        self.eligibility = np.zeros_like(self.eligibility)
+        self.steps = 0
+
+    def apply(self, weights: np.ndarray) -> np.ndarray:
+        """Eq. 9 over the episodes closed since the last update, their Δw averaged.
+
+        With one episode per update this is the paper's Δw = α'(r - b) e.
+
+        Args:
+            weights: w, shape (B, I, J); not modified.
+
+        Returns:
+            The new weights, shape (B, I, J).
+        """
+        if not self._pending:
+            raise ValueError("no finished episode to learn from")
+        step = np.zeros_like(weights)
+        for eligibility, reward in self._pending:
+            step += (reward - self.baseline)[:, None, None] * eligibility
+        new_weights = weights + self.config.learning_rate * step / len(self._pending)
+        for _, reward in self._pending:
+            if self.config.baseline == "moving_average":
+                decay = self.config.baseline_decay if self.episodes > 0 else 0.0
+                self.baseline = decay * self.baseline + (1.0 - decay) * reward
+            self.episodes += 1
+        self._pending = []
+        return new_weights
+
+    def update(self, weights: np.ndarray, reward: np.ndarray) -> np.ndarray:
+        """Close the episode and apply eq. 9 at once (one episode per update).
+
+        Args:
+            weights: w, shape (B, I, J); not modified.
+            reward: r per batch row, shape (B,).
+
+        Returns:
+            The new weights, shape (B, I, J).
+        """
+        self.end_episode(reward)
+        return self.apply(weights)
+
+    def state_dict(self) -> dict[str, np.ndarray | int]:
+        """The learner's state, for checkpoints (taken between updates only)."""
+        if self._pending:
+            raise ValueError("the learner's state is taken between updates only")
+        return {
+            "eligibility": self.eligibility.copy(),
+            "steps": self.steps,
+            "baseline": self.baseline.copy(),
+            "episodes": self.episodes,
+        }
+
+    def load_state_dict(self, state: dict[str, np.ndarray | int]) -> None:
+        """Restore a state written by ``state_dict``."""
+        self.eligibility = np.array(state["eligibility"], dtype=np.float64)
+        self.steps = int(state["steps"])
+        self.baseline = np.array(state["baseline"], dtype=np.float64)
+        self.episodes = int(state["episodes"])

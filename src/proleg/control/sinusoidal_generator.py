@@ -1,0 +1,88 @@
+"""The sinusoidal generator of the paper's Section III-A, eq. 1.
+
+Joint 1 is the head joint (between the head segment and the one behind it); joint n is
+the tail joint. With a positive phase difference θ, joint i+1 reaches each phase
+θ·T/(2π) steps before joint i, so the bending wave runs from the tail to the head and the
+robot moves head first (measured in ``docs/physics.md``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from proleg.control._checks import batch_array, positive
+
+
+@dataclass(frozen=True)
+class SinusoidalGenerator:
+    """One sinusoidal generator per joint (eq. 1).
+
+    φ_(i,t) = A_i · sin(2π t / T_i + i θ) + Ω_(i,t),  i = 1..n, integer control step t.
+
+    Attributes:
+        amplitude_rad: A_i per joint, shape (n,).
+        period_steps: T_i per joint in control steps, shape (n,).
+        phase_difference_rad: θ, the phase lag between neighbouring joints.
+    """
+
+    amplitude_rad: np.ndarray
+    period_steps: np.ndarray
+    phase_difference_rad: float
+
+    def __post_init__(self) -> None:
+        amplitude = np.atleast_1d(np.asarray(self.amplitude_rad, dtype=np.float64))
+        period = np.broadcast_to(
+            np.asarray(self.period_steps, dtype=np.float64), amplitude.shape
+        ).copy()
+        if amplitude.ndim != 1 or not np.all(np.isfinite(amplitude)) or np.any(amplitude < 0):
+            raise ValueError(f"amplitude_rad must be finite and >= 0 per joint, got {amplitude}")
+        if not np.all(np.isfinite(period)) or np.any(period <= 0):
+            raise ValueError(f"period_steps must be > 0, got {period}")
+        if not np.isfinite(self.phase_difference_rad):
+            raise ValueError(
+                f"phase_difference_rad must be finite, got {self.phase_difference_rad}"
+            )
+        amplitude.flags.writeable = False
+        period.flags.writeable = False
+        object.__setattr__(self, "amplitude_rad", amplitude)
+        object.__setattr__(self, "period_steps", period)
+
+    @classmethod
+    def uniform(
+        cls, n_joints: int, amplitude_deg: float, period_steps: float, phase_difference_deg: float
+    ) -> SinusoidalGenerator:
+        """The same amplitude and period on every joint, given in degrees (Table II)."""
+        if int(n_joints) < 1:
+            raise ValueError(f"n_joints must be >= 1, got {n_joints}")
+        positive("period_steps", period_steps)
+        return cls(
+            amplitude_rad=np.full(int(n_joints), np.deg2rad(amplitude_deg)),
+            period_steps=np.full(int(n_joints), float(period_steps)),
+            phase_difference_rad=float(np.deg2rad(phase_difference_deg)),
+        )
+
+    @property
+    def n_joints(self) -> int:
+        """Number of joints n."""
+        return int(self.amplitude_rad.shape[0])
+
+    def oscillation_rad(self, step: int) -> np.ndarray:
+        """The sine part A_i sin(2π t/T_i + i θ) of eq. 1 at control step t, shape (n,)."""
+        joint_number = np.arange(1, self.n_joints + 1)
+        phase = 2.0 * np.pi * step / self.period_steps + joint_number * self.phase_difference_rad
+        return self.amplitude_rad * np.sin(phase)
+
+    def joint_angles_rad(self, step: int, offset_rad: np.ndarray) -> np.ndarray:
+        """Eq. 1: the desired joint angles φ at control step t.
+
+        Args:
+            step: the control step t (an integer, the same for the whole batch).
+            offset_rad: Ω, shape (batch, n).
+
+        Returns:
+            φ, shape (batch, n).
+        """
+        offset = batch_array("offset_rad", offset_rad, self.n_joints)
+        return self.oscillation_rad(step)[None, :] + offset

@@ -1,0 +1,4 @@
+"""Episodic learning around the controller stack and the world.
+
+The trainer, run folders and checkpoints of the paper's Section IV training loop.
+"""

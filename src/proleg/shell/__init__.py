@@ -1,0 +1,1 @@
+"""The user's shell around the library: command line, plots and video."""

@@ -1,0 +1,1 @@
+"""Sub-commands beyond run/export-xml/config, registered into ``proleg.shell.cli``."""

@@ -1,0 +1,273 @@
+"""Episodes: B worlds and B controllers stepped together, one control step at a time.
+
+Each control step: read the pads → controller (Fig. 1) → servo targets → one native
+``Batch.step`` of ``physics.substeps`` MuJoCo steps. The runner measures what eq. 10 needs
+(centre-of-mass displacement, mean module state) and the crossing, and can record every
+per-step quantity for plots (off while training).
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from proleg.config import Config
+from proleg.control import (
+    Controller,
+    ControllerConfig,
+    ControlStep,
+    GaussianPolicy,
+    NeuralFeedback,
+    OpenLoop,
+    SensoryFeedback,
+    TouchReflex,
+)
+from proleg.control.policy_file import load_policy
+from proleg.world.physics import PhysicsConfig
+from proleg.world.reward import EpisodeResult, eq10_reward
+from proleg.world.robot import RobotConfig
+from proleg.world.simulation import Simulation
+from proleg.world.terrain import TerrainConfig, obstacle_end_x_m
+
+REFERENCE_CONTROLLERS = ("open-loop", "reflex")
+
+StepCallback = Callable[[ControlStep], None]
+
+
+@dataclass(frozen=True)
+class Recording:
+    """Every per-step quantity of one episode, for B worlds: arrays of shape (B, steps, ·).
+
+    Attributes:
+        time_s: time at the end of each control step, (steps,).
+        com_m: centre of mass, (B, steps, 3).
+        segment_pos_m: segment centres, head first, (B, steps, n_segments, 3).
+        body_pitch_rad: elevation of the tail-to-head line, (B, steps).
+        joint_angle_rad: measured hinge angles, (B, steps, J).
+        force_n, contact, module_state: R, s, S of eqs. 2-3, (B, steps, I).
+        mean, sensory_input, offset_rad, target_rad: y, λ, Ω, φ, (B, steps, J).
+    """
+
+    time_s: np.ndarray
+    com_m: np.ndarray
+    segment_pos_m: np.ndarray
+    body_pitch_rad: np.ndarray
+    joint_angle_rad: np.ndarray
+    force_n: np.ndarray
+    contact: np.ndarray
+    module_state: np.ndarray
+    mean: np.ndarray
+    sensory_input: np.ndarray
+    offset_rad: np.ndarray
+    target_rad: np.ndarray
+
+    def world(self, b: int) -> dict[str, np.ndarray]:
+        """World b's arrays (time first), for saving with ``numpy.savez``."""
+        out = {"time_s": self.time_s}
+        for name, value in self.__dict__.items():
+            if name != "time_s":
+                out[name] = value[b]
+        return out
+
+
+def make_feedback(
+    controller: str,
+    n_outputs: int,
+    batch_size: int,
+    rngs: Sequence[np.random.Generator] | None = None,
+) -> tuple[SensoryFeedback, ControllerConfig | None]:
+    """The high level named by ``controller``: "open-loop", "reflex" or a policy file path.
+
+    A policy file runs deterministically (the paper's evaluation), unless ``rngs`` is given.
+
+    Returns:
+        The feedback and, for a policy file, the controller parameters it was trained with.
+    """
+    if controller == "open-loop":
+        return OpenLoop(n_outputs), None
+    if controller == "reflex":
+        return TouchReflex(n_outputs), None
+    policy_file = load_policy(controller)
+    if policy_file.n_outputs != n_outputs:
+        raise ValueError(
+            f"{controller}: the policy has {policy_file.n_outputs} outputs, the robot "
+            f"{n_outputs} joints"
+        )
+    weights = np.repeat(policy_file.weights[None], batch_size, axis=0)
+    policy = GaussianPolicy(weights, policy_file.policy, rngs, deterministic=rngs is None)
+    return NeuralFeedback(policy), policy_file.controller
+
+
+class EpisodeRunner:
+    """Runs episodes of one scenario for B worlds in lockstep.
+
+    Args:
+        config: the resolved configuration (scenario, robot, physics, controller, reward).
+        batch_size: B.
+        nthread: threads for ``mujoco.batch.Batch`` (default: one per core, at most B).
+        seeds: each world's seed, only for error messages.
+    """
+
+    def __init__(
+        self,
+        config: Config,
+        batch_size: int = 1,
+        nthread: int | None = None,
+        seeds: list[int] | None = None,
+    ) -> None:
+        self.config = config
+        self.simulation = Simulation(
+            config.robot,
+            config.terrain,
+            config.physics,
+            config.episode.head_x_m,
+            batch_size,
+            nthread,
+            seeds,
+        )
+        self.batch_size = batch_size
+        success = config.episode.success_x_m
+        self.success_x_m = obstacle_end_x_m(config.terrain) if success < 0 else success
+
+    def controller(
+        self, feedback: SensoryFeedback, controller_config: ControllerConfig | None = None
+    ) -> Controller:
+        """A controller of this robot around ``feedback`` (Table II from the config)."""
+        return Controller(
+            controller_config or self.config.controller,
+            self.config.robot.n_segments - 1,
+            self.config.robot.n_segments,
+            feedback,
+            self.batch_size,
+        )
+
+    def run(
+        self,
+        controller: Controller,
+        steps: int | None = None,
+        flat_speed_m_per_s: float | None = None,
+        record: bool = False,
+        on_step: StepCallback | None = None,
+    ) -> tuple[list[EpisodeResult], Recording | None]:
+        """Run one episode in every world from the initial pose.
+
+        Args:
+            controller: a controller with this runner's batch size (it is reset).
+            steps: control steps (default: the scenario's ``episode.steps``).
+            flat_speed_m_per_s: v0 of eq. 10 (default: measured, cached per configuration).
+            record: keep every per-step quantity.
+            on_step: called with the controller's ``ControlStep`` after each step (the
+                learner accumulates its eligibility here).
+
+        Returns:
+            One result per world, and the recording (None unless ``record``).
+        """
+        steps = self.config.episode.steps if steps is None else int(steps)
+        if steps < 1:
+            raise ValueError(f"steps must be >= 1, got {steps}")
+        if flat_speed_m_per_s is None:
+            flat_speed_m_per_s = flat_speed(
+                self.config.robot,
+                self.config.physics,
+                controller.config,
+                self.config.reward.flat_steps,
+            )
+        sim = self.simulation
+        sim.reset()
+        controller.reset()
+        start_x = sim.com_m()[:, 0]
+        state_sum = np.zeros(self.batch_size)
+        crossed_at = np.full(self.batch_size, -1, dtype=np.int64)
+        log = _Log(self.batch_size, steps, sim) if record else None
+        for t in range(steps):
+            target = controller.step(sim.pad_forces_n())
+            sim.step(target)
+            last = controller.last
+            state_sum += last.module_state.mean(axis=1)
+            newly = (crossed_at < 0) & (sim.tail_x_m() > self.success_x_m)
+            crossed_at[newly] = t + 1
+            if log is not None:
+                log.add(t, sim, last)
+            if on_step is not None:
+                on_step(last)
+        duration_s = steps * sim.control_step_s
+        distance = sim.com_m()[:, 0] - start_x
+        eta = self.config.reward.eta
+        results = []
+        for b in range(self.batch_size):
+            speed = float(distance[b] / duration_s)
+            speed_ratio = speed / flat_speed_m_per_s
+            touch_ratio = float(state_sum[b] / steps)
+            results.append(
+                EpisodeResult(
+                    reward=eq10_reward(eta, speed_ratio, touch_ratio),
+                    speed_ratio=speed_ratio,
+                    touch_ratio=touch_ratio,
+                    distance_m=float(distance[b]),
+                    speed_m_per_s=speed,
+                    crossed=bool(crossed_at[b] > 0),
+                    steps_to_cross=int(crossed_at[b]) if crossed_at[b] > 0 else None,
+                    eta=eta,
+                )
+            )
+        return results, (log.finish(sim) if log is not None else None)
+
+
+class _Log:
+    """Preallocated per-step arrays for ``Recording``."""
+
+    def __init__(self, batch: int, steps: int, sim: Simulation) -> None:
+        n_seg = sim.index.n_segments
+        self.arrays = {
+            "com_m": np.zeros((batch, steps, 3)),
+            "segment_pos_m": np.zeros((batch, steps, n_seg, 3)),
+            "body_pitch_rad": np.zeros((batch, steps)),
+            "joint_angle_rad": np.zeros((batch, steps, n_seg - 1)),
+        }
+        for name in ("force_n", "contact", "module_state"):
+            self.arrays[name] = np.zeros((batch, steps, n_seg))
+        for name in ("mean", "sensory_input", "offset_rad", "target_rad"):
+            self.arrays[name] = np.zeros((batch, steps, n_seg - 1))
+        self.steps = steps
+
+    def add(self, t: int, sim: Simulation, last: ControlStep) -> None:
+        a = self.arrays
+        a["com_m"][:, t] = sim.com_m()
+        segments = sim.segment_pos_m()
+        a["segment_pos_m"][:, t] = segments
+        rise = segments[:, 0] - segments[:, -1]
+        a["body_pitch_rad"][:, t] = np.arctan2(rise[:, 2], rise[:, 0])
+        a["joint_angle_rad"][:, t] = sim.joint_angles_rad()
+        for name in ("force_n", "contact", "module_state", "mean", "sensory_input"):
+            a[name][:, t] = getattr(last, name)
+        a["offset_rad"][:, t] = last.offset_rad
+        a["target_rad"][:, t] = last.target_rad
+
+    def finish(self, sim: Simulation) -> Recording:
+        time_s = (np.arange(self.steps) + 1) * sim.control_step_s
+        return Recording(time_s=time_s, **self.arrays)
+
+
+@functools.lru_cache(maxsize=32)
+def flat_speed(
+    robot: RobotConfig, physics: PhysicsConfig, controller: ControllerConfig, steps: int
+) -> float:
+    """v0 of eq. 10: the open-loop gait's speed on flat ground, in m/s.
+
+    Measured once per configuration (cached for the process): ``steps`` control steps of
+    the same robot, physics and Table II gait on the ``flat`` terrain.
+    """
+    sim = Simulation(robot, TerrainConfig(kind="flat"), physics, head_x_m=0.75)
+    control = Controller(
+        controller, robot.n_segments - 1, robot.n_segments, OpenLoop(robot.n_segments - 1), 1
+    )
+    start_x = sim.com_m()[0, 0]
+    for _ in range(steps):
+        sim.step(control.step(sim.pad_forces_n()))
+    speed = float((sim.com_m()[0, 0] - start_x) / (steps * sim.control_step_s))
+    if speed <= 0:
+        raise ValueError(f"the open-loop gait does not move forward on flat ground (v0 = {speed})")
+    return speed

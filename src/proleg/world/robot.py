@@ -1,0 +1,277 @@
+"""The caterpillar robot: a chain of rigid segments with pitch servos and touch pads.
+
+The robot of the paper (Table I, Fig. 5) read as in ``NOTES.md``: ``n_segments`` rigid boxes
+joined by ``n_segments - 1`` actuated pitch joints, one touch pad under each segment.
+
+Frame and names (1-based, as in the paper):
+
+* The robot's forward direction is +x. ``segment_1`` is the head, at the +x end;
+  ``segment_{i+1}`` lies behind ``segment_i`` (toward -x).
+* ``joint_i`` connects ``segment_i`` and ``segment_{i+1}`` and sits in the middle of the gap
+  between them; its axis is +y. A positive angle bends the body concave-up ("upside bending",
+  Fig. 2): with ``segment_i`` held fixed, a positive ``joint_i`` raises the tail-side end of
+  ``segment_{i+1}``.
+* Bodies ``segment_i``, box geoms ``segment_geom_i``, pad geoms ``pad_i``, sites
+  ``pad_site_i``, touch sensors ``touch_i``, position actuators ``servo_i``; the head carries
+  the free joint ``root`` and the tracking camera ``track``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+#: How far each pad's touch site reaches beyond the pad's sides and bottom (m).
+TOUCH_SITE_MARGIN_M = 0.002
+
+#: Camera ``track``: offset from the robot's centre of mass (m), side view from -y, above.
+CAMERA_OFFSET_M = (0.0, -0.8, 0.25)
+
+_SEGMENT_RGBA = (0.85, 0.55, 0.15, 1.0)
+_PAD_RGBA = (0.15, 0.15, 0.15, 1.0)
+_SITE_RGBA = (0.2, 0.8, 0.2, 0.3)
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """Geometry, masses, servo and contact parameters of the robot.
+
+    Attributes:
+        n_segments: Number of rigid segments (modules); the robot has one joint fewer.
+        segment_length_m: Segment box length along the body (x).
+        segment_width_m: Segment box width across the body (y).
+        segment_height_m: Segment box height (z).
+        segment_mass_kg: Mass of one segment box, pad excluded.
+        pad_length_m: Touch pad box length (x).
+        pad_width_m: Touch pad box width (y).
+        pad_height_m: Touch pad box height (z); the pad hangs below its segment.
+        pad_mass_kg: Mass of one pad.
+        gap_m: Gap between neighbouring segment boxes; the joint sits in its middle.
+        joint_range_deg: Each joint is limited to +-this angle, and so is its servo command.
+        servo_kp_nm_per_rad: Servo position gain.
+        servo_kv_nms_per_rad: Servo velocity (damping) gain.
+        servo_timeconst_s: Time constant of the first-order filter on the servo command.
+        servo_force_limit_nm: Servo torque limit (+-).
+        friction: Sliding friction coefficient of every robot geom (condim 3).
+    """
+
+    n_segments: int = 7
+    segment_length_m: float = 0.072
+    segment_width_m: float = 0.052
+    segment_height_m: float = 0.052
+    segment_mass_kg: float = 0.150
+    pad_length_m: float = 0.010
+    pad_width_m: float = 0.052
+    pad_height_m: float = 0.010
+    pad_mass_kg: float = 0.010
+    gap_m: float = 0.002
+    joint_range_deg: float = 90.0
+    servo_kp_nm_per_rad: float = 10.0
+    servo_kv_nms_per_rad: float = 0.1
+    servo_timeconst_s: float = 0.05
+    servo_force_limit_nm: float = 1.5
+    friction: float = 0.6
+
+    def __post_init__(self) -> None:
+        if isinstance(self.n_segments, bool) or not isinstance(self.n_segments, int):
+            raise ValueError(f"robot.n_segments must be an int, got {self.n_segments!r}")
+        if self.n_segments < 2:
+            raise ValueError(f"robot.n_segments must be >= 2, got {self.n_segments}")
+        positive = (
+            "segment_length_m",
+            "segment_width_m",
+            "segment_height_m",
+            "segment_mass_kg",
+            "pad_length_m",
+            "pad_width_m",
+            "pad_height_m",
+            "pad_mass_kg",
+            "servo_kp_nm_per_rad",
+            "servo_force_limit_nm",
+            "friction",
+        )
+        for name in positive:
+            value = getattr(self, name)
+            if not math.isfinite(value) or value <= 0:
+                raise ValueError(f"robot.{name} must be > 0, got {value}")
+        for name in ("gap_m", "servo_kv_nms_per_rad", "servo_timeconst_s"):
+            value = getattr(self, name)
+            if not math.isfinite(value) or value < 0:
+                raise ValueError(f"robot.{name} must be >= 0, got {value}")
+        if not 0 < self.joint_range_deg <= 180:
+            raise ValueError(
+                f"robot.joint_range_deg must be in (0, 180], got {self.joint_range_deg}"
+            )
+        if self.pad_length_m > self.segment_length_m:
+            raise ValueError(
+                f"robot.pad_length_m must be <= segment_length_m ({self.segment_length_m}), "
+                f"got {self.pad_length_m}"
+            )
+
+    @property
+    def n_joints(self) -> int:
+        """Number of actuated joints (``n_segments - 1``)."""
+        return self.n_segments - 1
+
+    @property
+    def n_pads(self) -> int:
+        """Number of touch pads, one per segment."""
+        return self.n_segments
+
+    @property
+    def total_mass_kg(self) -> float:
+        """Mass of the whole robot: segments plus pads."""
+        return self.n_segments * (self.segment_mass_kg + self.pad_mass_kg)
+
+    @property
+    def body_length_m(self) -> float:
+        """Length of the straight robot, head front face to tail back face."""
+        return self.n_segments * self.segment_length_m + self.n_joints * self.gap_m
+
+    @property
+    def pitch_m(self) -> float:
+        """Distance between the centres of neighbouring segments."""
+        return self.segment_length_m + self.gap_m
+
+    @property
+    def joint_range_rad(self) -> float:
+        """Joint and servo command limit in radians."""
+        return math.radians(self.joint_range_deg)
+
+    def segment_x_m(self, head_x_m: float) -> np.ndarray:
+        """Return the x of each segment centre when the robot lies straight.
+
+        Args:
+            head_x_m: x of the head segment's centre.
+
+        Returns:
+            Array of shape ``(n_segments,)``, head first (decreasing x).
+        """
+        return head_x_m - self.pitch_m * np.arange(self.n_segments)
+
+
+def _camera_quat(offset_m: tuple[float, float, float]) -> np.ndarray:
+    """Return the orientation of a camera at ``offset_m`` that looks at the origin.
+
+    The camera's image x axis is world +x, so the robot's head is on the right.
+    """
+    look = -np.asarray(offset_m, dtype=float)
+    look /= np.linalg.norm(look)
+    x_axis = np.array([1.0, 0.0, 0.0])
+    z_axis = -look  # MuJoCo cameras look along their -z.
+    x_axis = x_axis - z_axis * (x_axis @ z_axis)
+    x_axis /= np.linalg.norm(x_axis)
+    y_axis = np.cross(z_axis, x_axis)
+    mat = np.column_stack([x_axis, y_axis, z_axis])
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, mat.flatten())
+    return quat
+
+
+def add_robot(spec: mujoco.MjSpec, config: RobotConfig, head_x_m: float, ground_z_m: float) -> None:
+    """Add the robot, its touch sensors and its servos to ``spec``.
+
+    The robot starts lying straight along x with the bottom of every pad at ``ground_z_m``
+    (resting on a ground of that height) and the centre of the head segment at ``head_x_m``;
+    its centre line is y = 0.
+
+    Args:
+        spec: Model under construction; its ``compiler.degree`` setting is respected for the
+            joint range. Actuator control ranges are always in radians.
+        config: Robot parameters.
+        head_x_m: x of the head segment's centre.
+        ground_z_m: Height of the bottom face of the pads.
+    """
+    half_l = config.segment_length_m / 2
+    seg_size = [half_l, config.segment_width_m / 2, config.segment_height_m / 2]
+    pad_size = [config.pad_length_m / 2, config.pad_width_m / 2, config.pad_height_m / 2]
+    margin = TOUCH_SITE_MARGIN_M
+    # The site covers the pad's sides and bottom with a margin; its top is flush with the pad's.
+    site_size = [pad_size[0] + margin, pad_size[1] + margin, pad_size[2] + margin / 2]
+    pad_z = -(config.segment_height_m + config.pad_height_m) / 2
+    site_z = pad_z - margin / 2
+    friction = [config.friction, 0.005, 0.0001]
+    range_rad = config.joint_range_rad
+    joint_range = math.degrees(range_rad) if spec.compiler.degree else range_rad
+    centre_z = ground_z_m + config.pad_height_m + config.segment_height_m / 2
+
+    parent = spec.worldbody
+    for i in range(1, config.n_segments + 1):
+        if i == 1:
+            pos = [head_x_m, 0.0, centre_z]
+        else:
+            pos = [-config.pitch_m, 0.0, 0.0]
+        body = parent.add_body(name=f"segment_{i}", pos=pos)
+        if i == 1:
+            body.add_freejoint(name="root")
+            com_offset = -config.pitch_m * (config.n_segments - 1) / 2
+            cam_pos = np.asarray(CAMERA_OFFSET_M) + [com_offset, 0.0, 0.0]
+            body.add_camera(
+                name="track",
+                mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM,
+                pos=cam_pos,
+                quat=_camera_quat(CAMERA_OFFSET_M),
+            )
+        else:
+            body.add_joint(
+                name=f"joint_{i - 1}",
+                type=mujoco.mjtJoint.mjJNT_HINGE,
+                pos=[half_l + config.gap_m / 2, 0.0, 0.0],
+                axis=[0.0, 1.0, 0.0],
+                limited=mujoco.mjtLimited.mjLIMITED_TRUE,
+                range=[-joint_range, joint_range],
+            )
+        body.add_geom(
+            name=f"segment_geom_{i}",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=seg_size,
+            mass=config.segment_mass_kg,
+            friction=friction,
+            condim=3,
+            rgba=_SEGMENT_RGBA,
+        )
+        body.add_geom(
+            name=f"pad_{i}",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=pad_size,
+            pos=[0.0, 0.0, pad_z],
+            mass=config.pad_mass_kg,
+            friction=friction,
+            condim=3,
+            rgba=_PAD_RGBA,
+        )
+        body.add_site(
+            name=f"pad_site_{i}",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=site_size,
+            pos=[0.0, 0.0, site_z],
+            rgba=_SITE_RGBA,
+            group=4,
+        )
+        parent = body
+
+    for i in range(1, config.n_pads + 1):
+        spec.add_sensor(
+            name=f"touch_{i}",
+            type=mujoco.mjtSensor.mjSENS_TOUCH,
+            objtype=mujoco.mjtObj.mjOBJ_SITE,
+            objname=f"pad_site_{i}",
+        )
+    for i in range(1, config.n_joints + 1):
+        servo = spec.add_actuator(
+            name=f"servo_{i}",
+            target=f"joint_{i}",
+            trntype=mujoco.mjtTrn.mjTRN_JOINT,
+        )
+        servo.set_to_position(
+            kp=config.servo_kp_nm_per_rad,
+            kv=config.servo_kv_nms_per_rad,
+            timeconst=config.servo_timeconst_s if config.servo_timeconst_s > 0 else -1,
+        )
+        servo.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        servo.ctrlrange = [-range_rad, range_rad]
+        servo.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        servo.forcerange = [-config.servo_force_limit_nm, config.servo_force_limit_nm]

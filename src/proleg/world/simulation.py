@@ -1,0 +1,132 @@
+"""B copies of a scenario's MuJoCo model, stepped in lockstep on ``mujoco.batch.Batch``.
+
+One world or many go through the same code: ``Batch`` runs the B simulations on a thread
+pool in one native call per control step, bit-identical to a loop over single ``MjData``
+at any thread count (MuJoCo's documented guarantee, checked in the tests).
+"""
+
+from __future__ import annotations
+
+import os
+
+import mujoco
+import numpy as np
+from mujoco.batch import Batch, SimulationError
+
+from proleg.world.model import RobotIndex, build_model
+from proleg.world.physics import PhysicsConfig
+from proleg.world.robot import RobotConfig
+from proleg.world.terrain import TerrainConfig
+
+WARNING_NAMES = [name for name in mujoco.mjtWarning.__members__ if name != "mjNWARNING"]
+
+
+class SimulationDiverged(RuntimeError):
+    """MuJoCo warned (unstable or diverged simulation) or raised during a control step."""
+
+
+def default_threads(batch_size: int) -> int:
+    """One thread per core, but no more threads than worlds."""
+    return max(1, min(batch_size, os.cpu_count() or 1))
+
+
+class Simulation:
+    """B worlds of one scenario.
+
+    Args:
+        robot: Table I and the servo.
+        terrain: the ground.
+        physics: timestep, control step, solver.
+        head_x_m: where the head starts.
+        batch_size: B.
+        nthread: threads of the batch (default: one per core, at most B).
+        seeds: the seed of each world, only to name it in error messages.
+    """
+
+    def __init__(
+        self,
+        robot: RobotConfig,
+        terrain: TerrainConfig,
+        physics: PhysicsConfig,
+        head_x_m: float,
+        batch_size: int = 1,
+        nthread: int | None = None,
+        seeds: list[int] | None = None,
+    ) -> None:
+        if batch_size < 1:
+            raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+        self.model = build_model(robot, terrain, physics, head_x_m)
+        self.index = RobotIndex.from_model(self.model)
+        self.substeps = physics.substeps
+        self.control_step_s = physics.control_step_s
+        self.batch_size = int(batch_size)
+        self.seeds = list(seeds) if seeds is not None else list(range(batch_size))
+        nthread = default_threads(batch_size) if nthread is None else nthread
+        self.batch = Batch(self.model, self.batch_size, nthread)
+        self._ctrl = self.batch.bind("ctrl")
+        self._sensordata = self.batch.bind("sensordata")
+        self._xpos = self.batch.bind("xpos")
+        self._subtree_com = self.batch.bind("subtree_com")
+        self._qpos = self.batch.bind("qpos")
+        self.step_count = 0
+        self.reset()
+
+    def reset(self) -> None:
+        """Every world back to the initial pose, derived quantities computed."""
+        self.batch.reset()
+        self.step_count = 0
+        self._check()
+
+    def pad_forces_n(self) -> np.ndarray:
+        """Raw pad forces R, head first, (B, n_pads), newtons."""
+        return self._sensordata[:, self.index.touch_adr]
+
+    def com_m(self) -> np.ndarray:
+        """The robot's centre of mass, (B, 3)."""
+        return self._subtree_com[:, self.index.root_body_id].copy()
+
+    def segment_pos_m(self) -> np.ndarray:
+        """Each segment's centre, head first, (B, n_segments, 3)."""
+        return self._xpos[:, self.index.segment_body_ids].copy()
+
+    def tail_x_m(self) -> np.ndarray:
+        """X of the tail segment's centre, (B,)."""
+        return self._xpos[:, self.index.segment_body_ids[-1], 0].copy()
+
+    def joint_angles_rad(self) -> np.ndarray:
+        """Hinge angles, joint 1 first, (B, n_joints)."""
+        return self._qpos[:, self.index.joint_qpos_adr].copy()
+
+    def step(self, target_rad: np.ndarray) -> None:
+        """Send the servo targets and advance one control step (``substeps`` mj_steps).
+
+        Raises:
+            SimulationDiverged: a world raised or MuJoCo warned; names warning, step, seed.
+        """
+        self._ctrl[:, self.index.actuator_ids] = target_rad
+        try:
+            self.batch.step(nstep=self.substeps)
+        except SimulationError as error:
+            world = int(error.ids[0])
+            raise SimulationDiverged(
+                f"MuJoCo raised in world {world} (seed {self.seeds[world]}) at control step "
+                f"{self.step_count}: {error}"
+            ) from None
+        self.step_count += 1
+        self._check()
+
+    def _check(self) -> None:
+        counts = self.batch.warning[:, :, 0]
+        if counts.any():
+            world, warning = (int(v) for v in np.argwhere(counts)[0])
+            raise SimulationDiverged(
+                f"MuJoCo warning {WARNING_NAMES[warning]} in world {world} "
+                f"(seed {self.seeds[world]}) at control step {self.step_count}: the "
+                "simulation is unstable or diverged"
+            )
+
+    def get_data(self, world: int = 0) -> mujoco.MjData:
+        """World ``world``'s state in a fresh MjData with derived quantities, for rendering."""
+        data = self.batch.get_data(world)
+        mujoco.mj_forward(self.model, data)
+        return data
