@@ -128,6 +128,7 @@ class Controller:
         """Back to step 0, Ω = 0, the filter in "periodic touch"."""
         self.sensor_filter.reset()
         self.adapter.reset()
+        self.feedback.reset()
         self.t = 0
         self.last = None
 

@@ -22,6 +22,10 @@ class SensoryFeedback(Protocol):
 
     n_outputs: int
 
+    def reset(self) -> None:
+        """Start a new episode."""
+        ...
+
     def sensory_input(
         self, contact: np.ndarray, module_state: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -34,6 +38,9 @@ class OpenLoop:
 
     def __init__(self, n_outputs: int) -> None:
         self.n_outputs = int(n_outputs)
+
+    def reset(self) -> None:
+        """Nothing to reset: it has no state."""
 
     def sensory_input(
         self, contact: np.ndarray, module_state: np.ndarray
@@ -53,6 +60,9 @@ class TouchReflex:
 
     def __init__(self, n_outputs: int) -> None:
         self.n_outputs = int(n_outputs)
+
+    def reset(self) -> None:
+        """Nothing to reset: it has no state."""
 
     def sensory_input(
         self, contact: np.ndarray, module_state: np.ndarray
@@ -76,6 +86,10 @@ class NeuralFeedback:
     def __init__(self, policy: GaussianPolicy) -> None:
         self.policy = policy
         self.n_outputs = policy.n_outputs
+
+    def reset(self) -> None:
+        """Start an episode (the held exploration noise is drawn anew)."""
+        self.policy.reset()
 
     def sensory_input(
         self, contact: np.ndarray, module_state: np.ndarray

@@ -88,16 +88,23 @@ class PolicyConfig:
         exploration_std: σ of the Gaussian units (eq. 6); the paper uses 0.1.
         use_bias: append a constant input unit (the paper has none).
         init_weight_std: standard deviation of the random initial weights.
+        noise_hold_steps: control steps for which each draw of the Gaussian noise n is
+            held (1: a new draw every step, as in the paper's eq. 7). Holding it makes the
+            exploration survive the behaviour adapter's low-pass filter (a deviation,
+            off by default; see docs/reproduction.md).
     """
 
     exploration_std: float = 0.1
     use_bias: bool = False
     init_weight_std: float = 0.1
+    noise_hold_steps: int = 1
 
     def __post_init__(self) -> None:
         positive("policy.exploration_std", self.exploration_std)
         if not np.isfinite(self.init_weight_std) or self.init_weight_std < 0:
             raise ValueError(f"policy.init_weight_std must be >= 0, got {self.init_weight_std}")
+        if self.noise_hold_steps < 1:
+            raise ValueError(f"policy.noise_hold_steps must be >= 1, got {self.noise_hold_steps}")
 
 
 class GaussianPolicy:
@@ -131,6 +138,12 @@ class GaussianPolicy:
         self.config = config
         self.rngs = list(rngs) if rngs is not None else []
         self.deterministic = bool(deterministic)
+        self._noise = np.zeros((weights.shape[0], weights.shape[2]))
+        self._step = 0
+
+    def reset(self) -> None:
+        """Start an episode: the next step draws fresh noise."""
+        self._step = 0
 
     @classmethod
     def random(
@@ -181,8 +194,10 @@ class GaussianPolicy:
         y = mean_output(self.weights, x)
         if self.deterministic:
             return x, y, y.copy()
-        noise = np.stack([rng.standard_normal(self.n_outputs) for rng in self.rngs])
-        return x, y, y + self.config.exploration_std * noise
+        if self._step % self.config.noise_hold_steps == 0:
+            self._noise = np.stack([rng.standard_normal(self.n_outputs) for rng in self.rngs])
+        self._step += 1
+        return x, y, y + self.config.exploration_std * self._noise
 
 
 @dataclass(frozen=True)

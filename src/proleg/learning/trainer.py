@@ -163,7 +163,7 @@ class Trainer:
             trainer.policy.weights = np.stack([c.weights for c in checkpoints])
             trainer.learner.load_state_dict(
                 {
-                    "eligibility": np.stack([c.learner["eligibility"] for c in checkpoints]),
+                    "eligibility": np.concatenate([c.learner["eligibility"] for c in checkpoints]),
                     "steps": checkpoints[0].learner["steps"],
                     "baseline": np.concatenate([c.learner["baseline"] for c in checkpoints]),
                     "episodes": checkpoints[0].learner["episodes"],

@@ -1,1 +1,227 @@
-"""Sub-commands beyond run/export-xml/config, registered into ``proleg.shell.cli``."""
+"""The ``train`` and ``evaluate`` sub-commands, registered into ``proleg.shell.cli``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+from pathlib import Path
+
+from proleg.shell import cli
+from proleg.shell.cli import UsageError
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``"0-9"``, ``"0,3,5"`` or ``"2"`` → a list of distinct seeds."""
+    seeds: list[int] = []
+    try:
+        for part in text.split(","):
+            if "-" in part.strip()[1:]:
+                low, high = part.split("-", 1)
+                seeds.extend(range(int(low), int(high) + 1))
+            else:
+                seeds.append(int(part))
+    except ValueError:
+        raise UsageError(f"--seeds {text!r}: expected e.g. 0-9 or 0,3,5") from None
+    if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
+        raise UsageError(f"--seeds {text!r}: seeds must be distinct integers >= 0")
+    return seeds
+
+
+# -- proleg train -------------------------------------------------------------------------------
+def cmd_train(args: argparse.Namespace) -> int:
+    """Train the paper's policy (or continue a run with --resume)."""
+    from proleg.learning.checkpoint import CheckpointError
+    from proleg.learning.run_folder import default_run_dir
+    from proleg.learning.trainer import Trainer
+    from proleg.shell.progress import TrainingProgress
+
+    if args.resume:
+        if args.scenario or args.config or args.overrides or args.seeds or args.seed is not None:
+            raise UsageError(
+                "--resume continues a run with its own configuration; "
+                "give no other configuration options"
+            )
+        for run in args.resume:
+            if not (Path(run) / "config.toml").is_file():
+                raise UsageError(f"{run}: not a proleg run folder (no config.toml)")
+        try:
+            trainer = Trainer.resume(
+                [Path(r) for r in args.resume],
+                args.threads,
+                warn=lambda m: print(f"proleg train: warning: {m}", file=sys.stderr),
+            )
+        except CheckpointError as error:
+            raise UsageError(str(error)) from None
+    else:
+        overrides = list(args.overrides)
+        if args.episodes is not None:
+            overrides.append(f"training.episodes={args.episodes}")
+        if args.seed is not None:
+            overrides.append(f"training.seed={args.seed}")
+        config = cli._load(
+            argparse.Namespace(scenario=args.scenario, config=args.config, overrides=overrides)
+        )
+        seeds = parse_seeds(args.seeds) if args.seeds else [config.training.seed]
+        root = Path(args.out) if args.out else Path("runs")
+        if args.out and len(seeds) == 1:
+            run_dirs = [root]
+        else:
+            run_dirs = [default_run_dir(root, config.scenario.name, s) for s in seeds]
+        trainer = Trainer.create(config, seeds, run_dirs, args.threads)
+    total = trainer.config.training.episodes
+    folders = ", ".join(str(d) for d in trainer.run_dirs)
+    if not args.quiet:
+        print(
+            f"training {len(trainer.seeds)} seed(s) on '{trainer.config.scenario.name}' for "
+            f"{total} episodes of {trainer.config.episode.steps} steps -> {folders}",
+            file=sys.stderr,
+        )
+    progress = None if args.quiet else TrainingProgress(total, trainer.episode)
+    try:
+        with progress if progress else _nothing():
+            trainer.train(progress.update if progress else None)
+    except KeyboardInterrupt:
+        resume = " ".join(str(d) for d in trainer.run_dirs)
+        print(
+            f"proleg train: stopped after episode {trainer.episode}; continue with: "
+            f"proleg train --resume {resume}",
+            file=sys.stderr,
+        )
+        return 130
+    if not args.quiet:
+        print(f"finished {trainer.episode} episodes; policies in {folders}", file=sys.stderr)
+    return 0
+
+
+class _nothing:
+    def __enter__(self) -> None:
+        return None
+
+    def __exit__(self, *exc: object) -> None:
+        return None
+
+
+# -- proleg evaluate ----------------------------------------------------------------------------
+def resolve_policy(target: str) -> tuple[Path, Path | None]:
+    """A run folder or a policy file → (policy file, the run's config.toml or None)."""
+    path = Path(target)
+    if path.is_dir():
+        policy = path / "policy.json"
+        if not policy.is_file():
+            raise UsageError(
+                f"{path}: no policy.json (is the run finished? "
+                f"continue it with proleg train --resume {path})"
+            )
+        config = path / "config.toml"
+        return policy, config if config.is_file() else None
+    if not path.exists():
+        raise UsageError(f"{target}: no such run folder or policy file")
+    return path, None
+
+
+def evaluation_config(args: argparse.Namespace, run_config: Path | None):
+    """The run's own configuration (with any --set on top), unless --scenario or --config."""
+    from proleg.config import load_config
+
+    if run_config is not None and not (args.scenario or args.config):
+        return load_config(None, run_config, args.overrides)
+    return cli._load(args)
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    """The deterministic policy beside open-loop and reflex."""
+    import numpy as np
+
+    from proleg.shell.report import print_evaluation
+    from proleg.world.episode import EpisodeRunner, make_feedback
+
+    policy, run_config = resolve_policy(args.target)
+    config = evaluation_config(args, run_config)
+    if args.episodes < 1:
+        raise UsageError(f"--episodes must be >= 1, got {args.episodes}")
+    if args.steps is not None and args.steps < 1:
+        raise UsageError(f"--steps must be >= 1, got {args.steps}")
+    n = args.episodes
+    # episode 0 starts where training started; the others up to ±start_jitter_m away
+    shifts = np.zeros(n)
+    shifts[1:] = np.random.default_rng(args.seed).uniform(-args.jitter, args.jitter, n - 1)
+    runner = EpisodeRunner(config, batch_size=n)
+    results = {}
+    for name in ("policy", "open-loop", "reflex"):
+        feedback, trained_with = make_feedback(
+            str(policy) if name == "policy" else name, config.robot.n_segments - 1, n
+        )
+        controller = runner.controller(feedback, trained_with)
+        results[name] = runner.run(controller, steps=args.steps, start_shift_m=shifts)[0]
+    if args.json:
+        print(
+            json.dumps(
+                {
+                    "scenario": config.scenario.name,
+                    "policy": str(policy),
+                    "controllers": {k: [r.as_dict() for r in v] for k, v in results.items()},
+                }
+            )
+        )
+    else:
+        print_evaluation(config.scenario.name, results)
+    return 0
+
+
+def median_or_none(values: list[float]) -> float | None:
+    """The median, or None for no values."""
+    return statistics.median(values) if values else None
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``train`` and ``evaluate``."""
+    train = sub.add_parser(
+        "train",
+        help="train the paper's policy by episodic policy gradient",
+        description="With no arguments: the paper's experiment on the default scenario "
+        "(Table II, sigma 0.1, alpha 0.1, b 0, eta 0.8, 1000 episodes).",
+    )
+    cli._config_arguments(train)
+    train.add_argument("--seed", type=int, help="seed (default: training.seed, 0)")
+    train.add_argument(
+        "--seeds", metavar="LIST", help="train several seeds in lockstep, e.g. 0-9 or 0,3,5"
+    )
+    train.add_argument("--episodes", type=int, help="episodes (default: training.episodes)")
+    train.add_argument(
+        "--out",
+        metavar="DIR",
+        help="run folder (one seed) or parent of the run folders "
+        "(default: runs/<scenario>__<seed>__<time>)",
+    )
+    train.add_argument("--resume", nargs="+", metavar="RUN", help="continue run folder(s)")
+    train.add_argument("--threads", type=int, help="simulation threads (default: one per core)")
+    train.add_argument("--quiet", action="store_true", help="no progress display")
+    train.set_defaults(func=cmd_train)
+
+    evaluate = sub.add_parser(
+        "evaluate", help="the deterministic policy beside open-loop and reflex"
+    )
+    evaluate.add_argument("target", metavar="RUN|POLICY", help="a run folder or a policy file")
+    cli._config_arguments(evaluate, "evaluate on another scenario (default: the run's own)")
+    evaluate.add_argument(
+        "--episodes",
+        type=int,
+        default=1,
+        help="episodes per controller, with shifted starts (default 1)",
+    )
+    evaluate.add_argument(
+        "--jitter",
+        type=float,
+        default=0.1,
+        metavar="M",
+        help="start shift range for episodes after the first (m, default 0.1)",
+    )
+    evaluate.add_argument("--seed", type=int, default=0, help="seed of the start shifts")
+    evaluate.add_argument("--steps", type=int, help="control steps (default: the scenario's)")
+    evaluate.add_argument("--json", action="store_true", help="print one JSON object")
+    evaluate.set_defaults(func=cmd_evaluate)
+
+
+cli.EXTRA_COMMANDS.append(register)

@@ -39,3 +39,36 @@ def print_results(scenario: str, results: Mapping[str, EpisodeResult]) -> None:
     if console.width < 110:
         console = Console(width=110)
     console.print(table)
+
+
+def print_evaluation(scenario: str, results: Mapping[str, list[EpisodeResult]]) -> None:
+    """Per controller: crossings, median steps to cross, mean reward and terms."""
+    if all(len(r) == 1 for r in results.values()):
+        print_results(scenario, {name: r[0] for name, r in results.items()})
+        return
+    import statistics
+
+    table = Table(title=f"scenario {scenario}, {len(next(iter(results.values())))} episodes each")
+    for column in (
+        "controller",
+        "crossed",
+        "median steps to cross",
+        "mean reward",
+        "mean v/v0",
+        "mean touch ratio",
+    ):
+        table.add_column(column, justify="left" if column == "controller" else "right")
+    for name, rs in results.items():
+        steps = [r.steps_to_cross for r in rs if r.steps_to_cross is not None]
+        table.add_row(
+            name,
+            f"{sum(r.crossed for r in rs)}/{len(rs)}",
+            f"{statistics.median(steps):.0f}" if steps else "-",
+            f"{statistics.fmean(r.reward for r in rs):.3f}",
+            f"{statistics.fmean(r.speed_ratio for r in rs):.3f}",
+            f"{statistics.fmean(r.touch_ratio for r in rs):.3f}",
+        )
+    console = Console()
+    if console.width < 110:
+        console = Console(width=110)
+    console.print(table)

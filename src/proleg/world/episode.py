@@ -151,6 +151,7 @@ class EpisodeRunner:
         flat_speed_m_per_s: float | None = None,
         record: bool = False,
         on_step: StepCallback | None = None,
+        start_shift_m: np.ndarray | None = None,
     ) -> tuple[list[EpisodeResult], Recording | None]:
         """Run one episode in every world from the initial pose.
 
@@ -161,6 +162,8 @@ class EpisodeRunner:
             record: keep every per-step quantity.
             on_step: called with the controller's ``ControlStep`` after each step (the
                 learner accumulates its eligibility here).
+            start_shift_m: shift each world's start along x by this much, (B,) (on the
+                flat lead-in), e.g. for evaluation episodes that differ.
 
         Returns:
             One result per world, and the recording (None unless ``record``).
@@ -176,7 +179,7 @@ class EpisodeRunner:
                 self.config.reward.flat_steps,
             )
         sim = self.simulation
-        sim.reset()
+        sim.reset(start_shift_m)
         controller.reset()
         start_x = sim.com_m()[:, 0]
         state_sum = np.zeros(self.batch_size)

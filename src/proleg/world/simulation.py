@@ -71,9 +71,18 @@ class Simulation:
         self.step_count = 0
         self.reset()
 
-    def reset(self) -> None:
-        """Every world back to the initial pose, derived quantities computed."""
+    def reset(self, start_shift_m: np.ndarray | None = None) -> None:
+        """Every world back to the initial pose, derived quantities computed.
+
+        Args:
+            start_shift_m: optional shift of each world's start along x, (B,); the robot
+                must still start on flat ground.
+        """
         self.batch.reset()
+        if start_shift_m is not None:
+            shift = np.asarray(start_shift_m, dtype=np.float64).reshape(self.batch_size)
+            self._qpos[:, self.index.root_qpos_adr] += shift
+            self.batch.forward()
         self.step_count = 0
         self._check()
 
@@ -112,16 +121,16 @@ class Simulation:
                 f"MuJoCo raised in world {world} (seed {self.seeds[world]}) at control step "
                 f"{self.step_count}: {error}"
             ) from None
-        self.step_count += 1
         self._check()
+        self.step_count += 1
 
     def _check(self) -> None:
-        counts = self.batch.warning[:, :, 0]
+        counts = self.batch.warning[:, :, 1]  # mjWarningStat: (lastinfo, number)
         if counts.any():
             world, warning = (int(v) for v in np.argwhere(counts)[0])
             raise SimulationDiverged(
                 f"MuJoCo warning {WARNING_NAMES[warning]} in world {world} "
-                f"(seed {self.seeds[world]}) at control step {self.step_count}: the "
+                f"(seed {self.seeds[world]}) at control step {self.step_count} (0-based): the "
                 "simulation is unstable or diverged"
             )
 

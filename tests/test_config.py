@@ -1,0 +1,89 @@
+"""The configuration schema: defaults, layers, and refusals that name the key and file."""
+
+import tomllib
+
+import pytest
+
+from proleg.config import (
+    Config,
+    ConfigError,
+    dumps,
+    load_config,
+    read_config,
+    scenario_names,
+)
+from proleg.shell.cli import main
+
+
+def test_defaults_are_the_papers():
+    config = load_config()
+    assert config.scenario.name == "climb"
+    assert (config.controller.amplitude_deg, config.controller.period_steps) == (20.0, 20)
+    assert config.controller.phase_difference_deg == 120.0 and config.controller.tau_steps == 5.0
+    assert config.policy.exploration_std == 0.1 and config.learner.learning_rate == 0.1
+    assert config.learner.baseline == "zero" and config.reward.eta == 0.8
+    assert config.training.episodes == 1000
+    assert config.robot.n_segments == 7 and config.robot.friction == 0.6
+    assert set(scenario_names()) >= {"climb", "paper", "flat"}
+    assert load_config("paper").terrain.height_m == 0.5
+
+
+def test_layers_override_in_order(tmp_path):
+    user = tmp_path / "mine.toml"
+    user.write_text('[scenario]\nname = "flat"\n[training]\nepisodes = 7\nseed = 3\n')
+    config = load_config(None, user, ["training.seed=4", "learner.baseline=moving_average"])
+    assert config.terrain.kind == "flat"  # the scenario the file names
+    assert config.training.episodes == 7 and config.training.seed == 4
+    assert config.learner.baseline == "moving_average"
+
+
+def test_dump_reads_back_identical(tmp_path):
+    config = load_config("climb", overrides=["terrain.height_m=0.2"])
+    path = tmp_path / "config.toml"
+    path.write_text(dumps(config))
+    assert read_config(path) == config
+    assert isinstance(read_config(path), Config)
+
+
+@pytest.mark.parametrize(
+    ("text", "pattern"),
+    [
+        (
+            "[terrain]\nheigth_m = 0.2\n",
+            r"mine.toml: unknown key 'terrain.heigth_m' \(did you mean 'height_m'\?\)",
+        ),
+        ("[terrain]\nheight_m = 'high'\n", r"mine.toml: terrain.height_m must be a number"),
+        ("[training]\nepisodes = 1.5\n", r"mine.toml: training.episodes must be an integer"),
+        ("[training]\nepisodes = 0\n", r"mine.toml: training.episodes must be >= 1"),
+        ("[learner]\nbaseline = 'mean'\n", r"mine.toml: learner.baseline must be one of"),
+        ("[robot]\nn_segments = 1\n", r"mine.toml: robot.n_segments"),
+        ("[nonsense]\nx = 1\n", r"mine.toml: unknown key 'nonsense'"),
+        ("[terrain\n", r"mine.toml: not valid TOML"),
+    ],
+)
+def test_bad_values_are_refused_naming_key_and_file(tmp_path, text, pattern):
+    user = tmp_path / "mine.toml"
+    user.write_text(text)
+    with pytest.raises(ConfigError, match=pattern):
+        load_config(None, user)
+
+
+def test_bad_override_and_scenario():
+    with pytest.raises(ConfigError, match=r"--set controller.tau_steps=-1: controller.tau_steps"):
+        load_config(overrides=["controller.tau_steps=-1"])
+    with pytest.raises(ConfigError, match="expected section.key=value"):
+        load_config(overrides=["tau_steps"])
+    with pytest.raises(ConfigError, match="unknown scenario 'moon'"):
+        load_config("moon")
+
+
+def test_cli_refuses_in_one_line_with_status_2(capsys):
+    assert main(["run", "--set", "physics.timestep_s=0"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "physics.timestep_s" in err[0] and "Traceback" not in err[0]
+
+
+def test_config_show_prints_the_defaults(capsys):
+    assert main(["config", "--show"]) == 0
+    shown = tomllib.loads(capsys.readouterr().out)
+    assert shown["controller"]["tau_steps"] == 5.0 and shown["training"]["episodes"] == 1000
