@@ -1,0 +1,83 @@
+"""Controller and runner overhead: an episode's wall time over bare mj_step's.
+
+Run:  python benchmarks/bench_runner.py [--steps 3200] [--repeats 5]
+
+Side by side in one process, alternating, medians of the repeats:
+- bare: ``mujoco.mj_step(model, data, substeps)`` per control step, constant controls;
+- episode: ``EpisodeRunner.run`` with the open-loop controller (B = 1), which reads the
+  pads, runs the whole controller stack (eqs. 1-4), steps ``mujoco.batch.Batch`` and
+  checks MuJoCo's warnings every control step.
+Both on the same compiled model of the default scenario ``climb``.
+Also: lockstep batches, episodes per second for B = 1, 2, 8 with 1 and 2 threads.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import time
+
+import mujoco
+import numpy as np
+
+from proleg.config import load_config
+from proleg.world.episode import EpisodeRunner, flat_speed, make_feedback
+
+
+def bare_seconds(model: mujoco.MjModel, steps: int, substeps: int) -> float:
+    data = mujoco.MjData(model)
+    start = time.perf_counter()
+    for _ in range(steps):
+        mujoco.mj_step(model, data, substeps)
+    return time.perf_counter() - start
+
+
+def episode_seconds(runner: EpisodeRunner, steps: int, v0: float) -> float:
+    feedback, _ = make_feedback("open-loop", 6, runner.batch_size)
+    controller = runner.controller(feedback)
+    start = time.perf_counter()
+    runner.run(controller, steps=steps, flat_speed_m_per_s=v0)
+    return time.perf_counter() - start
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=3200)
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--no-batches", action="store_true", help="skip the batch throughput")
+    args = parser.parse_args()
+    config = load_config("climb")
+    v0 = flat_speed(config.robot, config.physics, config.controller, config.reward.flat_steps)
+    runner = EpisodeRunner(config, 1, 1)
+    model, substeps = runner.simulation.model, config.physics.substeps
+    bare, episode = [], []
+    for _ in range(args.repeats):
+        bare.append(bare_seconds(model, args.steps, substeps))
+        episode.append(episode_seconds(runner, args.steps, v0))
+    b, e = statistics.median(bare), statistics.median(episode)
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+          f"mujoco {mujoco.__version__}, numpy {np.__version__}")
+    print(f"command: python benchmarks/bench_runner.py --steps {args.steps} "
+          f"--repeats {args.repeats}")
+    print(f"{args.steps}-step episode, median of {args.repeats}:")
+    print(f"  bare mj_step  {b:.3f} s  ({args.steps * substeps / b / 1000:.1f} k physics steps/s)")
+    print(f"  episode       {e:.3f} s")
+    print(f"  ratio episode/bare = {e / b:.3f}")
+    if args.no_batches:
+        return
+    print("lockstep batches (episodes/s, median of 3, 800-step episodes):")
+    steps = 800
+    for nsim in (1, 2, 8):
+        rates = {}
+        for threads in (1, 2):
+            batch_runner = EpisodeRunner(config, nsim, threads)
+            times = [episode_seconds(batch_runner, steps, v0) for _ in range(3)]
+            rates[threads] = nsim / statistics.median(times) * steps / args.steps
+        print(f"  B={nsim}: 1 thread {rates[1]:.3f}, 2 threads {rates[2]:.3f} "
+              f"({args.steps}-step-episode equivalents/s), speed-up {rates[2] / rates[1]:.2f}x")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,342 @@
+"""The Gymnasium environment ``proleg/CaterpillarClimb-v0``: the sensory-feedback loop as an MDP.
+
+The agent replaces the high level of the paper's Fig. 1: each environment step it gives the
+sensory input λ of every joint; the environment runs the rest of the controller and the
+world exactly as ``proleg.world.episode.EpisodeRunner`` does (same ``Simulation``, same
+``SensorFilter``, ``BehaviourAdapter`` and ``SinusoidalGenerator`` built from
+``config.controller`` as ``proleg.control.Controller`` builds them):
+
+    λ_t → eq. 4 (Ω_t) → eq. 1 (φ_t) → one control step of physics → pads → eqs. 2-3 (S_t+1)
+
+**One step = one control step** (``physics.control_step_s``, 0.05 s by default).
+
+**Observation** (``Box``, float64, bounds below), in this order (``OBSERVATION_LAYOUT``;
+``env.observation_slices`` gives each part's slice):
+
+- ``module_state``: S of eq. 3, I values in {0, 1} (I = number of segments = pads);
+- ``contact``: s of eq. 2, I values in {0, 1} (the raw touch of this control step);
+- ``offset``: Ω / A of eq. 4, J values in [-1, 1] (J = I - 1 joints; the adapter's state,
+  which the action only steers, so without it the observation would not be Markov);
+- ``phase``: (sin, cos) of 2π t / T, where t is the control step at which the next action
+  is applied and T the gait period (the clock of eq. 1).
+
+After ``reset`` the observation holds S_0, the module states computed from the pad forces of
+the initial pose; after step t it holds S_(t+1), from the forces at the end of that step.
+
+**Action**: λ in [-1, 1]^J (``Box``, float64, the dtype of the controller; float32 actions
+are accepted and cast). Zeros are the open-loop gait. Values outside are clipped by the
+adapter, as the paper requires.
+
+**Reward**: the per-step share of eq. 10, so that the sum over an episode of n =
+``episode.steps`` steps is exactly the ``EpisodeRunner`` reward (up to rounding):
+
+    r_t = η Δx_t / (n dt v0) + (1 - η) mean_i S_(i,t) / n,
+
+where Δx_t is the forward displacement of the centre of mass during step t, dt the control
+step, v0 the open-loop speed on flat ground (``episode.flat_speed``) and S_t the module
+states the observation before step t showed (S_0 for the first step, as the runner averages
+S_0..S_(n-1)). ``info`` carries both terms (``reward_speed``, ``reward_touch``) and
+``distance_m`` (centre of mass, since reset), ``tail_x_m``, ``crossed`` (the tail passed the
+success line, as in the runner) and ``steps_to_cross`` (-1 until it does).
+
+**Episode end**: ``terminated`` is always False (fixed-length episodes as in the paper;
+crossing is reported in ``info``). Truncation is the registration's ``max_episode_steps`` =
+``episode.steps`` of the default scenario (4000). For another scenario or an
+``episode.steps`` override, use ``make_env`` (it passes the configuration's ``episode.steps``
+as ``max_episode_steps``), or pass ``max_episode_steps=n`` to ``gymnasium.make`` yourself: the
+reward is normalised by the configuration's n, so only an n-step episode sums to eq. 10.
+Stepping past n is allowed and keeps adding the same per-step terms.
+
+**Seeding**: the world and the controller are deterministic; ``reset(seed=...)`` only seeds
+``self.np_random`` (used by nothing here), so every reset gives the same trajectory for the
+same actions.
+
+**Registration**: gymnasium 1.x no longer loads the ``gymnasium.envs`` entry points that
+gym 0.26 did (its plugin system, ``load_env_plugins``, was removed in 1.0), so
+``pyproject.toml``'s entry point alone registers nothing. Importing this module registers the
+environment (``register_envs``, idempotent), so either of these works::
+
+    import proleg.world.gym_env  # noqa: F401
+    env = gymnasium.make("proleg/CaterpillarClimb-v0")
+
+    env = gymnasium.make("proleg.world.gym_env:proleg/CaterpillarClimb-v0")
+
+A ``SimulationDiverged`` error of the simulation propagates out of ``step``.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from proleg import GYM_ENV_ID, register_gym_env
+from proleg.config import Config, load_config
+from proleg.control import BehaviourAdapter, SensorFilter, SinusoidalGenerator
+from proleg.world.episode import flat_speed
+from proleg.world.simulation import Simulation
+from proleg.world.terrain import obstacle_end_x_m
+
+ENV_ID = GYM_ENV_ID
+DEFAULT_SCENARIO = "climb"
+CAMERA = "track"
+
+#: The parts of the observation vector, in order: (name, what it is).
+OBSERVATION_LAYOUT = (
+    ("module_state", "S of eq. 3, I values in {0, 1}"),
+    ("contact", "s of eq. 2, I values in {0, 1}"),
+    ("offset", "Ω / A of eq. 4, J values in [-1, 1]"),
+    ("phase", "(sin, cos) of 2π t / T, t the next action's control step"),
+)
+
+
+class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
+    """The caterpillar on a scenario's terrain, the agent giving λ (see the module docstring).
+
+    Args:
+        scenario: a shipped scenario name (``climb``, ``flat``, ``paper``) or a TOML path.
+        overrides: ``section.key=value`` strings, as ``--set`` on the command line (e.g.
+            ``["episode.steps=100"]``).
+        render_mode: None or ``"rgb_array"``.
+        width: width of rendered frames in pixels (at most the model's offscreen buffer).
+        height: height of rendered frames in pixels.
+
+    Attributes:
+        config: the resolved configuration.
+        simulation: the world (a batch of one).
+        episode_steps: n of eq. 10, ``config.episode.steps``.
+        flat_speed_m_per_s: v0 of eq. 10.
+        success_x_m: the tail must pass this x for ``crossed``.
+        observation_slices: each part of ``OBSERVATION_LAYOUT`` → its slice.
+    """
+
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 20}
+
+    def __init__(
+        self,
+        scenario: str = DEFAULT_SCENARIO,
+        overrides: Sequence[str] = (),
+        render_mode: str | None = None,
+        width: int = 640,
+        height: int = 480,
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be None or one of {self.metadata['render_modes']}, "
+                f"got {render_mode!r}"
+            )
+        self.config: Config = load_config(scenario, None, list(overrides))
+        config = self.config
+        self.render_mode = render_mode
+        self.width = int(width)
+        self.height = int(height)
+
+        self.simulation = Simulation(
+            config.robot,
+            config.terrain,
+            config.physics,
+            config.episode.head_x_m,
+            batch_size=1,
+            nthread=1,
+        )
+        n_modules = config.robot.n_segments
+        n_joints = n_modules - 1
+        control = config.controller
+        # As proleg.control.Controller.__init__ builds them.
+        self._generator = SinusoidalGenerator.uniform(
+            n_joints, control.amplitude_deg, control.period_steps, control.phase_difference_deg
+        )
+        self._sensor_filter = SensorFilter(
+            n_modules, control.touch_threshold_n, control.period_steps, control.filter_k, 1
+        )
+        self._adapter = BehaviourAdapter(self._generator.amplitude_rad, control.tau_steps, 1)
+        amplitude = self._generator.amplitude_rad
+        self._inverse_amplitude = np.divide(
+            1.0, amplitude, out=np.zeros_like(amplitude), where=amplitude > 0
+        )
+        self._period_steps = float(control.period_steps)
+
+        self.episode_steps = config.episode.steps
+        self.flat_speed_m_per_s = flat_speed(
+            config.robot, config.physics, control, config.reward.flat_steps
+        )
+        success = config.episode.success_x_m
+        self.success_x_m = obstacle_end_x_m(config.terrain) if success < 0 else success
+        eta = config.reward.eta
+        self._speed_scale = eta / (
+            self.episode_steps * self.simulation.control_step_s * self.flat_speed_m_per_s
+        )
+        self._touch_scale = (1.0 - eta) / self.episode_steps
+
+        sizes = {"module_state": n_modules, "contact": n_modules, "offset": n_joints, "phase": 2}
+        self.observation_slices: dict[str, slice] = {}
+        start = 0
+        for name, _ in OBSERVATION_LAYOUT:
+            self.observation_slices[name] = slice(start, start + sizes[name])
+            start += sizes[name]
+        low = np.full(start, -1.0)
+        low[: 2 * n_modules] = 0.0
+        self.observation_space = spaces.Box(low, np.ones(start), dtype=np.float64)
+        self.action_space = spaces.Box(-1.0, 1.0, (n_joints,), dtype=np.float64)
+        self.metadata = {**self.metadata, "render_fps": 1.0 / self.simulation.control_step_s}
+
+        self._renderer: mujoco.Renderer | None = None
+        self._t = 0
+        self._contact = np.zeros(n_modules)
+        self._module_state = np.ones(n_modules)
+        self._start_x_m = 0.0
+        self._com_x_m = 0.0
+        self._tail_x_m = 0.0
+        self._steps_to_cross = -1
+        self._reset_world()
+
+    # -- the MDP -----------------------------------------------------------------------------
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Back to the initial pose and the controller's initial state; observe S_0.
+
+        Args:
+            seed: seeds ``self.np_random`` only; the world is deterministic.
+            options: not used.
+
+        Returns:
+            The observation (S_0 first) and the info of the module docstring (zeros).
+        """
+        super().reset(seed=seed)
+        self._reset_world()
+        return self._observation(), self._info(0.0, 0.0)
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """One control step under the sensory input λ = ``action``.
+
+        Args:
+            action: λ, shape (J,), in [-1, 1] (clipped).
+
+        Returns:
+            (observation, reward, terminated, truncated, info); terminated and truncated are
+            always False here (truncation is the ``TimeLimit`` wrapper's).
+        """
+        sim = self.simulation
+        lam = np.asarray(action, dtype=np.float64).reshape(1, -1)
+        offset = self._adapter.step(lam)
+        target = self._generator.joint_angles_rad(self._t, offset)
+        sim.step(target)
+        self._t += 1
+
+        reward_touch = self._touch_scale * float(self._module_state.mean())
+        com_x = float(sim.com_m()[0, 0])
+        reward_speed = self._speed_scale * (com_x - self._com_x_m)
+        self._com_x_m = com_x
+        self._tail_x_m = float(sim.tail_x_m()[0])
+        if self._steps_to_cross < 0 and self._tail_x_m > self.success_x_m:
+            self._steps_to_cross = self._t
+        self._read_pads()
+        reward = reward_speed + reward_touch
+        return self._observation(), reward, False, False, self._info(reward_speed, reward_touch)
+
+    # -- rendering ---------------------------------------------------------------------------
+    def render(self) -> np.ndarray | None:
+        """A frame of the ``track`` camera, (height, width, 3) uint8; None without render_mode."""
+        if self.render_mode is None:
+            gymnasium.logger.warn("render() called without a render_mode; nothing to render")
+            return None
+        if self._renderer is None:
+            _use_offscreen_gl()
+            self._renderer = mujoco.Renderer(self.simulation.model, self.height, self.width)
+        self._renderer.update_scene(self.simulation.get_data(0), camera=CAMERA)
+        return self._renderer.render()
+
+    def close(self) -> None:
+        """Free the renderer (safe to call twice)."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # -- internals ---------------------------------------------------------------------------
+    def _reset_world(self) -> None:
+        self.simulation.reset()
+        self._sensor_filter.reset()
+        self._adapter.reset()
+        self._t = 0
+        self._steps_to_cross = -1
+        self._start_x_m = self._com_x_m = float(self.simulation.com_m()[0, 0])
+        self._tail_x_m = float(self.simulation.tail_x_m()[0])
+        self._read_pads()
+
+    def _read_pads(self) -> None:
+        """Eqs. 2-3 on the current pad forces: s and S of control step ``self._t``."""
+        contact, state = self._sensor_filter.step(self.simulation.pad_forces_n())
+        self._contact = contact[0]
+        self._module_state = state[0]
+
+    def _observation(self) -> np.ndarray:
+        angle = 2.0 * np.pi * self._t / self._period_steps
+        return np.concatenate(
+            [
+                self._module_state,
+                self._contact,
+                self._adapter.offset_rad[0] * self._inverse_amplitude,
+                [np.sin(angle), np.cos(angle)],
+            ]
+        )
+
+    def _info(self, reward_speed: float, reward_touch: float) -> dict[str, Any]:
+        return {
+            "reward_speed": reward_speed,
+            "reward_touch": reward_touch,
+            "distance_m": self._com_x_m - self._start_x_m,
+            "crossed": self._steps_to_cross > 0,
+            "steps_to_cross": self._steps_to_cross,
+            "tail_x_m": self._tail_x_m,
+        }
+
+
+def _use_offscreen_gl() -> None:
+    """Render headless with EGL when no GL backend was chosen and there is no display.
+
+    MuJoCo picks its GL backend from ``MUJOCO_GL`` when it is imported, so setting the
+    variable now only informs later imports; the backend already bound (GLFW, which needs a
+    display) is swapped for EGL, as ``MUJOCO_GL=egl`` at import would have chosen.
+    """
+    if "MUJOCO_GL" in os.environ or os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
+        return
+    os.environ["MUJOCO_GL"] = "egl"
+    try:
+        from mujoco.egl import GLContext as EglContext
+        from mujoco.rendering.classic import gl_context
+    except ImportError:  # no EGL here, or another mujoco layout: keep what mujoco chose
+        return
+    gl_context.GLContext = EglContext
+
+
+def register_envs() -> None:
+    """Register ``proleg/CaterpillarClimb-v0`` with gymnasium (``import proleg`` does it too)."""
+    register_gym_env()
+
+
+def make_env(
+    scenario: str = DEFAULT_SCENARIO, overrides: Sequence[str] = (), **kwargs: Any
+) -> gymnasium.Env:
+    """``gymnasium.make`` of ``proleg/CaterpillarClimb-v0`` truncating at ``episode.steps``.
+
+    Args:
+        scenario: as ``CaterpillarClimbEnv``.
+        overrides: as ``CaterpillarClimbEnv``.
+        **kwargs: more arguments of ``gymnasium.make`` or the environment (render_mode, ...).
+
+    Returns:
+        The wrapped environment, its ``TimeLimit`` at the configuration's n of eq. 10.
+    """
+    register_envs()
+    steps = load_config(scenario, None, list(overrides)).episode.steps
+    kwargs.setdefault("max_episode_steps", steps)
+    return gymnasium.make(ENV_ID, scenario=scenario, overrides=tuple(overrides), **kwargs)
+
+
+register_envs()

@@ -1,0 +1,135 @@
+import subprocess
+import sys
+import warnings
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from proleg import GYM_MAX_EPISODE_STEPS
+from proleg.config import load_config
+from proleg.control import TouchReflex
+from proleg.world.episode import EpisodeRunner, make_feedback
+from proleg.world.gym_env import ENV_ID, CaterpillarClimbEnv, make_env, register_envs
+
+SHORT = ["episode.steps=100"]
+
+
+@pytest.fixture(scope="module")
+def env() -> CaterpillarClimbEnv:
+    env = CaterpillarClimbEnv(overrides=SHORT, render_mode="rgb_array", width=64, height=48)
+    yield env
+    env.close()
+
+
+def _runner_result(controller: str):
+    config = load_config("climb", None, SHORT)
+    runner = EpisodeRunner(config)
+    feedback, _ = make_feedback(controller, config.robot.n_segments - 1, 1)
+    results, _ = runner.run(runner.controller(feedback))
+    return results[0]
+
+
+def test_check_env_passes_without_warnings():
+    env = make_env(overrides=SHORT, render_mode="rgb_array", width=64, height=48)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env.unwrapped)
+    env.close()
+    assert [str(w.message) for w in caught] == []
+
+
+def test_gymnasium_make_by_id():
+    register_envs()  # importing the module registered it already; this must be a no-op
+    register_envs()
+    env = gymnasium.make(ENV_ID)
+    assert env.spec.max_episode_steps == 4000
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == env.observation_space.shape
+    env.close()
+    other = gymnasium.make(f"proleg.world.gym_env:{ENV_ID}", overrides=SHORT)
+    assert other.unwrapped.episode_steps == 100
+    other.close()
+
+
+def test_import_proleg_registers_the_id_with_the_default_time_limit():
+    code = (
+        "import gymnasium, proleg; spec = gymnasium.spec('proleg/CaterpillarClimb-v0'); "
+        "print(spec.max_episode_steps)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert int(out.stdout) == load_config("climb").episode.steps == GYM_MAX_EPISODE_STEPS
+    env = gymnasium.make(f"proleg:{ENV_ID}", overrides=SHORT)  # gymnasium imports proleg
+    assert env.unwrapped.episode_steps == 100
+    env.close()
+
+
+def test_make_env_truncates_at_the_configured_episode_length():
+    env = make_env(overrides=["episode.steps=30"])
+    env.reset()
+    truncated = [env.step(np.zeros(env.action_space.shape))[3] for _ in range(30)]
+    assert truncated == [False] * 29 + [True]
+    env.close()
+
+
+def test_reward_sum_is_eq10_of_the_episode_runner(env):
+    expected = _runner_result("open-loop")
+    env.reset(seed=0)
+    total = 0.0
+    for _ in range(env.episode_steps):
+        _, reward, terminated, truncated, info = env.step(np.zeros(env.action_space.shape))
+        assert reward == pytest.approx(info["reward_speed"] + info["reward_touch"], abs=1e-15)
+        assert not terminated and not truncated
+        total += reward
+    assert total == pytest.approx(expected.reward, abs=1e-12)
+    assert info["distance_m"] == pytest.approx(expected.distance_m, abs=1e-12)
+    assert info["crossed"] == expected.crossed
+
+
+def test_observed_contacts_drive_the_reflex_as_in_the_runner(env):
+    expected = _runner_result("reflex")
+    reflex = TouchReflex(env.action_space.shape[0])
+    parts = env.observation_slices
+    obs, _ = env.reset()
+    total = 0.0
+    for _ in range(env.episode_steps):
+        contact, state = obs[None, parts["contact"]], obs[None, parts["module_state"]]
+        _, _, lam = reflex.sensory_input(contact, state)
+        obs, reward, *_ = env.step(lam[0])
+        total += reward
+    assert total == pytest.approx(expected.reward, abs=1e-12)
+
+
+def test_seeded_reset_gives_identical_trajectories(env):
+    actions = np.random.default_rng(7).uniform(-1, 1, (40, env.action_space.shape[0]))
+    runs = []
+    for _ in range(2):
+        obs, _ = env.reset(seed=3)
+        trajectory = [obs]
+        for action in actions:
+            obs, reward, *_ = env.step(action)
+            trajectory.append(np.append(obs, reward))
+        runs.append(np.concatenate(trajectory))
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_observations_are_finite_and_in_the_space(env):
+    env.action_space.seed(1)
+    obs, _ = env.reset()
+    parts = env.observation_slices
+    np.testing.assert_array_equal(obs[parts["module_state"]], 1.0)  # S_0: "periodic touch"
+    np.testing.assert_allclose(obs[parts["phase"]], [0.0, 1.0])
+    for _ in range(60):
+        assert np.all(np.isfinite(obs)) and env.observation_space.contains(obs)
+        obs, *_ = env.step(env.action_space.sample())
+    assert np.all(np.isin(obs[: 2 * len(obs[parts["contact"]])], [0.0, 1.0]))
+
+
+def test_rgb_array_frame(env):
+    env.reset()
+    for _ in range(5):
+        env.step(np.zeros(env.action_space.shape))
+    frame = env.render()
+    assert frame.shape == (48, 64, 3) and frame.dtype == np.uint8
+    assert frame.std() > 0
