@@ -8,7 +8,7 @@ import statistics
 import sys
 from pathlib import Path
 
-from proleg.shell import cli
+from proleg.shell import cli, figure_commands  # noqa: F401  (registers plot, render, view)
 from proleg.shell.cli import UsageError
 
 

@@ -66,7 +66,6 @@ A ``SimulationDiverged`` error of the simulation propagates out of ``step``.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Sequence
 from typing import Any
 
@@ -79,6 +78,7 @@ from proleg import GYM_ENV_ID, register_gym_env
 from proleg.config import Config, load_config
 from proleg.control import BehaviourAdapter, SensorFilter, SinusoidalGenerator
 from proleg.world.episode import flat_speed
+from proleg.world.rendering import make_renderer
 from proleg.world.simulation import Simulation
 from proleg.world.terrain import obstacle_end_x_m
 
@@ -247,8 +247,7 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             gymnasium.logger.warn("render() called without a render_mode; nothing to render")
             return None
         if self._renderer is None:
-            _use_offscreen_gl()
-            self._renderer = mujoco.Renderer(self.simulation.model, self.height, self.width)
+            self._renderer = make_renderer(self.simulation.model, self.width, self.height)
         self._renderer.update_scene(self.simulation.get_data(0), camera=CAMERA)
         return self._renderer.render()
 
@@ -295,24 +294,6 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             "steps_to_cross": self._steps_to_cross,
             "tail_x_m": self._tail_x_m,
         }
-
-
-def _use_offscreen_gl() -> None:
-    """Render headless with EGL when no GL backend was chosen and there is no display.
-
-    MuJoCo picks its GL backend from ``MUJOCO_GL`` when it is imported, so setting the
-    variable now only informs later imports; the backend already bound (GLFW, which needs a
-    display) is swapped for EGL, as ``MUJOCO_GL=egl`` at import would have chosen.
-    """
-    if "MUJOCO_GL" in os.environ or os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
-        return
-    os.environ["MUJOCO_GL"] = "egl"
-    try:
-        from mujoco.egl import GLContext as EglContext
-        from mujoco.rendering.classic import gl_context
-    except ImportError:  # no EGL here, or another mujoco layout: keep what mujoco chose
-        return
-    gl_context.GLContext = EglContext
 
 
 def register_envs() -> None:

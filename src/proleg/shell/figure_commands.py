@@ -1,0 +1,342 @@
+"""``proleg plot``, ``proleg render`` and ``proleg view``: the paper's figures, videos, viewer.
+
+Registered into ``proleg.shell.cli`` on import. A controller SOURCE is a run folder (its
+``policy.json`` on its ``config.toml``), a policy file, ``open-loop`` or ``reflex``; policies
+run deterministically, as in the paper's evaluation.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from proleg.shell import cli
+from proleg.shell.cli import UsageError
+
+if TYPE_CHECKING:
+    from proleg.config import Config
+    from proleg.world.reward import EpisodeResult
+
+SOURCE_METAVAR = "RUN|POLICY|open-loop|reflex"
+
+_NO_POLICY = (
+    "{path}: no policy.json (is the run finished? continue it with proleg train --resume {path})"
+)
+
+
+# -- resolving what to run ----------------------------------------------------------------------
+def _is_run_folder(path: Path) -> bool:
+    return path.is_dir() and (path / "metrics.csv").is_file() and (path / "config.toml").is_file()
+
+
+def _check_run_folder(path: Path) -> Path:
+    if not path.is_dir():
+        raise UsageError(f"{path}: no such run folder")
+    if not _is_run_folder(path):
+        raise UsageError(f"{path}: not a proleg run folder (it needs metrics.csv and config.toml)")
+    return path
+
+
+def run_config(args: argparse.Namespace, run_dir: Path) -> Config:
+    """A run folder's own configuration with any --set on top, unless --scenario or --config."""
+    from proleg.config import load_config, read_config
+
+    if args.scenario or args.config:
+        return cli._load(args)
+    if not args.overrides:
+        return read_config(run_dir / "config.toml")
+    return load_config(None, run_dir / "config.toml", args.overrides)
+
+
+@dataclass(frozen=True)
+class Source:
+    """A controller to run and the configuration to run it on.
+
+    Attributes:
+        controller: "open-loop", "reflex" or a policy file's path (for ``make_feedback``).
+        config: the resolved configuration.
+        name: how to name it in messages and titles.
+    """
+
+    controller: str
+    config: Config
+    name: str
+
+
+def resolve_source(text: str, args: argparse.Namespace) -> Source:
+    """The controller and configuration named by a SOURCE argument.
+
+    A run folder runs on its own ``config.toml`` (``--set`` applies on top) unless
+    ``--scenario`` or ``--config`` is given; everything else runs on those options (default:
+    the ``climb`` scenario).
+
+    Raises:
+        UsageError: the SOURCE is none of the four kinds, or a run folder lacks its policy.
+    """
+    if text in ("open-loop", "reflex"):
+        return Source(text, cli._load(args), text)
+    path = Path(text)
+    if path.is_dir():
+        _check_run_folder(path)
+        policy = path / "policy.json"
+        if not policy.is_file():
+            raise UsageError(_NO_POLICY.format(path=path))
+        return Source(str(policy), run_config(args, path), path.name)
+    if path.is_file():
+        return Source(str(path), cli._load(args), path.stem)
+    raise UsageError(f"{text}: not a run folder, a policy file, 'open-loop' or 'reflex'")
+
+
+def _positive(name: str, value: float | None) -> None:
+    if value is not None and value <= 0:
+        raise UsageError(f"{name} must be > 0, got {value}")
+
+
+# -- proleg plot --------------------------------------------------------------------------------
+def cmd_plot(args: argparse.Namespace) -> int:
+    """Fig. 6 for all runs; Figs. 8 and 3 and the path from the first run's final policy."""
+    from proleg.shell import plots
+    from proleg.world.episode import EpisodeRunner, make_feedback
+
+    _positive("--steps", args.steps)
+    runs = [_check_run_folder(Path(run)) for run in args.runs]
+    first = runs[0]
+    policy = first / "policy.json"
+    if not policy.is_file():
+        raise UsageError(_NO_POLICY.format(path=first))
+    out_dir = Path(args.output) if args.output else first / "figures"
+    written = [plots.plot_learning_curves(runs, out_dir / "learning_curve.png")]
+    config = run_config(args, first)
+    n_joints = config.robot.n_segments - 1
+    module = args.module
+    if not 1 <= module <= n_joints:
+        raise UsageError(f"--module must be a joint number 1..{n_joints}, got {module}")
+    runner = EpisodeRunner(config, 1)
+    feedback, trained_with = make_feedback(str(policy), n_joints, 1)
+    control = runner.controller(feedback, trained_with)
+    results, evaluation = runner.run(control, steps=args.steps, record=True)
+    print(f"policy: {_summary(results[0])}", file=sys.stderr)
+    open_loop = runner.controller(make_feedback("open-loop", n_joints, 1)[0], trained_with)
+    results, reference = runner.run(open_loop, steps=args.steps, record=True)
+    print(f"open-loop: {_summary(results[0])}", file=sys.stderr)
+    threshold_n = control.config.touch_threshold_n
+    written.append(
+        plots.plot_module_signals(evaluation, out_dir / f"module{module}.png", module=module)
+    )
+    written.append(
+        plots.plot_sensor_filter(
+            evaluation, out_dir / "sensor_filter.png", module=module, threshold_n=threshold_n
+        )
+    )
+    written.append(
+        plots.plot_path(
+            evaluation,
+            config.terrain,
+            out_dir / "path.png",
+            compare=reference,
+            label=f"policy of {first.name}",
+            success_x_m=runner.success_x_m,
+        )
+    )
+    for path in written:
+        print(path)
+    return 0
+
+
+def _summary(result: EpisodeResult) -> str:
+    crossed = f"crossed at step {result.steps_to_cross}" if result.crossed else "did not cross"
+    return f"{crossed}, reward {result.reward:.3f}, distance {result.distance_m:.3f} m"
+
+
+# -- proleg render ------------------------------------------------------------------------------
+def cmd_render(args: argparse.Namespace) -> int:
+    """An MP4 of one episode, or with --frames a strip of stills (PNG) instead."""
+    from proleg.shell import video
+
+    _positive("--steps", args.steps)
+    _positive("--fps", args.fps)
+    _positive("--speedup", args.speedup)
+    _positive("--width", args.width)
+    _positive("--height", args.height)
+    _positive("--frames", args.frames)
+    source = resolve_source(args.source, args)
+    if args.frames is not None:
+        out = Path(args.output or "strip.png")
+        if out.suffix.lower() != ".png":
+            raise UsageError(f"-o {out}: with --frames the output is a strip of stills, a .png")
+        rendered = video.render_strip(
+            source.config,
+            source.controller,
+            out,
+            n_frames=args.frames,
+            steps=args.steps,
+            width=args.width,
+            height=args.height,
+        )
+    else:
+        out = Path(args.output or "climb.mp4")
+        if out.suffix.lower() != ".mp4":
+            raise UsageError(f"-o {out}: the video is written as H.264 MP4, give a .mp4 file")
+        if args.width % 2 or args.height % 2:
+            raise UsageError(
+                f"H.264 needs an even width and height, got {args.width}x{args.height}"
+            )
+        rendered = video.render_video(
+            source.config,
+            source.controller,
+            out,
+            steps=args.steps,
+            fps=args.fps,
+            width=args.width,
+            height=args.height,
+            speedup=args.speedup,
+        )
+    speed = "" if args.frames is not None else f" ({rendered.frames_per_s:.1f} frames/s)"
+    print(
+        f"{source.name} on {source.config.scenario.name}: {_summary(rendered.result)}; "
+        f"{rendered.n_frames} frames in {rendered.render_s:.1f} s{speed}",
+        file=sys.stderr,
+    )
+    print(rendered.path)
+    return 0
+
+
+def _render_failed(error: Exception) -> int:
+    print(f"proleg render: error: {error}", file=sys.stderr)
+    return cli.EXIT_FAILURE
+
+
+def _cmd_render_checked(args: argparse.Namespace) -> int:
+    from proleg.world.rendering import RenderingUnavailable
+
+    try:
+        return cmd_render(args)
+    except RenderingUnavailable as error:
+        return _render_failed(error)
+
+
+# -- proleg view --------------------------------------------------------------------------------
+NO_DESKTOP = (
+    "the interactive viewer needs a desktop (neither DISPLAY nor WAYLAND_DISPLAY is set); "
+    "on a machine without one, write a video instead: proleg render SOURCE -o climb.mp4"
+)
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    """MuJoCo's viewer, the controller stepping the robot in real time."""
+    from proleg.world.rendering import has_display
+
+    if not has_display():
+        raise UsageError(NO_DESKTOP)
+    _positive("--steps", args.steps)
+    source = resolve_source(args.source, args)
+    import mujoco
+    import mujoco.viewer
+
+    from proleg.world.episode import EpisodeRunner, make_feedback
+
+    config = source.config
+    runner = EpisodeRunner(config, 1)
+    sim = runner.simulation
+    feedback, trained_with = make_feedback(source.controller, config.robot.n_segments - 1, 1)
+    control = runner.controller(feedback, trained_with)
+    control.reset()
+    model, data = sim.model, sim.get_data(0)
+    total = config.episode.steps if args.steps is None else args.steps
+    try:
+        handle = mujoco.viewer.launch_passive(model, data)
+    except RuntimeError as error:  # e.g. macOS outside ``mjpython``, or no usable display
+        raise UsageError(f"cannot open the viewer: {error}") from None
+    with handle as viewer:
+        viewer.cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        viewer.cam.fixedcamid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "track")
+        step = 0
+        next_s = time.perf_counter()
+        while viewer.is_running() and step < total:
+            with viewer.lock():
+                target = control.step(sim.index.pad_forces_n(data)[None])
+                data.ctrl[sim.index.actuator_ids] = target[0]
+                mujoco.mj_step(model, data, nstep=sim.substeps)
+            viewer.sync()
+            step += 1
+            next_s += sim.control_step_s
+            time.sleep(max(0.0, next_s - time.perf_counter()))
+        if viewer.is_running():
+            print(f"{source.name}: episode done ({step} steps); close the window to quit")
+        while viewer.is_running():
+            time.sleep(0.05)
+    return 0
+
+
+# -- registration -------------------------------------------------------------------------------
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``plot``, ``render`` and ``view`` to the ``proleg`` sub-commands."""
+    plot = sub.add_parser(
+        "plot",
+        help="write Fig. 6 (learning curves), Fig. 8, Fig. 3 and the path of trained runs",
+        description="Fig. 6 from every RUN's metrics.csv; Fig. 8 (module4.png), Fig. 3 "
+        "(sensor_filter.png) and path.png (policy vs open loop) from one deterministic "
+        "episode of the first RUN's policy.json on its config.toml (or --scenario).",
+    )
+    plot.add_argument("runs", nargs="+", metavar="RUN", help="run folders (seeds of one study)")
+    plot.add_argument("-o", "--output", metavar="DIR", help="folder (default: RUN/figures)")
+    plot.add_argument(
+        "--steps", type=int, metavar="N", help="control steps of the evaluation episode"
+    )
+    plot.add_argument(
+        "--module",
+        type=int,
+        default=4,
+        metavar="J",
+        help="joint/pad tracked in Figs. 8 and 3 (default 4)",
+    )
+    cli._config_arguments(plot, "evaluate on this scenario instead of the run's own")
+    plot.set_defaults(func=cmd_plot)
+
+    render = sub.add_parser(
+        "render",
+        help="render an episode to MP4 (or, with --frames, a strip of stills as PNG)",
+        description="One deterministic episode through the robot's tracking camera, "
+        "offscreen (EGL or OSMesa where there is no display). With --frames N, a PNG strip of "
+        "N stills (Fig. 7) is written instead of the video.",
+    )
+    render.add_argument("source", metavar=SOURCE_METAVAR, help="what controls the robot")
+    render.add_argument("-o", "--output", metavar="FILE", help="climb.mp4 (or strip.png)")
+    render.add_argument(
+        "--frames", type=int, metavar="N", help="write a strip of N stills instead (PNG)"
+    )
+    render.add_argument(
+        "--steps", type=int, metavar="N", help="control steps (default: the scenario's)"
+    )
+    render.add_argument(
+        "--fps", type=float, default=20.0, metavar="F", help="video frame rate (default 20)"
+    )
+    render.add_argument(
+        "--speedup",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help="times real time; a frame every round(speedup / (fps · control step)) steps",
+    )
+    render.add_argument("--width", type=int, default=640, metavar="W", help="pixels (default 640)")
+    render.add_argument("--height", type=int, default=480, metavar="H", help="pixels (default 480)")
+    cli._config_arguments(render)
+    render.set_defaults(func=_cmd_render_checked)
+
+    view = sub.add_parser(
+        "view",
+        help="watch the controller in MuJoCo's interactive viewer (needs a desktop)",
+    )
+    view.add_argument("source", metavar=SOURCE_METAVAR, help="what controls the robot")
+    view.add_argument(
+        "--steps", type=int, metavar="N", help="control steps (default: the scenario's)"
+    )
+    cli._config_arguments(view)
+    view.set_defaults(func=cmd_view)
+
+
+cli.EXTRA_COMMANDS.append(register)

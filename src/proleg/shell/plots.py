@@ -1,0 +1,423 @@
+"""The paper's figures from run folders and recordings (matplotlib, no display needed).
+
+- :func:`plot_learning_curves`: Fig. 6, reward per episode for one run or several seeds;
+- :func:`plot_module_signals`: Fig. 8, sensory input λ and output φ of one joint;
+- :func:`plot_sensor_filter`: Fig. 3, raw force R, contact s and module state S of one pad;
+- :func:`plot_path`: the terrain and the centre-of-mass path of one or two controllers.
+
+Every function draws on its own ``matplotlib.figure.Figure`` with the Agg canvas (pyplot and
+its global state are never used), writes one PNG, creating its folder, and returns the path.
+Joints and pads are numbered from 1, head first, as in the model (``joint_4``, ``pad_4``).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+import os
+import tomllib
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from proleg.learning.run_folder import read_metrics
+from proleg.world.episode import Recording
+from proleg.world.terrain import TerrainConfig, height_m, obstacle_end_x_m, total_length_m
+
+#: Window of the moving average of Fig. 6, in episodes.
+MOVING_AVERAGE_EPISODES = 20
+
+#: Resolution of the written PNGs.
+DPI = 120
+
+#: Two-sided 97.5 % quantiles of Student's t for 1..30 degrees of freedom (95 % intervals).
+_T_975 = (
+    12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228,
+    2.201, 2.179, 2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086,
+    2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042,
+)  # fmt: skip
+
+PathLike = str | os.PathLike[str]
+
+
+# -- helpers ------------------------------------------------------------------------------------
+def _figure(width_in: float, height_in: float) -> Figure:
+    figure = Figure(figsize=(width_in, height_in), layout="constrained")
+    FigureCanvasAgg(figure)
+    return figure
+
+
+def _save(figure: Figure, out_png: PathLike) -> Path:
+    path = Path(out_png)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=DPI)
+    return path
+
+
+def t_quantile_975(dof: int) -> float:
+    """Student's t quantile for a two-sided 95 % interval with ``dof`` degrees of freedom.
+
+    Exact to 3 decimals for 1-30 degrees of freedom (table), a Cornish-Fisher expansion
+    (error < 1e-3) beyond.
+    """
+    if dof < 1:
+        raise ValueError(f"degrees of freedom must be >= 1, got {dof}")
+    if dof <= len(_T_975):
+        return _T_975[dof - 1]
+    z = 1.959964
+    return z + (z**3 + z) / (4 * dof) + (5 * z**5 + 16 * z**3 + 3 * z) / (96 * dof**2)
+
+
+def moving_average(values: np.ndarray, window: int = MOVING_AVERAGE_EPISODES) -> np.ndarray:
+    """Trailing mean over the last ``window`` values (fewer at the start), same shape."""
+    values = np.asarray(values, dtype=float)
+    if window < 1:
+        raise ValueError(f"window must be >= 1, got {window}")
+    sums = np.cumsum(np.concatenate([[0.0], values]))
+    index = np.arange(1, len(values) + 1)
+    start = np.maximum(index - window, 0)
+    return (sums[index] - sums[start]) / (index - start)
+
+
+def _world(recording: Recording, world: int) -> int:
+    batch = recording.com_m.shape[0]
+    if not 0 <= world < batch:
+        raise ValueError(f"world {world} is not in the recording's {batch} worlds")
+    return world
+
+
+def _index(number: int, count: int, what: str) -> int:
+    if not 1 <= number <= count:
+        raise ValueError(f"{what} {number} does not exist: the robot has {what}s 1..{count}")
+    return number - 1
+
+
+# -- Fig. 6 -------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class LearningCurve:
+    """The per-episode rewards of one run folder.
+
+    Attributes:
+        label: how the run is named in legends ("seed 3", or the folder's name).
+        episode: episode numbers, from 1.
+        reward: eq. 10 reward of each episode.
+        crossed: whether each episode crossed the terrain.
+        scenario: the run's scenario name ("" if unknown).
+    """
+
+    label: str
+    episode: np.ndarray
+    reward: np.ndarray
+    crossed: np.ndarray
+    scenario: str = ""
+
+    @classmethod
+    def read(cls, run_dir: PathLike) -> LearningCurve:
+        """Read ``metrics.csv`` (and the seed and scenario if present) of a run folder.
+
+        Raises:
+            ValueError: the folder has no ``metrics.csv``, or no finished episode.
+        """
+        run_dir = Path(run_dir)
+        metrics = run_dir / "metrics.csv"
+        if not metrics.is_file():
+            raise ValueError(f"{run_dir}: no metrics.csv (is this a proleg run folder?)")
+        try:
+            rows = read_metrics(metrics)
+            episode = np.array([int(row["episode"]) for row in rows], dtype=int)
+            reward = np.array([float(row["reward"]) for row in rows])
+            crossed = np.array([row["crossed"] == "True" for row in rows], dtype=bool)
+        except (KeyError, TypeError, ValueError, csv.Error) as error:
+            raise ValueError(f"{metrics}: unreadable metrics ({error})") from None
+        if len(rows) == 0:
+            raise ValueError(f"{metrics}: no finished episode yet")
+        label, scenario = run_dir.name, ""
+        try:
+            label = f"seed {json.loads((run_dir / 'run.json').read_text())['seed']}"
+        except (OSError, ValueError, KeyError, TypeError):
+            pass
+        try:
+            config = tomllib.loads((run_dir / "config.toml").read_text())
+            scenario = str(config.get("scenario", {}).get("name", ""))
+        except (OSError, tomllib.TOMLDecodeError):
+            pass
+        return cls(label, episode, reward, crossed, scenario)
+
+
+def plot_learning_curves(run_dirs: Sequence[PathLike], out_png: PathLike) -> Path:
+    """Fig. 6: the reward of the episodic learning, for one run or several seeds.
+
+    One run: the reward of every episode, its trailing moving average over
+    ``MOVING_AVERAGE_EPISODES`` episodes, a marker on each episode that crossed the terrain
+    and, if any did, a dashed line at the least reward of a crossing episode (the paper's
+    dashed line).
+
+    Several runs: a thin moving-average line per seed (crossing episodes marked on it), their
+    mean and a 95 % confidence band of that mean over seeds (Student's t interval,
+    mean ± t(0.975, n-1) · sd / √n), drawn over the episodes that every run has finished;
+    the dashed line is the least reward of any crossing episode of any run.
+
+    Args:
+        run_dirs: run folders (each with ``metrics.csv``).
+        out_png: the PNG to write.
+
+    Returns:
+        The path written.
+
+    Raises:
+        ValueError: no run folder, or one without finished episodes.
+    """
+    if not run_dirs:
+        raise ValueError("no run folder given")
+    curves = [LearningCurve.read(run_dir) for run_dir in run_dirs]
+    labels = [curve.label for curve in curves]
+    if len(set(labels)) < len(labels):  # the same seed in several folders: name the folders
+        curves = [
+            dataclasses.replace(curve, label=f"{curve.label} ({Path(run_dir).name})")
+            for curve, run_dir in zip(curves, run_dirs, strict=True)
+        ]
+    figure = _figure(9.0, 5.0)
+    axes = figure.add_subplot()
+    window = MOVING_AVERAGE_EPISODES
+    if len(curves) == 1:
+        curve = curves[0]
+        axes.plot(curve.episode, curve.reward, color="0.6", lw=0.8, label="reward per episode")
+        axes.plot(
+            curve.episode,
+            moving_average(curve.reward, window),
+            color="C0",
+            lw=2.0,
+            label=f"moving average ({window} episodes)",
+        )
+        if curve.crossed.any():
+            axes.plot(
+                curve.episode[curve.crossed],
+                curve.reward[curve.crossed],
+                "^",
+                color="C2",
+                ms=4,
+                label=f"crossed the terrain ({int(curve.crossed.sum())} episodes)",
+            )
+        title = f"reward of the episodic learning ({curve.label})"
+    else:
+        n_common = min(len(curve.episode) for curve in curves)
+        averages = []
+        for i, curve in enumerate(curves):
+            average = moving_average(curve.reward, window)
+            averages.append(average[:n_common])
+            color = f"C{(i + 1) % 10}"
+            axes.plot(curve.episode, average, color=color, lw=0.8, alpha=0.7, label=curve.label)
+            if curve.crossed.any():
+                axes.plot(
+                    curve.episode[curve.crossed],
+                    average[curve.crossed],
+                    "^",
+                    color=color,
+                    ms=3,
+                )
+        stacked = np.stack(averages)
+        n = stacked.shape[0]
+        mean = stacked.mean(axis=0)
+        half = t_quantile_975(n - 1) * stacked.std(axis=0, ddof=1) / math.sqrt(n)
+        episodes = curves[0].episode[:n_common]
+        axes.fill_between(
+            episodes,
+            mean - half,
+            mean + half,
+            color="C0",
+            alpha=0.25,
+            lw=0,
+            label="95 % CI of the mean (t)",
+        )
+        axes.plot(episodes, mean, color="C0", lw=2.2, label=f"mean of {n} seeds")
+        if any(curve.crossed.any() for curve in curves):
+            axes.plot([], [], "^", color="0.3", ms=3, label="crossing episodes")
+        title = f"reward of the episodic learning: {n} seeds, moving average ({window} episodes)"
+    crossing = [curve.reward[curve.crossed] for curve in curves if curve.crossed.any()]
+    if crossing:
+        least = float(min(r.min() for r in crossing))
+        axes.axhline(
+            least,
+            color="k",
+            ls="--",
+            lw=1.0,
+            label=f"least reward of a crossing episode: {least:.3f}",
+        )
+    scenarios = sorted({curve.scenario for curve in curves if curve.scenario})
+    if scenarios:
+        title += f", scenario {', '.join(scenarios)}"
+    axes.set_title(f"Fig. 6: {title}")
+    axes.set_xlabel("episode")
+    axes.set_ylabel("reward (eq. 10)")
+    axes.grid(alpha=0.3)
+    axes.legend(loc="best", fontsize="small")
+    return _save(figure, out_png)
+
+
+# -- Fig. 8 -------------------------------------------------------------------------------------
+def plot_module_signals(
+    recording: Recording, out_png: PathLike, module: int = 4, world: int = 0
+) -> Path:
+    """Fig. 8: (a) the sensory input λ of one joint, (b) its output φ and measured angle.
+
+    Args:
+        recording: an episode's recording.
+        out_png: the PNG to write.
+        module: the joint, from 1 at the head (the paper tracks module 4).
+        world: which of the recording's worlds.
+
+    Returns:
+        The path written.
+    """
+    b = _world(recording, world)
+    j = _index(module, recording.target_rad.shape[2], "joint")
+    steps = np.arange(1, len(recording.time_s) + 1)
+    figure = _figure(9.0, 6.0)
+    top, bottom = figure.subplots(2, 1, sharex=True)
+    top.plot(steps, recording.sensory_input[b, :, j], color="C0", lw=0.9)
+    top.set_ylim(-1.1, 1.1)
+    top.set_ylabel(f"sensory input λ{module}")
+    top.set_title(f"(a) sensory input of joint {module}")
+    top.grid(alpha=0.3)
+    bottom.plot(
+        steps, np.degrees(recording.target_rad[b, :, j]), color="C1", lw=0.9, label="output φ"
+    )
+    bottom.plot(
+        steps,
+        np.degrees(recording.joint_angle_rad[b, :, j]),
+        color="C2",
+        lw=0.9,
+        alpha=0.8,
+        label="measured angle",
+    )
+    bottom.plot(
+        steps, np.degrees(recording.offset_rad[b, :, j]), color="k", lw=1.0, ls="--", label="Ω"
+    )
+    bottom.set_ylabel(f"angle of joint {module} (°)")
+    bottom.set_xlabel(f"control step ({recording.time_s[0]:.3g} s each)")
+    bottom.set_title(f"(b) output of joint {module}")
+    bottom.grid(alpha=0.3)
+    bottom.legend(loc="upper right", fontsize="small")
+    figure.suptitle(f"Fig. 8: tracked data of module {module}")
+    return _save(figure, out_png)
+
+
+# -- Fig. 3 -------------------------------------------------------------------------------------
+def plot_sensor_filter(
+    recording: Recording,
+    out_png: PathLike,
+    module: int = 4,
+    world: int = 0,
+    threshold_n: float | None = None,
+) -> Path:
+    """Fig. 3: raw pad force R, instantaneous contact s (eq. 2), module state S (eq. 3).
+
+    Args:
+        recording: an episode's recording.
+        out_png: the PNG to write.
+        module: the pad, from 1 at the head.
+        world: which of the recording's worlds.
+        threshold_n: Θ of eq. 2, drawn on the force panel if given.
+
+    Returns:
+        The path written.
+    """
+    b = _world(recording, world)
+    i = _index(module, recording.force_n.shape[2], "pad")
+    steps = np.arange(1, len(recording.time_s) + 1)
+    figure = _figure(9.0, 6.5)
+    force, contact, state = figure.subplots(3, 1, sharex=True)
+    force.plot(steps, recording.force_n[b, :, i], color="C0", lw=0.8)
+    if threshold_n is not None:
+        force.axhline(threshold_n, color="k", ls="--", lw=0.9, label=f"Θ = {threshold_n:g} N")
+        force.legend(loc="upper right", fontsize="small")
+    force.set_ylabel("force R (N)")
+    force.set_title(f"(a) raw touch data of pad {module}")
+    contact.step(steps, recording.contact[b, :, i], where="post", color="C1", lw=0.8)
+    contact.set_ylabel("contact s")
+    contact.set_title("instantaneous contact s (eq. 2)")
+    state.step(steps, recording.module_state[b, :, i], where="post", color="C2", lw=1.2)
+    state.set_ylabel("module state S")
+    state.set_title("(b) module state S (eq. 3): 1 periodic touch, 0 loss of touch")
+    state.set_xlabel(f"control step ({recording.time_s[0]:.3g} s each)")
+    for axes in (contact, state):
+        axes.set_ylim(-0.1, 1.1)
+        axes.set_yticks([0, 1])
+    for axes in (force, contact, state):
+        axes.grid(alpha=0.3)
+    figure.suptitle(f"Fig. 3: sensor data processing, pad {module}")
+    return _save(figure, out_png)
+
+
+# -- path on the terrain ------------------------------------------------------------------------
+def plot_path(
+    recording: Recording,
+    terrain_config: TerrainConfig,
+    out_png: PathLike,
+    compare: Recording | None = None,
+    label: str = "policy",
+    compare_label: str = "open-loop",
+    success_x_m: float | None = None,
+    world: int = 0,
+) -> Path:
+    """The terrain profile with the centre-of-mass path, and the tail's progress over time.
+
+    Top: z(x) of the terrain and the x-z path of the centre of mass of ``recording`` (and of
+    ``compare``), the success line as a vertical line. Bottom: the tail's x over time, the
+    success line as a horizontal line; crossing is the tail passing it.
+
+    Args:
+        recording: the episode to show.
+        terrain_config: the terrain it ran on.
+        out_png: the PNG to write.
+        compare: another controller's episode on the same terrain, or None.
+        label: legend name of ``recording``.
+        compare_label: legend name of ``compare``.
+        success_x_m: the success line (default: the end of the obstacles).
+        world: which world of each recording.
+
+    Returns:
+        The path written.
+    """
+    success = obstacle_end_x_m(terrain_config) if success_x_m is None else success_x_m
+    episodes = [(recording, label, "C0")]
+    if compare is not None:
+        episodes.append((compare, compare_label, "C3"))
+    x_max = max(float(r.com_m[_world(r, world), :, 0].max()) for r, _, _ in episodes)
+    x_min = min(float(r.segment_pos_m[world, :, -1, 0].min()) for r, _, _ in episodes)
+    x_ground = np.linspace(
+        min(x_min - 0.2, 0.0), max(x_max + 0.3, total_length_m(terrain_config)), 800
+    )
+    z_ground = height_m(terrain_config, x_ground)
+    figure = _figure(10.0, 6.5)
+    top, bottom = figure.subplots(2, 1, height_ratios=[3, 2])
+    top.fill_between(x_ground, z_ground.min() - 0.05, z_ground, color="0.85", lw=0)
+    top.plot(x_ground, z_ground, color="0.35", lw=1.2, label="terrain")
+    for rec, name, color in episodes:
+        com = rec.com_m[world]
+        top.plot(com[:, 0], com[:, 2], color=color, lw=1.4, label=f"centre of mass, {name}")
+        top.plot(com[-1, 0], com[-1, 2], "o", color=color, ms=5)
+        tail_x = rec.segment_pos_m[world, :, -1, 0]
+        crossed = np.flatnonzero(tail_x > success)
+        when = f", crossed at {rec.time_s[crossed[0]]:.1f} s" if crossed.size else ", not crossed"
+        bottom.plot(rec.time_s, tail_x, color=color, lw=1.4, label=f"tail, {name}{when}")
+    top.axvline(success, color="C2", ls="--", lw=1.0, label=f"success line x = {success:.2f} m")
+    top.set_xlabel("x (m)")
+    top.set_ylabel("z (m)")
+    top.set_xlim(x_ground[0], x_ground[-1])
+    top.set_title(f"terrain ({terrain_config.kind}) and centre-of-mass path")
+    top.legend(loc="upper left", fontsize="small")
+    bottom.axhline(success, color="C2", ls="--", lw=1.0, label="success line")
+    bottom.set_xlabel("time (s)")
+    bottom.set_ylabel("tail x (m)")
+    bottom.set_title("progress: the episode crosses when the tail passes the success line")
+    bottom.legend(loc="upper left", fontsize="small")
+    for axes in (top, bottom):
+        axes.grid(alpha=0.3)
+    return _save(figure, out_png)
