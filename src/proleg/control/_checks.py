@@ -33,6 +33,6 @@ def batch_array(name: str, value: np.ndarray, width: int, batch: int | None = No
     ):
         want = f"({'batch' if batch is None else batch}, {width})"
         raise ValueError(f"{name} must have shape {want}, got {array.shape}")
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         raise ValueError(f"{name} contains NaN or infinite values")
     return array

@@ -48,6 +48,10 @@ class SinusoidalGenerator:
         period.flags.writeable = False
         object.__setattr__(self, "amplitude_rad", amplitude)
         object.__setattr__(self, "period_steps", period)
+        # eq. 1's 2π/T_i and i·θ, i = 1..n, computed once
+        object.__setattr__(self, "_angular_rate", 2.0 * np.pi / period)
+        joint_number = np.arange(1, amplitude.shape[0] + 1)
+        object.__setattr__(self, "_joint_phase", joint_number * float(self.phase_difference_rad))
 
     @classmethod
     def uniform(
@@ -70,9 +74,7 @@ class SinusoidalGenerator:
 
     def oscillation_rad(self, step: int) -> np.ndarray:
         """The sine part A_i sin(2π t/T_i + i θ) of eq. 1 at control step t, shape (n,)."""
-        joint_number = np.arange(1, self.n_joints + 1)
-        phase = 2.0 * np.pi * step / self.period_steps + joint_number * self.phase_difference_rad
-        return self.amplitude_rad * np.sin(phase)
+        return self.amplitude_rad * np.sin(step * self._angular_rate + self._joint_phase)
 
     def joint_angles_rad(self, step: int, offset_rad: np.ndarray) -> np.ndarray:
         """Eq. 1: the desired joint angles φ at control step t.

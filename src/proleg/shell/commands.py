@@ -225,3 +225,5 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 cli.EXTRA_COMMANDS.append(register)
+
+from proleg.shell import sweep_command  # noqa: E402,F401  (registers ``proleg sweep``)
