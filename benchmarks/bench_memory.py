@@ -29,8 +29,9 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=1000)
     parser.add_argument("--steps", type=int, default=40)
     args = parser.parse_args()
-    config = load_config(overrides=[f"training.episodes={args.episodes}",
-                                    f"episode.steps={args.steps}"])
+    config = load_config(
+        overrides=[f"training.episodes={args.episodes}", f"episode.steps={args.steps}"]
+    )
     samples = []
 
     def progress(report):
@@ -39,13 +40,17 @@ def main() -> None:
 
     with tempfile.TemporaryDirectory() as tmp:
         Trainer.create(config, [0], [Path(tmp) / "run"]).train(progress)
-    print(f"command: python benchmarks/bench_memory.py --episodes {args.episodes} "
-          f"--steps {args.steps}")
+    print(
+        f"command: python benchmarks/bench_memory.py --episodes {args.episodes} "
+        f"--steps {args.steps}"
+    )
     for episode, rss in samples:
         print(f"  after episode {episode:5d}: RSS {rss:7.1f} MiB")
     first, last = samples[0][1], samples[-1][1]
-    print(f"RSS growth from 10 % to 100 % of the run: {last - first:+.1f} MiB; "
-          f"peak (VmHWM) {memory_mib('VmHWM'):.1f} MiB")
+    print(
+        f"RSS growth from 10 % to 100 % of the run: {last - first:+.1f} MiB; "
+        f"peak (VmHWM) {memory_mib('VmHWM'):.1f} MiB"
+    )
 
 
 if __name__ == "__main__":

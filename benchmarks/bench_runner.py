@@ -3,7 +3,8 @@
 Run:  python benchmarks/bench_runner.py [--steps 3200] [--repeats 5]
 
 Side by side in one process, alternating, medians of the repeats:
-- bare: ``mujoco.mj_step(model, data, substeps)`` per control step, constant controls;
+- bare: ``mujoco.mj_step(model, data, substeps)`` per control step with the open-loop
+  gait's servo targets precomputed (the same motion, no sensing, no controller);
 - episode: ``EpisodeRunner.run`` with the open-loop controller (B = 1), which reads the
   pads, runs the whole controller stack (eqs. 1-4), steps ``mujoco.batch.Batch`` and
   checks MuJoCo's warnings every control step.
@@ -23,13 +24,22 @@ import mujoco
 import numpy as np
 
 from proleg.config import load_config
+from proleg.control import SinusoidalGenerator
 from proleg.world.episode import EpisodeRunner, flat_speed, make_feedback
 
 
-def bare_seconds(model: mujoco.MjModel, steps: int, substeps: int) -> float:
+def open_loop_controls(steps: int) -> np.ndarray:
+    """The open-loop gait's servo targets (eq. 1 with Ω = 0), (steps, 6), precomputed."""
+    gait = SinusoidalGenerator.uniform(6, 20.0, 20, 120.0)
+    return np.array([gait.oscillation_rad(t) for t in range(steps)])
+
+
+def bare_seconds(model: mujoco.MjModel, controls: np.ndarray, substeps: int) -> float:
+    """The same motion with nothing but ``mj_step``: precomputed controls, no sensing."""
     data = mujoco.MjData(model)
     start = time.perf_counter()
-    for _ in range(steps):
+    for ctrl in controls:
+        data.ctrl[:] = ctrl
         mujoco.mj_step(model, data, substeps)
     return time.perf_counter() - start
 
@@ -52,15 +62,19 @@ def main() -> None:
     v0 = flat_speed(config.robot, config.physics, config.controller, config.reward.flat_steps)
     runner = EpisodeRunner(config, 1, 1)
     model, substeps = runner.simulation.model, config.physics.substeps
+    controls = open_loop_controls(args.steps)
     bare, episode = [], []
     for _ in range(args.repeats):
-        bare.append(bare_seconds(model, args.steps, substeps))
+        bare.append(bare_seconds(model, controls, substeps))
         episode.append(episode_seconds(runner, args.steps, v0))
     b, e = statistics.median(bare), statistics.median(episode)
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-          f"mujoco {mujoco.__version__}, numpy {np.__version__}")
-    print(f"command: python benchmarks/bench_runner.py --steps {args.steps} "
-          f"--repeats {args.repeats}")
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"mujoco {mujoco.__version__}, numpy {np.__version__}"
+    )
+    print(
+        f"command: python benchmarks/bench_runner.py --steps {args.steps} --repeats {args.repeats}"
+    )
     print(f"{args.steps}-step episode, median of {args.repeats}:")
     print(f"  bare mj_step  {b:.3f} s  ({args.steps * substeps / b / 1000:.1f} k physics steps/s)")
     print(f"  episode       {e:.3f} s")
@@ -75,8 +89,10 @@ def main() -> None:
             batch_runner = EpisodeRunner(config, nsim, threads)
             times = [episode_seconds(batch_runner, steps, v0) for _ in range(3)]
             rates[threads] = nsim / statistics.median(times) * steps / args.steps
-        print(f"  B={nsim}: 1 thread {rates[1]:.3f}, 2 threads {rates[2]:.3f} "
-              f"({args.steps}-step-episode equivalents/s), speed-up {rates[2] / rates[1]:.2f}x")
+        print(
+            f"  B={nsim}: 1 thread {rates[1]:.3f}, 2 threads {rates[2]:.3f} "
+            f"({args.steps}-step-episode equivalents/s), speed-up {rates[2] / rates[1]:.2f}x"
+        )
 
 
 if __name__ == "__main__":

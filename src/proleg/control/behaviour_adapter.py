@@ -55,6 +55,10 @@ class BehaviourAdapter:
             The new offset Ω in radians, shape (batch, n) (a copy).
         """
         lam = batch_array("sensory_input", sensory_input, self.n_joints, self.offset_rad.shape[0])
-        target = self.amplitude_rad * np.clip(lam, -1.0, 1.0)
+        return self.update(lam)
+
+    def update(self, sensory_input: np.ndarray) -> np.ndarray:
+        """``step`` without the input check, for callers that checked the shape already."""
+        target = self.amplitude_rad * np.clip(sensory_input, -1.0, 1.0)
         self.offset_rad += self.gain * (target - self.offset_rad)
         return self.offset_rad.copy()

@@ -142,10 +142,15 @@ class Controller:
             Joint targets φ in radians, shape (B, J). ``self.last`` holds every quantity.
         """
         force = batch_array("force_n", force_n, self.n_modules, self.batch_size)
-        contact, state = self.sensor_filter.step(force)
+        contact, state = self.sensor_filter.update(force)
         inputs, mean, lam = self.feedback.sensory_input(contact, state)
-        offset = self.adapter.step(lam)
-        target = self.generator.joint_angles_rad(self.t, offset)
+        if lam.shape != self.adapter.offset_rad.shape or not np.isfinite(lam).all():
+            raise ValueError(
+                f"the high level returned sensory_input of shape {lam.shape} with "
+                f"non-finite values or the wrong shape (expected {self.adapter.offset_rad.shape})"
+            )
+        offset = self.adapter.update(lam)
+        target = self.generator.oscillation_rad(self.t)[None, :] + offset  # eq. 1
         self.last = ControlStep(self.t, force, contact, state, inputs, mean, lam, offset, target)
         self.t += 1
         return target

@@ -78,8 +78,11 @@ class SensorFilter:
             (s, S): eq. 2's instantaneous contacts and eq. 3's module states, each
             float64 of shape (batch, n_modules).
         """
-        force = batch_array("force_n", force_n, self.n_modules, self.batch_size)
-        contact = instantaneous_contact(force, self.threshold_n)
+        return self.update(batch_array("force_n", force_n, self.n_modules, self.batch_size))
+
+    def update(self, force_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``step`` without the input check, for callers that checked ``force_n`` already."""
+        contact = instantaneous_contact(force_n, self.threshold_n)
         since = self._steps_since_contact
         since += 1
         since[contact > 0] = 0

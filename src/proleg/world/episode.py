@@ -189,7 +189,7 @@ class EpisodeRunner:
             target = controller.step(sim.pad_forces_n())
             sim.step(target)
             last = controller.last
-            state_sum += last.module_state.mean(axis=1)
+            state_sum += last.module_state.sum(axis=1)
             newly = (crossed_at < 0) & (sim.tail_x_m() > self.success_x_m)
             crossed_at[newly] = t + 1
             if log is not None:
@@ -203,7 +203,7 @@ class EpisodeRunner:
         for b in range(self.batch_size):
             speed = float(distance[b] / duration_s)
             speed_ratio = speed / flat_speed_m_per_s
-            touch_ratio = float(state_sum[b] / steps)
+            touch_ratio = float(state_sum[b] / (steps * self.config.robot.n_segments))
             results.append(
                 EpisodeResult(
                     reward=eq10_reward(eta, speed_ratio, touch_ratio),
