@@ -311,3 +311,37 @@ def test_bad_arrays_are_refused():
         adapter.step(np.zeros((1, 5)))
     with pytest.raises(ValueError, match="rngs"):
         GaussianPolicy(np.zeros((2, 7, 6)), PolicyConfig(), [np.random.default_rng(0)])
+
+
+def test_parameter_exploration_step_raises_expected_reward():
+    # The same bandit, exploring in weight space: w̃ = w + σ ε once per episode, λ = y(w̃).
+    batch, sigma = 4000, 0.1
+    config = PolicyConfig(exploration_std=sigma, exploration="parameter")
+    weights = np.tile(np.array([[[-0.2, 0.1]]]), (batch, 1, 1))
+    policy = GaussianPolicy(weights, config, [np.random.default_rng(i) for i in range(batch)])
+    learner = EpisodicReinforce(LearnerConfig(learning_rate=0.5), weights.shape)
+    policy.reset()
+    x, y, lam = policy.act(np.ones((batch, 1)))
+    np.testing.assert_array_equal(y, np.tanh(weights + policy.perturbation)[:, 0])
+    learner.accumulate(x, y, lam)  # λ = y: no output-noise eligibility
+    learner.add_eligibility(policy.perturbation)
+    reward = 1 - np.mean((lam - 0.5) ** 2, axis=1)
+    new = learner.update(weights, reward).mean(axis=0, keepdims=True)
+
+    def expected(w):
+        return 1 - np.mean((np.tanh(w[0, 0]) - 0.5) ** 2)
+
+    assert expected(new) > expected(weights[:1]) + 1e-3
+
+
+def test_noise_hold_and_contact_inputs():
+    config = PolicyConfig(noise_hold_steps=3, inputs="contact")
+    policy = GaussianPolicy(np.zeros((1, 7, 6)), config, [np.random.default_rng(0)])
+    feedback = NeuralFeedback(policy)
+    feedback.reset()
+    contact, state = np.zeros((1, 7)), np.ones((1, 7))
+    lams = [feedback.sensory_input(contact, state)[2] for _ in range(6)]
+    np.testing.assert_array_equal(lams[0], lams[2])  # one draw held for 3 steps
+    assert not np.array_equal(lams[2], lams[3])
+    x, _, _ = feedback.sensory_input(contact, state)
+    np.testing.assert_array_equal(x, contact)  # the raw contacts s are the inputs

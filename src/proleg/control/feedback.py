@@ -94,5 +94,7 @@ class NeuralFeedback:
     def sensory_input(
         self, contact: np.ndarray, module_state: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(x, y, λ) of the network for the module states S."""
+        """(x, y, λ) of the network for S (or the raw contacts s, ``policy.inputs``)."""
+        if self.policy.config.inputs == "contact":
+            return self.policy.act(contact)
         return self.policy.act(module_state)

@@ -31,6 +31,8 @@ import numpy as np
 from proleg.control._checks import batch_array, positive
 
 BaselineKind = Literal["zero", "moving_average"]
+ExplorationKind = Literal["output", "parameter"]
+InputKind = Literal["module_state", "contact"]
 EligibilityKind = Literal["sum", "mean"]
 
 
@@ -92,12 +94,20 @@ class PolicyConfig:
             held (1: a new draw every step, as in the paper's eq. 7). Holding it makes the
             exploration survive the behaviour adapter's low-pass filter (a deviation,
             off by default; see docs/reproduction.md).
+        exploration: "output" puts the Gaussian units on the outputs (eqs. 6-7, the
+            paper); "parameter" draws the weights once per episode, w̃ = w + σ ε, and acts
+            deterministically with them (policy gradient with parameter-based exploration,
+            Sehnke et al. 2010), so that eq. 9's (λ - y) becomes (w̃ - w).
+        inputs: "module_state" feeds the filtered S of eq. 3 to the network (the paper);
+            "contact" feeds the raw contacts s of eq. 2.
     """
 
     exploration_std: float = 0.1
     use_bias: bool = False
     init_weight_std: float = 0.1
     noise_hold_steps: int = 1
+    exploration: ExplorationKind = "output"
+    inputs: InputKind = "module_state"
 
     def __post_init__(self) -> None:
         positive("policy.exploration_std", self.exploration_std)
@@ -105,6 +115,14 @@ class PolicyConfig:
             raise ValueError(f"policy.init_weight_std must be >= 0, got {self.init_weight_std}")
         if self.noise_hold_steps < 1:
             raise ValueError(f"policy.noise_hold_steps must be >= 1, got {self.noise_hold_steps}")
+        if self.exploration not in ("output", "parameter"):
+            raise ValueError(
+                f"policy.exploration must be 'output' or 'parameter', got {self.exploration!r}"
+            )
+        if self.inputs not in ("module_state", "contact"):
+            raise ValueError(
+                f"policy.inputs must be 'module_state' or 'contact', got {self.inputs!r}"
+            )
 
 
 class GaussianPolicy:
@@ -140,10 +158,16 @@ class GaussianPolicy:
         self.deterministic = bool(deterministic)
         self._noise = np.zeros((weights.shape[0], weights.shape[2]))
         self._step = 0
+        self.perturbation = np.zeros_like(weights)
 
     def reset(self) -> None:
-        """Start an episode: the next step draws fresh noise."""
+        """Start an episode: fresh output noise next step, or fresh weight perturbations."""
         self._step = 0
+        if self.config.exploration == "parameter" and not self.deterministic:
+            self.perturbation = (
+                np.stack([rng.standard_normal(self.weights.shape[1:]) for rng in self.rngs])
+                * self.config.exploration_std
+            )
 
     @classmethod
     def random(
@@ -191,6 +215,9 @@ class GaussianPolicy:
             (x, y, λ), shapes (B, I'), (B, J), (B, J); λ = y when deterministic.
         """
         x = self.inputs(module_state)
+        if self.config.exploration == "parameter" and not self.deterministic:
+            y = mean_output(self.weights + self.perturbation, x)
+            return x, y, y.copy()
         y = mean_output(self.weights, x)
         if self.deterministic:
             return x, y, y.copy()
@@ -257,6 +284,10 @@ class EpisodicReinforce:
         """Add one step's eligibility (λ - y)(1 - y²) x."""
         self.eligibility += eligibility_increment(inputs, mean, sensory_input)
         self.steps += 1
+
+    def add_eligibility(self, eligibility: np.ndarray) -> None:
+        """Add an episode-level eligibility, such as the weight perturbation w̃ - w."""
+        self.eligibility += eligibility
 
     def end_episode(self, reward: np.ndarray) -> None:
         """Close the episode: keep its eligibility and reward r (B,) for the next update."""

@@ -234,6 +234,8 @@ class Trainer:
                     flat_speed_m_per_s=self.v0,
                     on_step=lambda s: self.learner.accumulate(s.inputs, s.mean, s.sensory_input),
                 )
+                if self.config.policy.exploration == "parameter":
+                    self.learner.add_eligibility(self.policy.perturbation)
                 self.learner.end_episode(np.array([r.reward for r in results]))
                 if self.learner.pending_episodes == per_update or self.episode + 1 == total:
                     self.policy.weights = self.learner.apply(self.policy.weights)
