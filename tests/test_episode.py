@@ -9,7 +9,7 @@ import pytest
 
 from proleg.config import load_config
 from proleg.control import GaussianPolicy, NeuralFeedback, PolicyConfig
-from proleg.world.episode import EpisodeRunner, flat_speed, make_feedback
+from proleg.world.episode import EpisodeRunner, flat_speed, make_feedback, off_track
 from proleg.world.simulation import Simulation, SimulationDiverged
 
 
@@ -118,3 +118,27 @@ def test_recording_holds_every_quantity():
     assert rec.sensory_input.shape == rec.target_rad.shape == (1, 50, 6)
     assert rec.time_s[-1] == pytest.approx(2.5)
     assert np.all(np.isfinite(rec.body_pitch_rad))
+
+
+def test_a_robot_that_leaves_the_track_is_frozen_and_counted_out():
+    config = load_config("climb", overrides=["episode.steps=30"])
+    runner = EpisodeRunner(config, 2, 1)
+    sim = runner.simulation
+    feedback, _ = make_feedback("open-loop", 6, 2)
+    masks, com = [], []
+
+    def push_world_1_off(step, active):
+        if step.step == 0:  # carry world 1 beyond the track's side (y = 1 m > 0.4 m)
+            sim.batch.bind("qpos")[1, sim.index.root_qpos_adr + 1] = 1.0
+        masks.append(active.copy())
+        com.append(sim.com_m())
+
+    results, _ = runner.run(runner.controller(feedback), on_step=push_world_1_off)
+    assert not results[0].fell and results[1].fell and results[1].steps_to_fall == 2
+    assert masks[0].all() and masks[-1].tolist() == [True, False]
+    np.testing.assert_array_equal(com[2][1], com[-1][1])  # frozen where it left
+    assert results[1].touch_ratio < 3 / 30 + 1e-12  # its S count as 0 from then on
+    np.testing.assert_array_equal(
+        off_track(config.terrain, np.array([[1.0, 0.0, 0.1], [1.0, 0.5, 0.1], [1.0, 0.0, -0.3]])),
+        [False, True, True],
+    )

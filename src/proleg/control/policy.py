@@ -280,9 +280,26 @@ class EpisodicReinforce:
         """Episodes finished since the last update."""
         return len(self._pending)
 
-    def accumulate(self, inputs: np.ndarray, mean: np.ndarray, sensory_input: np.ndarray) -> None:
-        """Add one step's eligibility (λ - y)(1 - y²) x."""
-        self.eligibility += eligibility_increment(inputs, mean, sensory_input)
+    def accumulate(
+        self,
+        inputs: np.ndarray,
+        mean: np.ndarray,
+        sensory_input: np.ndarray,
+        active: np.ndarray | None = None,
+    ) -> None:
+        """Add one step's eligibility (λ - y)(1 - y²) x.
+
+        Args:
+            inputs: x, (B, I).
+            mean: y, (B, J).
+            sensory_input: λ, (B, J).
+            active: (B,) bool, the rows whose step counts (None: all); a robot that left
+                the track adds nothing.
+        """
+        increment = eligibility_increment(inputs, mean, sensory_input)
+        if active is not None:
+            increment *= active[:, None, None]
+        self.eligibility += increment
         self.steps += 1
 
     def add_eligibility(self, eligibility: np.ndarray) -> None:

@@ -28,6 +28,7 @@ METRIC_FIELDS = (
     "crossed",
     "steps_to_cross",
     "wall_s",
+    "steps_to_fall",
 )
 
 

@@ -232,7 +232,9 @@ class Trainer:
                 results, _ = self.runner.run(
                     self.controller,
                     flat_speed_m_per_s=self.v0,
-                    on_step=lambda s: self.learner.accumulate(s.inputs, s.mean, s.sensory_input),
+                    on_step=lambda s, active: self.learner.accumulate(
+                        s.inputs, s.mean, s.sensory_input, active
+                    ),
                 )
                 if self.config.policy.exploration == "parameter":
                     self.learner.add_eligibility(self.policy.perturbation)
@@ -246,6 +248,7 @@ class Trainer:
                         {
                             "episode": self.episode,
                             "wall_s": f"{wall_s:.3f}",
+                            "steps_to_fall": result.steps_to_fall,
                             **{k: v for k, v in result.as_dict().items() if k != "speed_m_per_s"},
                         }
                     )

@@ -27,7 +27,7 @@ def print_results(scenario: str, results: Mapping[str, EpisodeResult]) -> None:
     for name, r in results.items():
         table.add_row(
             name,
-            "yes" if r.crossed else "no",
+            "yes" if r.crossed else ("fell off" if r.fell else "no"),
             "-" if r.steps_to_cross is None else str(r.steps_to_cross),
             f"{r.reward:.3f}",
             f"{r.speed_ratio:.3f}",

@@ -130,7 +130,7 @@ def _episode_frames(
             if capture(0):
                 take(0)
 
-            def after_step(_last: object) -> None:
+            def after_step(_last: object, _active: object) -> None:
                 done = sim.step_count
                 if capture(done):
                     take(done)

@@ -34,7 +34,12 @@ from proleg.world.terrain import TerrainConfig, obstacle_end_x_m
 
 REFERENCE_CONTROLLERS = ("open-loop", "reflex")
 
-StepCallback = Callable[[ControlStep], None]
+#: Called after each control step with the controller's quantities and the (B,) mask of the
+#: worlds still on the track.
+StepCallback = Callable[[ControlStep, np.ndarray], None]
+
+#: A robot whose centre of mass is this far below the flat ground has fallen off the track.
+FALL_DEPTH_M = 0.2
 
 
 @dataclass(frozen=True)
@@ -101,6 +106,19 @@ def make_feedback(
     return NeuralFeedback(policy), policy_file.controller
 
 
+def off_track(terrain: TerrainConfig, com_m: np.ndarray) -> np.ndarray:
+    """Worlds whose robot left the track: beside its width, or below the ground, (B,) bool.
+
+    Args:
+        terrain: the ground (a ``flat`` plane has no sides).
+        com_m: centres of mass, (B, 3).
+    """
+    below = com_m[:, 2] < -FALL_DEPTH_M
+    if terrain.kind == "flat":
+        return below
+    return below | (np.abs(com_m[:, 1]) > terrain.width_m / 2)
+
+
 class EpisodeRunner:
     """Runs episodes of one scenario for B worlds in lockstep.
 
@@ -160,8 +178,10 @@ class EpisodeRunner:
             steps: control steps (default: the scenario's ``episode.steps``).
             flat_speed_m_per_s: v0 of eq. 10 (default: measured, cached per configuration).
             record: keep every per-step quantity.
-            on_step: called with the controller's ``ControlStep`` after each step (the
-                learner accumulates its eligibility here).
+            on_step: called with the controller's ``ControlStep`` and the mask of worlds
+                still on the track after each step (the learner accumulates its
+                eligibility here). A robot that leaves the track (its centre of mass beside
+                the terrain's width, or ``FALL_DEPTH_M`` below the ground) is frozen there.
             start_shift_m: shift each world's start along x by this much, (B,) (on the
                 flat lead-in), e.g. for evaluation episodes that differ.
 
@@ -184,18 +204,24 @@ class EpisodeRunner:
         start_x = sim.com_m()[:, 0]
         state_sum = np.zeros(self.batch_size)
         crossed_at = np.full(self.batch_size, -1, dtype=np.int64)
+        fell_at = np.full(self.batch_size, -1, dtype=np.int64)
+        active = np.ones(self.batch_size, dtype=bool)
         log = _Log(self.batch_size, steps, sim) if record else None
         for t in range(steps):
             target = controller.step(sim.pad_forces_n())
-            sim.step(target)
+            sim.step(target, active)
             last = controller.last
-            state_sum += last.module_state.sum(axis=1)
-            newly = (crossed_at < 0) & (sim.tail_x_m() > self.success_x_m)
+            state_sum += np.where(active, last.module_state.sum(axis=1), 0.0)
+            newly = active & (crossed_at < 0) & (sim.tail_x_m() > self.success_x_m)
             crossed_at[newly] = t + 1
+            off = active & off_track(self.config.terrain, sim.com_m())
+            if off.any():
+                fell_at[off] = t + 1
+                active &= ~off
             if log is not None:
                 log.add(t, sim, last)
             if on_step is not None:
-                on_step(last)
+                on_step(last, active)
         duration_s = steps * sim.control_step_s
         distance = sim.com_m()[:, 0] - start_x
         eta = self.config.reward.eta
@@ -214,6 +240,7 @@ class EpisodeRunner:
                     crossed=bool(crossed_at[b] > 0),
                     steps_to_cross=int(crossed_at[b]) if crossed_at[b] > 0 else None,
                     eta=eta,
+                    steps_to_fall=int(fell_at[b]) if fell_at[b] > 0 else None,
                 )
             )
         return results, (log.finish(sim) if log is not None else None)

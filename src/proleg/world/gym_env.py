@@ -77,7 +77,7 @@ from gymnasium import spaces
 from proleg import GYM_ENV_ID, register_gym_env
 from proleg.config import Config, load_config
 from proleg.control import BehaviourAdapter, SensorFilter, SinusoidalGenerator
-from proleg.world.episode import flat_speed
+from proleg.world.episode import flat_speed, off_track
 from proleg.world.rendering import make_renderer
 from proleg.world.simulation import Simulation
 from proleg.world.terrain import obstacle_end_x_m
@@ -219,8 +219,10 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             action: λ, shape (J,), in [-1, 1] (clipped).
 
         Returns:
-            (observation, reward, terminated, truncated, info); terminated and truncated are
-            always False here (truncation is the ``TimeLimit`` wrapper's).
+            (observation, reward, terminated, truncated, info). ``terminated`` is True only
+            when the robot left the track (``proleg.world.episode.off_track``: beside the
+            terrain or fallen below the ground), after which ``EpisodeRunner`` would add
+            nothing more to eq. 10 either; truncation is the ``TimeLimit`` wrapper's.
         """
         sim = self.simulation
         lam = np.asarray(action, dtype=np.float64).reshape(1, -1)
@@ -238,7 +240,8 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             self._steps_to_cross = self._t
         self._read_pads()
         reward = reward_speed + reward_touch
-        return self._observation(), reward, False, False, self._info(reward_speed, reward_touch)
+        fell = bool(off_track(self.config.terrain, sim.com_m())[0])
+        return self._observation(), reward, fell, False, self._info(reward_speed, reward_touch)
 
     # -- rendering ---------------------------------------------------------------------------
     def render(self) -> np.ndarray | None:

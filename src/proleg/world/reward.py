@@ -41,6 +41,10 @@ class EpisodeResult:
         crossed: whether the tail passed the success line.
         steps_to_cross: the control step count at which it did, or None.
         eta: η of eq. 10 (not part of ``as_dict``).
+        steps_to_fall: the control step count at which the robot left the track (fell
+            off its side or below the ground), or None (not part of ``as_dict``). A fallen
+            world is frozen: its distance is the one it had then, and its module states
+            count as 0 ("loss of touch") for the rest of the episode.
     """
 
     reward: float
@@ -51,6 +55,12 @@ class EpisodeResult:
     crossed: bool
     steps_to_cross: int | None
     eta: float = 0.8
+    steps_to_fall: int | None = None
+
+    @property
+    def fell(self) -> bool:
+        """Whether the robot left the track."""
+        return self.steps_to_fall is not None
 
     @property
     def speed_term(self) -> float:

@@ -106,15 +106,20 @@ class Simulation:
         """Hinge angles, joint 1 first, (B, n_joints)."""
         return self._qpos[:, self.index.joint_qpos_adr].copy()
 
-    def step(self, target_rad: np.ndarray) -> None:
+    def step(self, target_rad: np.ndarray, active: np.ndarray | None = None) -> None:
         """Send the servo targets and advance one control step (``substeps`` mj_steps).
+
+        Args:
+            target_rad: servo targets, (B, n_joints).
+            active: which worlds to advance, (B,) bool; the others stay frozen (None: all).
 
         Raises:
             SimulationDiverged: a world raised or MuJoCo warned; names warning, step, seed.
         """
         self._ctrl[:, self.index.actuator_ids] = target_rad
+        ids = None if active is None or active.all() else np.flatnonzero(active)
         try:
-            self.batch.step(nstep=self.substeps)
+            self.batch.step(ids=ids, nstep=self.substeps)
         except SimulationError as error:
             world = int(error.ids[0])
             raise SimulationDiverged(
