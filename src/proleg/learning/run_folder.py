@@ -85,11 +85,11 @@ class MetricsLog:
         if keep_episodes is not None:
             rows = [row for row in rows if int(row["episode"]) <= keep_episodes]
         with open(self.path, "w", newline="") as handle:
-            writer = csv.DictWriter(handle, METRIC_FIELDS)
+            writer = csv.DictWriter(handle, METRIC_FIELDS, lineterminator="\n")
             writer.writeheader()
             writer.writerows(rows)
         self._handle = open(self.path, "a", newline="")  # noqa: SIM115
-        self._writer = csv.DictWriter(self._handle, METRIC_FIELDS)
+        self._writer = csv.DictWriter(self._handle, METRIC_FIELDS, lineterminator="\n")
 
     def append(self, row: dict[str, Any]) -> None:
         """Write one episode's row."""

@@ -969,7 +969,7 @@ def write_summary(out: Path, cells: Sequence[CellSummary]) -> None:
     rows = [cell.row() for cell in cells]
     fields = list(dict.fromkeys(key for row in rows for key in row))
     with open(Path(out) / "summary.csv", "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fields)
+        writer = csv.DictWriter(handle, fields, lineterminator="\n")
         writer.writeheader()
         writer.writerows(rows)
     document = {"final_episodes": FINAL_EPISODES, "cells": [cell.as_dict() for cell in cells]}
