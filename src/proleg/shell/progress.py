@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import sys
+import time
 from collections import deque
 
+from rich.console import Console
 from rich.progress import (
     BarColumn,
     MofNCompleteColumn,
@@ -26,6 +29,12 @@ class TrainingProgress:
     """
 
     def __init__(self, total: int, start: int = 0, window: int = 20) -> None:
+        self._console = Console(stderr=True)
+        # off a terminal (a batch job's log) a plain line every 10 s instead of a live bar
+        self._plain = not self._console.is_terminal
+        self._started = time.monotonic()
+        self._last_line = 0.0
+        self._start, self._total = start, total
         self._progress = Progress(
             TextColumn("episode"),
             MofNCompleteColumn(),
@@ -34,6 +43,8 @@ class TrainingProgress:
             TimeElapsedColumn(),
             TextColumn("left"),
             TimeRemainingColumn(),
+            console=self._console,
+            disable=self._plain,
         )
         self._task = self._progress.add_task(
             "train", total=total, completed=start, status="starting"
@@ -61,3 +72,13 @@ class TrainingProgress:
             f"{sum(self._recent) / len(self._recent):.3f}  crossed {cross_text}"
         )
         self._progress.update(self._task, completed=report.episode, status=status)
+        now = time.monotonic()
+        if self._plain and (now - self._last_line >= 10 or report.episode == self._total):
+            self._last_line = now
+            done = report.episode - self._start
+            left = (now - self._started) / max(done, 1) * (self._total - report.episode)
+            print(
+                f"episode {report.episode}/{self._total}  {status}  {left / 60:.1f} min left",
+                file=sys.stderr,
+                flush=True,
+            )
