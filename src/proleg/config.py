@@ -290,6 +290,27 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     return parts, value
 
 
+def parse_seeds(text: str) -> list[int]:
+    """``"0-9"``, ``"0,3,5"`` or ``"2"`` → a list of distinct seeds >= 0.
+
+    Raises:
+        ConfigError: for anything else (the message quotes ``text``).
+    """
+    seeds: list[int] = []
+    try:
+        for part in str(text).split(","):
+            if "-" in part.strip()[1:]:
+                low, high = part.split("-", 1)
+                seeds.extend(range(int(low), int(high) + 1))
+            else:
+                seeds.append(int(part))
+    except ValueError:
+        raise ConfigError(f"seeds {text!r}: expected e.g. 0-9 or 0,3,5") from None
+    if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
+        raise ConfigError(f"seeds {text!r}: expected distinct integers >= 0, e.g. 0-9 or 0,3,5")
+    return seeds
+
+
 def load_config(
     scenario: str | None = None,
     config_file: str | Path | None = None,

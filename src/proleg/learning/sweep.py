@@ -62,6 +62,7 @@ from proleg.config import (
     read_config,
     scenario_path,
 )
+from proleg.config import parse_seeds as parse_seed_text
 from proleg.learning.checkpoint import latest_valid_checkpoint
 from proleg.learning.run_folder import read_json, read_metrics, write_json
 from proleg.learning.trainer import EpisodeReport, Trainer
@@ -176,13 +177,8 @@ def parse_seeds(value: Any, source: str) -> tuple[int, ...]:
         seeds = list(value)
     elif isinstance(value, str):
         try:
-            for part in value.split(","):
-                if "-" in part.strip()[1:]:
-                    low, high = part.split("-", 1)
-                    seeds.extend(range(int(low), int(high) + 1))
-                else:
-                    seeds.append(int(part))
-        except ValueError:
+            seeds = parse_seed_text(value)
+        except ConfigError:
             raise SweepError(f"{message}, got {value!r}") from None
     else:
         raise SweepError(f"{message}, got {value!r}")

@@ -13,20 +13,14 @@ from proleg.shell.cli import UsageError
 
 
 def parse_seeds(text: str) -> list[int]:
-    """``"0-9"``, ``"0,3,5"`` or ``"2"`` → a list of distinct seeds."""
-    seeds: list[int] = []
+    """``--seeds`` → a list of distinct seeds (``proleg.config.parse_seeds``)."""
+    from proleg.config import ConfigError
+    from proleg.config import parse_seeds as parse
+
     try:
-        for part in text.split(","):
-            if "-" in part.strip()[1:]:
-                low, high = part.split("-", 1)
-                seeds.extend(range(int(low), int(high) + 1))
-            else:
-                seeds.append(int(part))
-    except ValueError:
-        raise UsageError(f"--seeds {text!r}: expected e.g. 0-9 or 0,3,5") from None
-    if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
-        raise UsageError(f"--seeds {text!r}: seeds must be distinct integers >= 0")
-    return seeds
+        return parse(text)
+    except ConfigError as error:
+        raise UsageError(f"--{error}") from None
 
 
 # -- proleg train -------------------------------------------------------------------------------

@@ -35,10 +35,7 @@ def print_results(scenario: str, results: Mapping[str, EpisodeResult]) -> None:
             f"{r.distance_m:.3f}",
             f"{1000 * r.speed_m_per_s:.2f}",
         )
-    console = Console()
-    if console.width < 110:
-        console = Console(width=110)
-    console.print(table)
+    _print(table)
 
 
 def print_evaluation(scenario: str, results: Mapping[str, list[EpisodeResult]]) -> None:
@@ -68,6 +65,11 @@ def print_evaluation(scenario: str, results: Mapping[str, list[EpisodeResult]]) 
             f"{statistics.fmean(r.speed_ratio for r in rs):.3f}",
             f"{statistics.fmean(r.touch_ratio for r in rs):.3f}",
         )
+    _print(table)
+
+
+def _print(table: Table) -> None:
+    """Print a table at least 110 columns wide (rich takes 80 off a terminal)."""
     console = Console()
     if console.width < 110:
         console = Console(width=110)
