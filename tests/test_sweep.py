@@ -14,9 +14,8 @@ import pytest
 import proleg
 import proleg.shell.sweep_command  # noqa: F401  (registers ``proleg sweep``)
 from proleg.control.policy_file import load_policy
-from proleg.learning import sweep as sweep_module
 from proleg.learning.checkpoint import list_checkpoints
-from proleg.learning.sweep import SweepListener, cell_names, load_sweep, run_sweep
+from proleg.learning.sweep import SweepListener, backends, cell_names, load_sweep, run_sweep
 from proleg.shell.cli import main
 from proleg.world.simulation import SimulationDiverged
 
@@ -123,7 +122,7 @@ def test_cli_sweep_writes_run_folders_and_summary_and_rerun_skips(tmp_path, caps
 
 
 def test_failed_cell_is_recorded_and_a_rerun_retries_only_it(tmp_path, monkeypatch, reference):
-    real = sweep_module.train_batch
+    real = backends.train_batch
 
     def diverging(config, seeds, run_dirs, state, nthread=None, progress=None, warn=None):
         def progress_then_diverge(report):
@@ -134,7 +133,7 @@ def test_failed_cell_is_recorded_and_a_rerun_retries_only_it(tmp_path, monkeypat
         callback = progress_then_diverge if broken else progress
         return real(config, seeds, run_dirs, state, nthread, callback, warn)
 
-    monkeypatch.setattr(sweep_module, "train_batch", diverging)
+    monkeypatch.setattr(backends, "train_batch", diverging)
     out = tmp_path / "out"
     warnings = []
     listener = SweepListener()
@@ -155,7 +154,7 @@ def test_failed_cell_is_recorded_and_a_rerun_retries_only_it(tmp_path, monkeypat
     assert "seed 1: SimulationDiverged" in summary.row()["errors"]
     assert main(["sweep", str(_write(tmp_path)), "--out", str(out), "--quiet"]) == 1
 
-    monkeypatch.setattr(sweep_module, "train_batch", real)
+    monkeypatch.setattr(backends, "train_batch", real)
     stamps = [(out / f / "metrics.csv").stat().st_mtime_ns for f in FOLDERS[:2]]
     again = run_sweep(load_sweep(_write(tmp_path)), out, evaluate=False)
     assert [(o.cell, o.status) for o in again.outcomes] == [
@@ -193,7 +192,7 @@ def test_interrupt_marks_the_sweep_interrupted(tmp_path, monkeypatch):
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(sweep_module, "train_batch", interrupted)
+    monkeypatch.setattr(backends, "train_batch", interrupted)
     out = tmp_path / "out"
     with pytest.raises(KeyboardInterrupt):
         run_sweep(load_sweep(_write(tmp_path)), out)

@@ -1,0 +1,68 @@
+"""The state of a sweep's run folder: new, to resume or finished, and whose run it holds."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+from proleg.config import ConfigError, read_config
+from proleg.learning.checkpoint import latest_valid_checkpoint
+from proleg.learning.run_folder import read_json
+from proleg.learning.sweep.sweep_file import SweepError, Unit
+
+
+def folder_state(run_dir: Path, episodes: int) -> str:
+    """What a run folder needs: "finished", "resume" (a run that stopped) or "new".
+
+    A run is finished when its run.json says status "finished" with ``episodes_done`` equal
+    to ``episodes`` and its policy.json exists; a folder without a readable run.json is new.
+    """
+    info_path = Path(run_dir) / "run.json"
+    if not info_path.is_file():
+        return "new"
+    try:
+        info = read_json(info_path)
+    except ValueError:
+        return "new"
+    if (
+        info.get("status") == "finished"
+        and info.get("episodes_done") == episodes
+        and (Path(run_dir) / "policy.json").is_file()
+    ):
+        return "finished"
+    return "resume"
+
+
+def start_episode(run_dir: Path) -> int:
+    """The episode a resumed run continues from (its newest valid checkpoint, else 0)."""
+    checkpoint, _ = latest_valid_checkpoint(run_dir)
+    return checkpoint.episode if checkpoint else 0
+
+
+def check_folder(unit: Unit, sweep_path: Path | None = None) -> str:
+    """The folder's state, after checking that a run there is this cell's configuration.
+
+    Raises:
+        SweepError: the folder holds a run of another configuration (the sweep file changed).
+    """
+    state = folder_state(unit.run_dir, unit.cell.config.training.episodes)
+    config_file = unit.run_dir / "config.toml"
+    if state != "new" and config_file.is_file():
+        try:
+            same = read_config(config_file) == unit.cell.seeded(unit.seed)
+        except ConfigError:
+            same = False
+        if not same:
+            raise SweepError(
+                f"{unit.run_dir}: holds a run of another configuration than cell "
+                f"'{unit.cell.name}' of {sweep_path or 'the sweep'} (was the sweep file "
+                "changed?); give another --out or delete that folder"
+            )
+    return state
+
+
+def clear_folder(run_dir: Path) -> None:
+    """Remove what an earlier, broken start left in a sweep's run folder."""
+    for name in ("run.json", "config.toml", "metrics.csv", "policy.json"):
+        (Path(run_dir) / name).unlink(missing_ok=True)
+    shutil.rmtree(Path(run_dir) / "checkpoints", ignore_errors=True)
