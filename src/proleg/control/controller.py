@@ -57,7 +57,7 @@ class ControllerConfig:
             raise ValueError(f"controller.filter_k must be an integer >= 1, got {self.filter_k}")
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class ControlStep:
     """What the controller computed in one control step, each (B, ·).
 

@@ -84,7 +84,6 @@ class SensorFilter:
         """``step`` without the input check, for callers that checked ``force_n`` already."""
         contact = instantaneous_contact(force_n, self.threshold_n)
         since = self._steps_since_contact
-        since += 1
-        since[contact > 0] = 0
+        np.multiply(since + 1, force_n <= self.threshold_n, out=since)  # 0 where touching
         state = (since <= self.window_steps).astype(np.float64)
         return contact, state

@@ -207,14 +207,15 @@ class EpisodeRunner:
         fell_at = np.full(self.batch_size, -1, dtype=np.int64)
         active = np.ones(self.batch_size, dtype=bool)
         log = _Log(self.batch_size, steps, sim) if record else None
+        terrain = self.config.terrain
         for t in range(steps):
             target = controller.step(sim.pad_forces_n())
             sim.step(target, active)
             last = controller.last
-            state_sum += np.where(active, last.module_state.sum(axis=1), 0.0)
-            newly = active & (crossed_at < 0) & (sim.tail_x_m() > self.success_x_m)
+            state_sum += last.module_state.sum(axis=1) * active
+            newly = (sim.tail_x_view > self.success_x_m) & (crossed_at < 0) & active
             crossed_at[newly] = t + 1
-            off = active & off_track(self.config.terrain, sim.com_m())
+            off = off_track(terrain, sim.com_view) & active
             if off.any():
                 fell_at[off] = t + 1
                 active &= ~off

@@ -68,6 +68,19 @@ class Simulation:
         self._xpos = self.batch.bind("xpos")
         self._subtree_com = self.batch.bind("subtree_com")
         self._qpos = self.batch.bind("qpos")
+        # views (basic indexing, no copies) of what is read or written every control step
+        actuators = self.index.actuator_ids
+        contiguous = np.array_equal(
+            actuators, np.arange(actuators[0], actuators[0] + len(actuators))
+        )
+        self._servo_ctrl = (
+            self._ctrl[:, int(actuators[0]) : int(actuators[0]) + len(actuators)]
+            if contiguous
+            else None
+        )
+        self._com_view = self._subtree_com[:, self.index.root_body_id]
+        self._tail_x_view = self._xpos[:, self.index.segment_body_ids[-1], 0]
+        self._warning_counts = self.batch.warning[:, :, 1]  # mjWarningStat: (lastinfo, number)
         self.step_count = 0
         self.reset()
 
@@ -86,13 +99,23 @@ class Simulation:
         self.step_count = 0
         self._check()
 
+    @property
+    def com_view(self) -> np.ndarray:
+        """A live, read-only view of the centres of mass, (B, 3) (``com_m`` copies)."""
+        return self._com_view
+
+    @property
+    def tail_x_view(self) -> np.ndarray:
+        """A live, read-only view of the tail segments' x, (B,) (``tail_x_m`` copies)."""
+        return self._tail_x_view
+
     def pad_forces_n(self) -> np.ndarray:
         """Raw pad forces R, head first, (B, n_pads), newtons."""
         return self._sensordata[:, self.index.touch_adr]
 
     def com_m(self) -> np.ndarray:
         """The robot's centre of mass, (B, 3)."""
-        return self._subtree_com[:, self.index.root_body_id].copy()
+        return self._com_view.copy()
 
     def segment_pos_m(self) -> np.ndarray:
         """Each segment's centre, head first, (B, n_segments, 3)."""
@@ -100,7 +123,7 @@ class Simulation:
 
     def tail_x_m(self) -> np.ndarray:
         """X of the tail segment's centre, (B,)."""
-        return self._xpos[:, self.index.segment_body_ids[-1], 0].copy()
+        return self._tail_x_view.copy()
 
     def joint_angles_rad(self) -> np.ndarray:
         """Hinge angles, joint 1 first, (B, n_joints)."""
@@ -116,7 +139,10 @@ class Simulation:
         Raises:
             SimulationDiverged: a world raised or MuJoCo warned; names warning, step, seed.
         """
-        self._ctrl[:, self.index.actuator_ids] = target_rad
+        if self._servo_ctrl is not None:
+            self._servo_ctrl[...] = target_rad
+        else:
+            self._ctrl[:, self.index.actuator_ids] = target_rad
         ids = None if active is None or active.all() else np.flatnonzero(active)
         try:
             self.batch.step(ids=ids, nstep=self.substeps)
@@ -130,7 +156,7 @@ class Simulation:
         self.step_count += 1
 
     def _check(self) -> None:
-        counts = self.batch.warning[:, :, 1]  # mjWarningStat: (lastinfo, number)
+        counts = self._warning_counts
         if counts.any():
             world, warning = (int(v) for v in np.argwhere(counts)[0])
             raise SimulationDiverged(
