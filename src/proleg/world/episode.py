@@ -11,6 +11,7 @@ from __future__ import annotations
 import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -280,6 +281,24 @@ class _Log:
     def finish(self, sim: Simulation) -> Recording:
         time_s = (np.arange(self.steps) + 1) * sim.control_step_s
         return Recording(time_s=time_s, **self.arrays)
+
+
+def evaluate_policy_files(
+    config: Config, paths: Sequence[str | Path], steps: int | None = None
+) -> list[EpisodeResult]:
+    """One deterministic episode (Gaussian units removed) of each policy file, in one batch.
+
+    The episodes start where training starts, so each result equals the first episode of
+    ``proleg evaluate`` on that policy. All files must share their controller parameters.
+    """
+    files = [load_policy(p) for p in paths]
+    if any(f.controller != files[0].controller or f.policy != files[0].policy for f in files):
+        raise ValueError("the policies were trained with different controller parameters")
+    runner = EpisodeRunner(config, batch_size=len(files))
+    weights = np.stack([f.weights for f in files])
+    policy = GaussianPolicy(weights, files[0].policy, None, deterministic=True)
+    controller = runner.controller(NeuralFeedback(policy), files[0].controller)
+    return runner.run(controller, steps=steps)[0]
 
 
 @functools.lru_cache(maxsize=32)

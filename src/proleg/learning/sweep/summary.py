@@ -13,11 +13,11 @@ from typing import Any
 
 import numpy as np
 
-from proleg.config import Config
 from proleg.learning.run_folder import read_metrics
 from proleg.learning.sweep.status import SweepStatus
 from proleg.learning.sweep.sweep_file import Cell, Unit, toml_literal
 from proleg.learning.sweep.training import describe
+from proleg.world.episode import evaluate_policy_files
 
 #: Episodes at the end of training whose mean reward is the "final reward".
 FINAL_EPISODES = 20
@@ -142,25 +142,6 @@ def training_numbers(run_dir: Path) -> dict[str, Any]:
     }
 
 
-def evaluate_policies(config: Config, run_dirs: Sequence[Path]) -> list[float]:
-    """One deterministic episode of each run's policy.json, all in one batch.
-
-    The episode starts where training started, as the first episode of ``proleg evaluate``
-    does, so each value equals that command's policy reward.
-    """
-    from proleg.control import GaussianPolicy, NeuralFeedback
-    from proleg.control.policy_file import load_policy
-    from proleg.world.episode import EpisodeRunner
-
-    files = [load_policy(Path(d) / "policy.json") for d in run_dirs]
-    runner = EpisodeRunner(config, batch_size=len(files))
-    weights = np.stack([f.weights for f in files])
-    policy = GaussianPolicy(weights, files[0].policy, None, deterministic=True)
-    controller = runner.controller(NeuralFeedback(policy), files[0].controller)
-    results, _ = runner.run(controller)
-    return [r.reward for r in results]
-
-
 def summarise_cell(
     cell: Cell,
     units: Sequence[Unit],
@@ -174,7 +155,10 @@ def summarise_cell(
     rewards: dict[int, float] = {}
     if evaluate and done:
         try:
-            values = evaluate_policies(cell.config, [u.run_dir for u in done])
+            results = evaluate_policy_files(
+                cell.config, [Path(u.run_dir) / "policy.json" for u in done]
+            )
+            values = [r.reward for r in results]
             rewards = {u.seed: value for u, value in zip(done, values, strict=True)}
         except Exception as error:  # noqa: BLE001  (the summary is still written)
             warn(f"{cell.name}: evaluating the final policies failed ({describe(error)})")

@@ -1,0 +1,88 @@
+"""Medians and spreads of a multi-seed study, as a Markdown table for the report.
+
+Run:  python scripts/study_summary.py RUN [RUN ...] [--no-evaluate]
+
+For each run folder: episodes done, the first training episode that crossed, how many
+training episodes crossed, the final reward (mean of the last 20 episodes), and one
+deterministic episode of its policy (Gaussian units removed, all seeds in one batch).
+Then the median and the interquartile range over the seeds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+from pathlib import Path
+
+import numpy as np
+
+from proleg.config import read_config
+from proleg.learning.run_folder import read_metrics
+from proleg.world.episode import evaluate_policy_files
+
+FINAL = 20
+
+
+def quartiles(values: list[float]) -> str:
+    if not values:
+        return "-"
+    q1, q2, q3 = np.percentile(values, [25, 50, 75])
+    return f"{q2:.3g} [{q1:.3g}, {q3:.3g}]"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("runs", nargs="+", type=Path)
+    parser.add_argument("--no-evaluate", action="store_true")
+    args = parser.parse_args()
+    rows = []
+    for run in args.runs:
+        metrics = read_metrics(run / "metrics.csv")
+        crossed = [int(m["episode"]) for m in metrics if m["crossed"] == "True"]
+        rewards = [float(m["reward"]) for m in metrics]
+        rows.append(
+            {
+                "run": run.name,
+                "episodes": len(metrics),
+                "first": crossed[0] if crossed else None,
+                "crossings": len(crossed),
+                "final": statistics.fmean(rewards[-FINAL:]),
+                "best": max(rewards),
+            }
+        )
+    evaluated = []
+    if not args.no_evaluate and all((r / "policy.json").is_file() for r in args.runs):
+        config = read_config(args.runs[0] / "config.toml")
+        evaluated = evaluate_policy_files(config, [r / "policy.json" for r in args.runs])
+    print(
+        "| run | episodes | first crossing | crossing episodes | final reward (last 20) "
+        "| best reward | policy crosses | policy steps | policy reward |"
+    )
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for i, row in enumerate(rows):
+        ev = evaluated[i] if evaluated else None
+        print(
+            f"| {row['run']} | {row['episodes']} | {row['first'] or '-'} | {row['crossings']} "
+            f"| {row['final']:.3f} | {row['best']:.3f} | "
+            f"{('yes' if ev.crossed else 'no') if ev else '-'} | "
+            f"{(ev.steps_to_cross or '-') if ev else '-'} | "
+            f"{f'{ev.reward:.3f}' if ev else '-'} |"
+        )
+    firsts = [r["first"] for r in rows if r["first"]]
+    print()
+    print(
+        f"seeds that crossed in training: {len(firsts)} of {len(rows)}; first crossing "
+        f"median [IQR] over those: {quartiles(firsts)}"
+    )
+    print(f"final reward median [IQR]: {quartiles([r['final'] for r in rows])}")
+    if evaluated:
+        steps = [e.steps_to_cross for e in evaluated if e.crossed]
+        print(
+            f"deterministic policies that cross: {len(steps)} of {len(evaluated)}; steps "
+            f"median [IQR]: {quartiles(steps)}; reward median [IQR]: "
+            f"{quartiles([e.reward for e in evaluated])}"
+        )
+
+
+if __name__ == "__main__":
+    main()
