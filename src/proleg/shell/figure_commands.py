@@ -106,10 +106,13 @@ def cmd_plot(args: argparse.Namespace) -> int:
     runs = [_check_run_folder(Path(run)) for run in args.runs]
     first = runs[0]
     policy = first / "policy.json"
-    if not policy.is_file():
-        raise UsageError(_NO_POLICY.format(path=first))
     out_dir = Path(args.output) if args.output else first / "figures"
     written = [plots.plot_learning_curves(runs, out_dir / "learning_curve.png")]
+    if not policy.is_file():  # a run still training: its learning curve only
+        print(f"{first}: no policy.json yet (the run is not finished): wrote the learning "
+              "curve only", file=sys.stderr)
+        print(written[0])
+        return 0
     config = run_config(args, first)
     n_joints = config.robot.n_segments - 1
     module = args.module
