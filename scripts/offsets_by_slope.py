@@ -24,6 +24,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("target", help="a run folder or a policy file")
     parser.add_argument("--scenario", help="default: the run's own configuration")
+    parser.add_argument("--module", type=int, default=4, help="joint whose λ spans to list")
     args = parser.parse_args()
     target = Path(args.target)
     policy = target / "policy.json" if target.is_dir() else target
@@ -55,6 +56,25 @@ def main() -> None:
         if mask.any():
             values = " ".join(f"{v:+6.1f}" for v in omega[mask].mean(axis=0))
             print(f"  {name:8s} ({mask.sum():4d} steps): {values}")
+
+    # Fig. 8's reading: where the module's λ rises above its usual level (100-step mean)
+    lam = rec.sensory_input[0, :, args.module - 1]
+    state = rec.module_state[0]
+    smooth = np.convolve(lam, np.ones(100) / 100, mode="same")
+    raised = smooth > np.median(lam) + 0.15
+    raised[:50] = raised[-50:] = False  # the edges of the moving mean
+    edges = np.flatnonzero(np.diff(np.r_[0, raised.astype(int), 0]))
+    inner = slice(1, state.shape[1] - 2)
+    print(
+        f"spans where λ{args.module} rises (its median {np.median(lam):+.2f}; share of inner "
+        f"pads in 'loss of touch' elsewhere {1 - state[~raised, inner].mean():.2f}):"
+    )
+    for a, b in zip(edges[::2], edges[1::2], strict=True):
+        print(
+            f"  steps {a}-{b}: centre of mass x {x[a]:.2f}-{x[b - 1]:.2f} m, λ mean "
+            f"{lam[a:b].mean():+.2f} max {lam[a:b].max():+.2f}, inner pads in loss of touch "
+            f"{1 - state[a:b, inner].mean():.2f}"
+        )
 
 
 if __name__ == "__main__":
