@@ -128,3 +128,14 @@ def test_train_and_evaluate_commands(tmp_path, capsys):
     assert main(["evaluate", str(tmp_path / "nothing")]) == 2
     assert main(["train", "--resume", str(tmp_path)]) == 2
     assert main(["train", "--seeds", "3-1"]) == 2
+
+
+def test_resume_with_more_episodes_extends_a_finished_run(tmp_path, capsys):
+    whole, short = tmp_path / "whole", tmp_path / "short"
+    _train(_config(), [0], [whole])
+    _train(_config("training.episodes=4"), [0], [short])
+    assert main(["train", "--resume", str(short), "--episodes", "6", "--quiet"]) == 0
+    assert _metrics(short) == _metrics(whole)
+    np.testing.assert_array_equal(_weights(short), _weights(whole))
+    assert main(["train", "--resume", str(short), "--episodes", "3", "--quiet"]) == 2
+    assert "6 episodes are done already" in capsys.readouterr().err

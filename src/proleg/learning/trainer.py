@@ -134,14 +134,30 @@ class Trainer:
         run_dirs: Sequence[Path],
         nthread: int | None = None,
         warn: Callable[[str], None] = print,
+        episodes: int | None = None,
     ) -> Trainer:
         """Continue runs from their newest valid checkpoints.
 
         Metrics after the checkpoint are dropped and those episodes run again, so the
         finished run is bit-identical to one that was never interrupted.
+
+        Args:
+            run_dirs: the run folders (seeds of one configuration).
+            nthread: threads of the batched simulation.
+            warn: told about each checkpoint that is skipped as corrupt.
+            episodes: a new total number of episodes, to extend finished runs (written into
+                each ``config.toml``); with one episode per update the extended run equals
+                one trained for that many episodes from the start.
         """
         run_dirs = [Path(d) for d in run_dirs]
         configs = [read_config(d / "config.toml") for d in run_dirs]
+        if episodes is not None:
+            if episodes < 1:
+                raise ValueError(f"training.episodes must be >= 1, got {episodes}")
+            configs = [
+                c.replace(training=dataclasses.replace(c.training, episodes=episodes))
+                for c in configs
+            ]
         seeds = [c.training.seed for c in configs]
         base = configs[0]
         for c, d in zip(configs, run_dirs, strict=True):
@@ -154,11 +170,19 @@ class Trainer:
             for problem in problems:
                 warn(f"skipping {problem}")
             checkpoints.append(checkpoint)
-        episodes = {c.episode if c else 0 for c in checkpoints}
-        if len(episodes) != 1:
+        done = {c.episode if c else 0 for c in checkpoints}
+        if len(done) != 1:
             raise ValueError("runs resumed together must stop at the same episode")
+        start = done.pop()
+        if start > base.training.episodes:
+            raise ValueError(
+                f"{run_dirs[0]}: {start} episodes are done already, more than "
+                f"training.episodes = {base.training.episodes}"
+            )
+        if episodes is not None:
+            for c, d in zip(configs, run_dirs, strict=True):
+                (d / "config.toml").write_text(dumps(c))
         trainer = cls(base, seeds, run_dirs, nthread)
-        start = episodes.pop()
         if start:
             trainer.policy.weights = np.stack([c.weights for c in checkpoints])
             trainer.learner.load_state_dict(

@@ -45,6 +45,7 @@ def cmd_train(args: argparse.Namespace) -> int:
                 [Path(r) for r in args.resume],
                 args.threads,
                 warn=lambda m: print(f"proleg train: warning: {m}", file=sys.stderr),
+                episodes=args.episodes,
             )
         except CheckpointError as error:
             raise UsageError(str(error)) from None
@@ -189,7 +190,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="run folder (one seed) or parent of the run folders "
         "(default: runs/<scenario>__<seed>__<time>)",
     )
-    train.add_argument("--resume", nargs="+", metavar="RUN", help="continue run folder(s)")
+    train.add_argument(
+        "--resume",
+        nargs="+",
+        metavar="RUN",
+        help="continue run folder(s); with --episodes N, extend them to N episodes",
+    )
     train.add_argument("--threads", type=int, help="simulation threads (default: one per core)")
     train.add_argument("--quiet", action="store_true", help="no progress display")
     train.set_defaults(func=cmd_train)

@@ -109,8 +109,10 @@ def cmd_plot(args: argparse.Namespace) -> int:
     out_dir = Path(args.output) if args.output else first / "figures"
     written = [plots.plot_learning_curves(runs, out_dir / "learning_curve.png")]
     if not policy.is_file():  # a run still training: its learning curve only
-        print(f"{first}: no policy.json yet (the run is not finished): wrote the learning "
-              "curve only", file=sys.stderr)
+        print(
+            f"{first}: no policy.json yet (the run is not finished): wrote the learning curve only",
+            file=sys.stderr,
+        )
         print(written[0])
         return 0
     config = run_config(args, first)
