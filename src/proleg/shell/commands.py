@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
-import statistics
 import sys
 from pathlib import Path
 
@@ -75,7 +75,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         )
     progress = None if args.quiet else TrainingProgress(total, trainer.episode)
     try:
-        with progress if progress else _nothing():
+        with progress if progress else contextlib.nullcontext():
             trainer.train(progress.update if progress else None)
     except KeyboardInterrupt:
         resume = " ".join(str(d) for d in trainer.run_dirs)
@@ -88,14 +88,6 @@ def cmd_train(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(f"finished {trainer.episode} episodes; policies in {folders}", file=sys.stderr)
     return 0
-
-
-class _nothing:
-    def __enter__(self) -> None:
-        return None
-
-    def __exit__(self, *exc: object) -> None:
-        return None
 
 
 # -- proleg evaluate ----------------------------------------------------------------------------
@@ -163,11 +155,6 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     else:
         print_evaluation(config.scenario.name, results)
     return 0
-
-
-def median_or_none(values: list[float]) -> float | None:
-    """The median, or None for no values."""
-    return statistics.median(values) if values else None
 
 
 def register(sub: argparse._SubParsersAction) -> None:

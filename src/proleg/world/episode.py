@@ -107,6 +107,15 @@ def make_feedback(
     return NeuralFeedback(policy), policy_file.controller
 
 
+def success_line_m(config: Config) -> float:
+    """The x the tail must pass to cross the terrain.
+
+    ``episode.success_x_m``, or, where that is negative, the end of the terrain's obstacles.
+    """
+    success = config.episode.success_x_m
+    return obstacle_end_x_m(config.terrain) if success < 0 else success
+
+
 def off_track(terrain: TerrainConfig, com_m: np.ndarray) -> np.ndarray:
     """Worlds whose robot left the track: beside its width, or below the ground, (B,) bool.
 
@@ -148,8 +157,7 @@ class EpisodeRunner:
             seeds,
         )
         self.batch_size = batch_size
-        success = config.episode.success_x_m
-        self.success_x_m = obstacle_end_x_m(config.terrain) if success < 0 else success
+        self.success_x_m = success_line_m(config)
 
     def controller(
         self, feedback: SensoryFeedback, controller_config: ControllerConfig | None = None

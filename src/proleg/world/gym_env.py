@@ -77,10 +77,9 @@ from gymnasium import spaces
 from proleg import GYM_ENV_ID, register_gym_env
 from proleg.config import Config, load_config
 from proleg.control import BehaviourAdapter, SensorFilter, SinusoidalGenerator
-from proleg.world.episode import flat_speed, off_track
+from proleg.world.episode import flat_speed, off_track, success_line_m
 from proleg.world.rendering import make_renderer
 from proleg.world.simulation import Simulation
-from proleg.world.terrain import obstacle_end_x_m
 
 ENV_ID = GYM_ENV_ID
 DEFAULT_SCENARIO = "climb"
@@ -165,8 +164,7 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         self.flat_speed_m_per_s = flat_speed(
             config.robot, config.physics, control, config.reward.flat_steps
         )
-        success = config.episode.success_x_m
-        self.success_x_m = obstacle_end_x_m(config.terrain) if success < 0 else success
+        self.success_x_m = success_line_m(config)
         eta = config.reward.eta
         self._speed_scale = eta / (
             self.episode_steps * self.simulation.control_step_s * self.flat_speed_m_per_s
