@@ -345,3 +345,37 @@ def test_noise_hold_and_contact_inputs():
     assert not np.array_equal(lams[2], lams[3])
     x, _, _ = feedback.sensory_input(contact, state)
     np.testing.assert_array_equal(x, contact)  # the raw contacts s are the inputs
+
+
+def test_loss_of_touch_inputs_keep_the_linear_gait_on_flat_ground():
+    rng = np.random.default_rng(3)
+    config = PolicyConfig(inputs="loss_of_touch", exploration="parameter", exploration_std=0.5)
+    policy = GaussianPolicy(rng.normal(size=(2, 7, 6)), config, [np.random.default_rng(0)] * 2)
+    feedback = NeuralFeedback(policy)
+    feedback.reset()
+    contact, state = np.ones((2, 7)), np.ones((2, 7))  # flat ground: "periodic touch" all over
+    x, y, lam = feedback.sensory_input(contact, state)
+    np.testing.assert_array_equal(x, 0.0)
+    np.testing.assert_array_equal(lam, 0.0)  # whatever the (perturbed) weights
+    state[:, 3] = 0.0  # module 4 loses touch: its row of weights drives λ
+    x, y, lam = feedback.sensory_input(contact, state)
+    np.testing.assert_array_equal(x[:, 3], 1.0)
+    np.testing.assert_allclose(lam, np.tanh(policy.weights[:, 3] + policy.perturbation[:, 3]))
+
+
+def test_controller_sense_then_act_equals_step():
+    config = ControllerConfig()
+    rng = np.random.default_rng(5)
+    forces = rng.uniform(0.0, 2.0, size=(60, 2, 7))
+    whole = Controller(config, 6, 7, TouchReflex(6), batch_size=2)
+    halves = Controller(config, 6, 7, TouchReflex(6), batch_size=2)
+    reflex = TouchReflex(6)
+    for force in forces:
+        target = whole.step(force)
+        contact, state = halves.sense(force)
+        _, _, lam = reflex.sensory_input(contact, state)
+        _, split_target = halves.act(lam)
+        np.testing.assert_array_equal(target, split_target)
+    assert whole.t == halves.t == 60
+    with pytest.raises(ValueError, match="sensory_input"):
+        halves.act(np.full((2, 6), np.nan))

@@ -132,8 +132,46 @@ class Controller:
         self.t = 0
         self.last = None
 
+    def sense(self, force_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The sensor filter of Fig. 1 (eqs. 2-3) on the raw pad forces of step t.
+
+        ``step`` is ``sense``, the high level, then ``act``; a caller whose high level is
+        elsewhere (a Gymnasium agent) calls the two halves itself.
+
+        Args:
+            force_n: raw pad forces R, shape (B, I), newtons.
+
+        Returns:
+            (s, S): the instantaneous contacts and module states, each (B, I).
+        """
+        force = batch_array("force_n", force_n, self.n_modules, self.batch_size)
+        return self.sensor_filter.update(force)
+
+    def act(self, sensory_input: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The behaviour adapter (eq. 4) and the generators (eq. 1) under λ; t advances.
+
+        Args:
+            sensory_input: λ, shape (B, J), clipped to [-1, 1].
+
+        Returns:
+            (Ω, φ): the offsets and the joint targets in radians, each (B, J).
+
+        Raises:
+            ValueError: λ of the wrong shape or with non-finite values.
+        """
+        lam = np.asarray(sensory_input, dtype=np.float64)
+        if lam.shape != self.adapter.offset_rad.shape or not np.isfinite(lam).all():
+            raise ValueError(
+                f"sensory_input of shape {lam.shape} with non-finite values or the wrong "
+                f"shape (expected {self.adapter.offset_rad.shape}, finite)"
+            )
+        offset = self.adapter.update(lam)
+        target = self.generator.oscillation_rad(self.t)[None, :] + offset  # eq. 1
+        self.t += 1
+        return offset, target
+
     def step(self, force_n: np.ndarray) -> np.ndarray:
-        """One control step of Fig. 1.
+        """One control step of Fig. 1: ``sense``, the high level's λ, ``act``.
 
         Args:
             force_n: raw pad forces R, shape (B, I), newtons.
@@ -144,13 +182,7 @@ class Controller:
         force = batch_array("force_n", force_n, self.n_modules, self.batch_size)
         contact, state = self.sensor_filter.update(force)
         inputs, mean, lam = self.feedback.sensory_input(contact, state)
-        if lam.shape != self.adapter.offset_rad.shape or not np.isfinite(lam).all():
-            raise ValueError(
-                f"the high level returned sensory_input of shape {lam.shape} with "
-                f"non-finite values or the wrong shape (expected {self.adapter.offset_rad.shape})"
-            )
-        offset = self.adapter.update(lam)
-        target = self.generator.oscillation_rad(self.t)[None, :] + offset  # eq. 1
-        self.last = ControlStep(self.t, force, contact, state, inputs, mean, lam, offset, target)
-        self.t += 1
+        t = self.t
+        offset, target = self.act(lam)
+        self.last = ControlStep(t, force, contact, state, inputs, mean, lam, offset, target)
         return target

@@ -94,7 +94,10 @@ class NeuralFeedback:
     def sensory_input(
         self, contact: np.ndarray, module_state: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(x, y, λ) of the network for S (or the raw contacts s, ``policy.inputs``)."""
-        if self.policy.config.inputs == "contact":
+        """(x, y, λ) of the network for S (or s, or 1 - S: ``policy.inputs``)."""
+        kind = self.policy.config.inputs
+        if kind == "contact":
             return self.policy.act(contact)
+        if kind == "loss_of_touch":
+            return self.policy.act(1.0 - module_state)
         return self.policy.act(module_state)

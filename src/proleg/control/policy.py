@@ -32,7 +32,7 @@ from proleg.control._checks import batch_array, positive
 
 BaselineKind = Literal["zero", "moving_average"]
 ExplorationKind = Literal["output", "parameter"]
-InputKind = Literal["module_state", "contact"]
+InputKind = Literal["module_state", "contact", "loss_of_touch"]
 EligibilityKind = Literal["sum", "mean"]
 
 
@@ -99,7 +99,11 @@ class PolicyConfig:
             deterministically with them (policy gradient with parameter-based exploration,
             Sehnke et al. 2010), so that eq. 9's (λ - y) becomes (w̃ - w).
         inputs: "module_state" feeds the filtered S of eq. 3 to the network (the paper);
-            "contact" feeds the raw contacts s of eq. 2.
+            "contact" feeds the raw contacts s of eq. 2; "loss_of_touch" feeds 1 - S, so
+            that a module in "loss of touch" is the active unit and on flat ground (all
+            S = 1, all x = 0) the net outputs y = 0 for any weights: the linear gait of
+            the paper's Section III-C, which the feedback only distorts where touch is
+            lost (a deviation, off by default; see docs/reproduction.md).
     """
 
     exploration_std: float = 0.1
@@ -119,9 +123,10 @@ class PolicyConfig:
             raise ValueError(
                 f"policy.exploration must be 'output' or 'parameter', got {self.exploration!r}"
             )
-        if self.inputs not in ("module_state", "contact"):
+        if self.inputs not in ("module_state", "contact", "loss_of_touch"):
             raise ValueError(
-                f"policy.inputs must be 'module_state' or 'contact', got {self.inputs!r}"
+                "policy.inputs must be 'module_state', 'contact' or 'loss_of_touch', "
+                f"got {self.inputs!r}"
             )
 
 

@@ -3,8 +3,8 @@
 The agent replaces the high level of the paper's Fig. 1: each environment step it gives the
 sensory input λ of every joint; the environment runs the rest of the controller and the
 world exactly as ``proleg.world.episode.EpisodeRunner`` does (same ``Simulation``, same
-``SensorFilter``, ``BehaviourAdapter`` and ``SinusoidalGenerator`` built from
-``config.controller`` as ``proleg.control.Controller`` builds them):
+``proleg.control.Controller`` built from ``config.controller``, split into its two halves
+``Controller.sense`` and ``Controller.act`` around the agent):
 
     λ_t → eq. 4 (Ω_t) → eq. 1 (φ_t) → one control step of physics → pads → eqs. 2-3 (S_t+1)
 
@@ -76,7 +76,7 @@ from gymnasium import spaces
 
 from proleg import GYM_ENV_ID, register_gym_env
 from proleg.config import Config, load_config
-from proleg.control import BehaviourAdapter, SensorFilter, SinusoidalGenerator
+from proleg.control import Controller, OpenLoop
 from proleg.world.episode import flat_speed, off_track, success_line_m
 from proleg.world.rendering import make_renderer
 from proleg.world.simulation import Simulation
@@ -146,15 +146,11 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         n_modules = config.robot.n_segments
         n_joints = n_modules - 1
         control = config.controller
-        # As proleg.control.Controller.__init__ builds them.
-        self._generator = SinusoidalGenerator.uniform(
-            n_joints, control.amplitude_deg, control.period_steps, control.phase_difference_deg
+        # Fig. 1 without its high level: the agent's action is λ.
+        self._controller = Controller(
+            control, n_joints, n_modules, OpenLoop(n_joints), batch_size=1
         )
-        self._sensor_filter = SensorFilter(
-            n_modules, control.touch_threshold_n, control.period_steps, control.filter_k, 1
-        )
-        self._adapter = BehaviourAdapter(self._generator.amplitude_rad, control.tau_steps, 1)
-        amplitude = self._generator.amplitude_rad
+        amplitude = self._controller.generator.amplitude_rad
         self._inverse_amplitude = np.divide(
             1.0, amplitude, out=np.zeros_like(amplitude), where=amplitude > 0
         )
@@ -224,10 +220,9 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         """
         sim = self.simulation
         lam = np.asarray(action, dtype=np.float64).reshape(1, -1)
-        offset = self._adapter.step(lam)
-        target = self._generator.joint_angles_rad(self._t, offset)
+        _, target = self._controller.act(lam)
         sim.step(target)
-        self._t += 1
+        self._t = self._controller.t
 
         reward_touch = self._touch_scale * float(self._module_state.mean())
         com_x = float(sim.com_m()[0, 0])
@@ -261,8 +256,7 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
     # -- internals ---------------------------------------------------------------------------
     def _reset_world(self) -> None:
         self.simulation.reset()
-        self._sensor_filter.reset()
-        self._adapter.reset()
+        self._controller.reset()
         self._t = 0
         self._steps_to_cross = -1
         self._start_x_m = self._com_x_m = float(self.simulation.com_m()[0, 0])
@@ -271,7 +265,7 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
 
     def _read_pads(self) -> None:
         """Eqs. 2-3 on the current pad forces: s and S of control step ``self._t``."""
-        contact, state = self._sensor_filter.step(self.simulation.pad_forces_n())
+        contact, state = self._controller.sense(self.simulation.pad_forces_n())
         self._contact = contact[0]
         self._module_state = state[0]
 
@@ -281,7 +275,7 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             [
                 self._module_state,
                 self._contact,
-                self._adapter.offset_rad[0] * self._inverse_amplitude,
+                self._controller.adapter.offset_rad[0] * self._inverse_amplitude,
                 [np.sin(angle), np.cos(angle)],
             ]
         )
