@@ -59,6 +59,10 @@ def test_dump_reads_back_identical(tmp_path):
         ("[robot]\nn_segments = 1\n", r"mine.toml: robot.n_segments"),
         ("[nonsense]\nx = 1\n", r"mine.toml: unknown key 'nonsense'"),
         ("[terrain\n", r"mine.toml: not valid TOML"),
+        (
+            "[policy]\nexploration = 'parameter'\nantithetic = true\n",
+            r"mine.toml: policy.antithetic needs an even training.episodes_per_update",
+        ),
     ],
 )
 def test_bad_values_are_refused_naming_key_and_file(tmp_path, text, pattern):

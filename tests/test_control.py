@@ -379,3 +379,25 @@ def test_controller_sense_then_act_equals_step():
     assert whole.t == halves.t == 60
     with pytest.raises(ValueError, match="sensory_input"):
         halves.act(np.full((2, 6), np.nan))
+
+
+def test_antithetic_parameter_exploration_mirrors_every_second_episode():
+    config = PolicyConfig(exploration="parameter", exploration_std=0.5, antithetic=True)
+    policy = GaussianPolicy(np.zeros((2, 7, 6)), config, [np.random.default_rng(s) for s in (0, 1)])
+    draws = []
+    for _ in range(4):
+        policy.reset()
+        draws.append(policy.perturbation.copy())
+    np.testing.assert_array_equal(draws[1], -draws[0])
+    np.testing.assert_array_equal(draws[3], -draws[2])
+    assert not np.allclose(np.abs(draws[2]), np.abs(draws[0]))  # a fresh pair
+    learner = EpisodicReinforce(LearnerConfig(baseline="moving_average"), (2, 7, 6))
+    learner.baseline[:] = 0.3  # cancels out of a +/- pair
+    for draw, reward in ((draws[0], [0.5, 0.2]), (draws[1], [0.1, 0.4])):
+        learner.add_eligibility(draw)
+        learner.end_episode(np.array(reward))
+    new = learner.apply(np.zeros((2, 7, 6)))
+    expected = 0.1 * np.array([0.4, -0.2])[:, None, None] * draws[0] / 2
+    np.testing.assert_allclose(new, expected, rtol=1e-12, atol=1e-15)
+    with pytest.raises(ValueError, match="policy.antithetic"):
+        PolicyConfig(antithetic=True)

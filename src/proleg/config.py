@@ -137,6 +137,13 @@ class Config:
     reward: RewardConfig = field(default_factory=RewardConfig)
     training: TrainingConfig = field(default_factory=TrainingConfig)
 
+    def __post_init__(self) -> None:
+        if self.policy.antithetic and self.training.episodes_per_update % 2:
+            raise ValueError(
+                "policy.antithetic needs an even training.episodes_per_update (each update "
+                f"takes whole +/- pairs), got {self.training.episodes_per_update}"
+            )
+
     def replace(self, **sections: Any) -> Config:
         """A copy with whole sections replaced."""
         return dataclasses.replace(self, **sections)

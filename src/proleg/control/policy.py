@@ -104,6 +104,11 @@ class PolicyConfig:
             S = 1, all x = 0) the net outputs y = 0 for any weights: the linear gait of
             the paper's Section III-C, which the feedback only distorts where touch is
             lost (a deviation, off by default; see docs/reproduction.md).
+        antithetic: with "parameter" exploration, every second episode uses the mirrored
+            perturbation -σε of the one before (symmetric sampling, Sehnke et al. 2010).
+            With ``training.episodes_per_update = 2`` the update averages
+            (r⁺ - b) ε + (r⁻ - b)(-ε) = (r⁺ - r⁻) ε: the baseline cancels and the pair's
+            reward difference alone sets the step.
     """
 
     exploration_std: float = 0.1
@@ -112,6 +117,7 @@ class PolicyConfig:
     noise_hold_steps: int = 1
     exploration: ExplorationKind = "output"
     inputs: InputKind = "module_state"
+    antithetic: bool = False
 
     def __post_init__(self) -> None:
         positive("policy.exploration_std", self.exploration_std)
@@ -128,6 +134,8 @@ class PolicyConfig:
                 "policy.inputs must be 'module_state', 'contact' or 'loss_of_touch', "
                 f"got {self.inputs!r}"
             )
+        if self.antithetic and self.exploration != "parameter":
+            raise ValueError("policy.antithetic needs policy.exploration = 'parameter'")
 
 
 class GaussianPolicy:
@@ -164,15 +172,24 @@ class GaussianPolicy:
         self._noise = np.zeros((weights.shape[0], weights.shape[2]))
         self._step = 0
         self.perturbation = np.zeros_like(weights)
+        self._mirror_next = False
 
     def reset(self) -> None:
-        """Start an episode: fresh output noise next step, or fresh weight perturbations."""
+        """Start an episode: fresh output noise next step, or fresh weight perturbations.
+
+        With ``antithetic``, every second call mirrors the previous perturbation instead
+        of drawing one; a new policy (or one restored at an update) starts with a draw.
+        """
         self._step = 0
         if self.config.exploration == "parameter" and not self.deterministic:
-            self.perturbation = (
-                np.stack([rng.standard_normal(self.weights.shape[1:]) for rng in self.rngs])
-                * self.config.exploration_std
-            )
+            if self._mirror_next:
+                self.perturbation = -self.perturbation
+            else:
+                self.perturbation = (
+                    np.stack([rng.standard_normal(self.weights.shape[1:]) for rng in self.rngs])
+                    * self.config.exploration_std
+                )
+            self._mirror_next = self.config.antithetic and not self._mirror_next
 
     @classmethod
     def random(
