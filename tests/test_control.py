@@ -401,3 +401,25 @@ def test_antithetic_parameter_exploration_mirrors_every_second_episode():
     np.testing.assert_allclose(new, expected, rtol=1e-12, atol=1e-15)
     with pytest.raises(ValueError, match="policy.antithetic"):
         PolicyConfig(antithetic=True)
+
+
+def test_std_update_follows_sehnke_and_keeps_the_floor():
+    config = LearnerConfig(baseline="moving_average", std_learning_rate=0.5, std_min=0.05)
+    learner = EpisodicReinforce(config, (1, 2, 1))
+    learner.baseline[:] = 0.2
+    std = np.array([[[0.5], [0.1]]])
+    epsilon = np.array([[[1.0], [0.0]]])  # a wide draw on w_11, none on w_21
+    learner.add_eligibility(epsilon)
+    learner.add_exploration(epsilon, std)
+    learner.end_episode(np.array([0.6]))  # better than the baseline
+    new = learner.apply_std(std)
+    # σ_11 grows toward the draw that paid: 0.5 + 0.5 * 0.4 * (1 - 0.25) / 0.5 = 0.8
+    np.testing.assert_allclose(new[0, 0, 0], 0.8)
+    # σ_21 shrinks: 0.1 + 0.5 * 0.4 * (0 - 0.01) / 0.1 = 0.08
+    np.testing.assert_allclose(new[0, 1, 0], 0.08)
+    learner.apply(np.zeros((1, 2, 1)))
+    learner.add_exploration(epsilon, new)
+    learner.end_episode(np.array([-5.0]))  # far worse: σ_11 would go negative
+    assert learner.apply_std(new)[0, 0, 0] == 0.05
+    with pytest.raises(ValueError, match="moving_average"):
+        LearnerConfig(std_learning_rate=0.1)

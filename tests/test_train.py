@@ -84,6 +84,31 @@ def test_resume_after_interrupt_equals_uninterrupted(tmp_path, stop_at):
     np.testing.assert_array_equal(_weights(cut), _weights(whole))
 
 
+ADAPTIVE = [
+    "policy.exploration=parameter",
+    "policy.exploration_std=0.5",
+    "policy.antithetic=true",
+    "policy.inputs=loss_of_touch",
+    "training.episodes_per_update=2",
+    "learner.baseline=moving_average",
+    "learner.std_learning_rate=0.5",
+]
+
+
+def test_resume_with_adaptive_exploration_equals_uninterrupted(tmp_path):
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    assert _train(_config(*ADAPTIVE, "episode.steps=120"), [0], [whole])
+    assert not _train(_config(*ADAPTIVE, "episode.steps=120"), [0], [cut], stop_at=3)
+    Trainer.resume([cut]).train()
+    assert _metrics(cut) == _metrics(whole)
+    np.testing.assert_array_equal(_weights(cut), _weights(whole))
+    stds = [float(row["exploration_std"]) for row in _metrics(whole)]
+    assert stds[0] == stds[1] == 0.5  # one +/- pair under the first σ
+    assert stds[2] != 0.5 and stds[2] == stds[3]  # σ adapted at the update
+    final = load_checkpoint(list_checkpoints(whole)[-1]).exploration_std
+    assert final.shape == (7, 6) and not np.all(final == 0.5)
+
+
 def test_resume_after_crash_and_corrupt_checkpoint(tmp_path):
     whole, crash = tmp_path / "whole", tmp_path / "crash"
     _train(_config(), [0], [whole])

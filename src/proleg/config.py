@@ -143,6 +143,11 @@ class Config:
                 "policy.antithetic needs an even training.episodes_per_update (each update "
                 f"takes whole +/- pairs), got {self.training.episodes_per_update}"
             )
+        if self.learner.std_learning_rate > 0 and self.policy.exploration != "parameter":
+            raise ValueError(
+                "learner.std_learning_rate > 0 needs policy.exploration = 'parameter' "
+                "(it adapts the σ of the weight perturbations)"
+            )
 
     def replace(self, **sections: Any) -> Config:
         """A copy with whole sections replaced."""

@@ -97,7 +97,9 @@ class PolicyConfig:
         exploration: "output" puts the Gaussian units on the outputs (eqs. 6-7, the
             paper); "parameter" draws the weights once per episode, w̃ = w + σ ε, and acts
             deterministically with them (policy gradient with parameter-based exploration,
-            Sehnke et al. 2010), so that eq. 9's (λ - y) becomes (w̃ - w).
+            Sehnke et al. 2010), so that eq. 9's (λ - y) becomes (w̃ - w). Each weight
+            has its own σ (``GaussianPolicy.std``), which the learner may adapt
+            (``learner.std_learning_rate``).
         inputs: "module_state" feeds the filtered S of eq. 3 to the network (the paper);
             "contact" feeds the raw contacts s of eq. 2; "loss_of_touch" feeds 1 - S, so
             that a module in "loss of touch" is the active unit and on flat ground (all
@@ -172,6 +174,7 @@ class GaussianPolicy:
         self._noise = np.zeros((weights.shape[0], weights.shape[2]))
         self._step = 0
         self.perturbation = np.zeros_like(weights)
+        self.std = np.full(weights.shape, config.exploration_std)
         self._mirror_next = False
 
     def reset(self) -> None:
@@ -187,7 +190,7 @@ class GaussianPolicy:
             else:
                 self.perturbation = (
                     np.stack([rng.standard_normal(self.weights.shape[1:]) for rng in self.rngs])
-                    * self.config.exploration_std
+                    * self.std
                 )
             self._mirror_next = self.config.antithetic and not self._mirror_next
 
@@ -258,12 +261,19 @@ class LearnerConfig:
         baseline: "zero" for the paper's b = 0, or "moving_average" of past rewards.
         baseline_decay: weight of the old baseline in the moving average.
         eligibility: "sum" over the episode's steps (the paper's Σ_t) or their "mean".
+        std_learning_rate: α_σ of the parameter-exploration σ update (Sehnke et al.
+            2010) Δσ = α_σ (r - b)(ε² - σ²)/σ per weight, ε = w̃ - w; 0 keeps σ fixed
+            (the default). Needs ``policy.exploration = "parameter"`` and a
+            moving-average baseline.
+        std_min: the least σ the update may leave.
     """
 
     learning_rate: float = 0.1
     baseline: BaselineKind = "zero"
     baseline_decay: float = 0.9
     eligibility: EligibilityKind = "sum"
+    std_learning_rate: float = 0.0
+    std_min: float = 0.01
 
     def __post_init__(self) -> None:
         positive("learner.learning_rate", self.learning_rate)
@@ -276,6 +286,15 @@ class LearnerConfig:
         if self.eligibility not in ("sum", "mean"):
             raise ValueError(
                 f"learner.eligibility must be 'sum' or 'mean', got {self.eligibility!r}"
+            )
+        if not np.isfinite(self.std_learning_rate) or self.std_learning_rate < 0:
+            raise ValueError(
+                f"learner.std_learning_rate must be >= 0, got {self.std_learning_rate}"
+            )
+        positive("learner.std_min", self.std_min)
+        if self.std_learning_rate > 0 and self.baseline != "moving_average":
+            raise ValueError(
+                "learner.std_learning_rate > 0 needs learner.baseline = 'moving_average'"
             )
 
 
@@ -295,7 +314,8 @@ class EpisodicReinforce:
         self.steps = 0
         self.baseline = np.zeros(weight_shape[0])
         self.episodes = 0
-        self._pending: list[tuple[np.ndarray, np.ndarray]] = []
+        self._std_eligibility: np.ndarray | None = None
+        self._pending: list[tuple[np.ndarray, np.ndarray, np.ndarray | None]] = []
 
     @property
     def pending_episodes(self) -> int:
@@ -328,6 +348,15 @@ class EpisodicReinforce:
         """Add an episode-level eligibility, such as the weight perturbation w̃ - w."""
         self.eligibility += eligibility
 
+    def add_exploration(self, perturbation: np.ndarray, std: np.ndarray) -> None:
+        """Record this episode's weight perturbation ε = w̃ - w under σ, for ``apply_std``.
+
+        Args:
+            perturbation: ε, shape (B, I, J).
+            std: σ, shape (B, I, J).
+        """
+        self._std_eligibility = (perturbation**2 - std**2) / std
+
     def end_episode(self, reward: np.ndarray) -> None:
         """Close the episode: keep its eligibility and reward r (B,) for the next update."""
         reward = np.asarray(reward, dtype=np.float64).reshape(-1)
@@ -338,9 +367,31 @@ class EpisodicReinforce:
         eligibility = self.eligibility
         if self.config.eligibility == "mean":
             eligibility = eligibility / max(self.steps, 1)
-        self._pending.append((eligibility, reward))
+        self._pending.append((eligibility, reward, self._std_eligibility))
         self.eligibility = np.zeros_like(self.eligibility)
+        self._std_eligibility = None
         self.steps = 0
+
+    def apply_std(self, std: np.ndarray) -> np.ndarray:
+        """The σ update over the episodes closed since the last update; call before ``apply``.
+
+        Δσ = α_σ mean_k (r_k - b)(ε_k² - σ²)/σ with the baseline b of ``apply``; for an
+        antithetic pair (ε, -ε) this is Sehnke et al.'s symmetric ((r⁺ + r⁻)/2 - b) term.
+
+        Args:
+            std: σ, shape (B, I, J); not modified.
+
+        Returns:
+            The new σ, at least ``std_min``; ``std`` itself when α_σ = 0.
+        """
+        rate = self.config.std_learning_rate
+        recorded = [(r, e) for _, r, e in self._pending if e is not None]
+        if rate == 0 or not recorded:
+            return std
+        step = np.zeros_like(std)
+        for reward, std_eligibility in recorded:
+            step += (reward - self.baseline)[:, None, None] * std_eligibility
+        return np.maximum(std + rate * step / len(recorded), self.config.std_min)
 
     def apply(self, weights: np.ndarray) -> np.ndarray:
         """Eq. 9 over the episodes closed since the last update, their Δw averaged.
@@ -356,10 +407,10 @@ class EpisodicReinforce:
         if not self._pending:
             raise ValueError("no finished episode to learn from")
         step = np.zeros_like(weights)
-        for eligibility, reward in self._pending:
+        for eligibility, reward, _ in self._pending:
             step += (reward - self.baseline)[:, None, None] * eligibility
         new_weights = weights + self.config.learning_rate * step / len(self._pending)
-        for _, reward in self._pending:
+        for _, reward, _ in self._pending:
             if self.config.baseline == "moving_average":
                 decay = self.config.baseline_decay if self.episodes > 0 else 0.0
                 self.baseline = decay * self.baseline + (1.0 - decay) * reward

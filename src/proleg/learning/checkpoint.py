@@ -37,12 +37,15 @@ class Checkpoint:
         weights: w, shape (I', J).
         learner: ``EpisodicReinforce.state_dict()`` of this seed.
         rng_state: the exploration generator's ``bit_generator.state``.
+        exploration_std: the per-weight σ of parameter exploration, shape (I', J), or
+            None (checkpoints written before σ could adapt: the configured σ applies).
     """
 
     episode: int
     weights: np.ndarray
     learner: dict[str, Any]
     rng_state: dict[str, Any]
+    exploration_std: np.ndarray | None = None
 
 
 def _digest(arrays: dict[str, np.ndarray]) -> str:
@@ -58,7 +61,7 @@ def _digest(arrays: dict[str, np.ndarray]) -> str:
 
 def _arrays(checkpoint: Checkpoint) -> dict[str, np.ndarray]:
     learner = {k: v for k, v in checkpoint.learner.items()}
-    return {
+    arrays = {
         "episode": np.array(checkpoint.episode),
         "weights": np.asarray(checkpoint.weights, dtype=np.float64),
         "learner_eligibility": np.asarray(learner["eligibility"], dtype=np.float64),
@@ -67,6 +70,9 @@ def _arrays(checkpoint: Checkpoint) -> dict[str, np.ndarray]:
         "learner_episodes": np.array(int(learner["episodes"])),
         "rng_state": np.array(json.dumps(checkpoint.rng_state)),
     }
+    if checkpoint.exploration_std is not None:
+        arrays["exploration_std"] = np.asarray(checkpoint.exploration_std, dtype=np.float64)
+    return arrays
 
 
 def checkpoint_path(run_dir: Path, episode: int) -> Path:
@@ -113,6 +119,7 @@ def load_checkpoint(path: Path) -> Checkpoint:
             "episodes": int(arrays["learner_episodes"]),
         },
         rng_state=json.loads(str(arrays["rng_state"])),
+        exploration_std=arrays.get("exploration_std"),
     )
 
 

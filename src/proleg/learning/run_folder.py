@@ -29,6 +29,7 @@ METRIC_FIELDS = (
     "steps_to_cross",
     "wall_s",
     "steps_to_fall",
+    "exploration_std",
 )
 
 

@@ -195,6 +195,8 @@ class Trainer:
             )
             for rng, c in zip(trainer.noise_rngs, checkpoints, strict=True):
                 rng.bit_generator.state = c.rng_state
+            if all(c.exploration_std is not None for c in checkpoints):
+                trainer.policy.std = np.stack([c.exploration_std for c in checkpoints])
         trainer.episode = start
         trainer._metrics = [MetricsLog(d / "metrics.csv", keep_episodes=start) for d in run_dirs]
         return trainer
@@ -215,6 +217,7 @@ class Trainer:
                         "episodes": state["episodes"],
                     },
                     rng_state=self.noise_rngs[b].bit_generator.state,
+                    exploration_std=self.policy.std[b],
                 ),
             )
 
@@ -262,17 +265,21 @@ class Trainer:
                 )
                 if self.config.policy.exploration == "parameter":
                     self.learner.add_eligibility(self.policy.perturbation)
+                    self.learner.add_exploration(self.policy.perturbation, self.policy.std)
                 self.learner.end_episode(np.array([r.reward for r in results]))
+                std_used = self.policy.std.mean(axis=(1, 2))
                 if self.learner.pending_episodes == per_update or self.episode + 1 == total:
+                    self.policy.std = self.learner.apply_std(self.policy.std)
                     self.policy.weights = self.learner.apply(self.policy.weights)
                 self.episode += 1
                 wall_s = time.perf_counter() - tick
-                for log, result in zip(self._metrics, results, strict=True):
+                for log, result, std in zip(self._metrics, results, std_used, strict=True):
                     log.append(
                         {
                             "episode": self.episode,
                             "wall_s": f"{wall_s:.3f}",
                             "steps_to_fall": result.steps_to_fall,
+                            "exploration_std": f"{std:.6g}",
                             **{k: v for k, v in result.as_dict().items() if k != "speed_m_per_s"},
                         }
                     )
