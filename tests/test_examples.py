@@ -18,3 +18,11 @@ def test_example_config_loads():
 def test_example_sweep_loads():
     sweep = load_sweep(EXAMPLES / "sweep_hold.toml")
     assert len(sweep.cells) >= 2
+
+
+def test_adaptive_exploration_example_is_the_parameter_one_plus_sigma_adaptation():
+    fixed = load_config(None, EXAMPLES / "parameter_exploration.toml")
+    adaptive = load_config(None, EXAMPLES / "adaptive_exploration.toml")
+    assert adaptive.learner.std_learning_rate > 0
+    assert adaptive.policy == fixed.policy
+    assert adaptive.replace(learner=fixed.learner) == fixed
