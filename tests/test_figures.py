@@ -49,7 +49,9 @@ def run_dir(tmp_path_factory, config):
     return path
 
 
-def _fake_run(folder: Path, seed: int, n: int, crossing_from: int | None) -> Path:
+def _fake_run(
+    folder: Path, seed: int, n: int, crossing_from: int | None, std_decay: float | None = None
+) -> Path:
     folder.mkdir(parents=True)
     (folder / "run.json").write_text(f'{{"seed": {seed}}}')
     rng = np.random.default_rng(seed)
@@ -69,6 +71,7 @@ def _fake_run(folder: Path, seed: int, n: int, crossing_from: int | None) -> Pat
                     "crossed": str(crossed),
                     "steps_to_cross": 3000 if crossed else "",
                     "wall_s": 1.0,
+                    "exploration_std": "" if std_decay is None else 0.5 * std_decay**episode,
                 }
             )
     return folder
@@ -118,6 +121,14 @@ def test_learning_curves_one_and_several_runs(tmp_path):
     assert _is_png(plots.plot_learning_curves([one, two, three], tmp_path / "all.png"))
     with pytest.raises(ValueError, match="no metrics.csv"):
         plots.plot_learning_curves([tmp_path], tmp_path / "x.png")
+
+
+def test_exploration_plot_only_when_sigma_adapts(tmp_path):
+    fixed = _fake_run(tmp_path / "fixed", 0, 40, crossing_from=None)
+    adapted = _fake_run(tmp_path / "adapted", 1, 40, crossing_from=20, std_decay=0.98)
+    assert plots.plot_exploration_std([fixed], tmp_path / "none.png") is None
+    assert not (tmp_path / "none.png").exists()
+    assert _is_png(plots.plot_exploration_std([fixed, adapted], tmp_path / "std.png"))
 
 
 # -- commands -----------------------------------------------------------------------------------

@@ -108,12 +108,15 @@ def cmd_plot(args: argparse.Namespace) -> int:
     policy = first / "policy.json"
     out_dir = Path(args.output) if args.output else first / "figures"
     written = [plots.plot_learning_curves(runs, out_dir / "learning_curve.png")]
+    sigma = plots.plot_exploration_std(runs, out_dir / "exploration_std.png")
+    if sigma is not None:
+        written.append(sigma)
     if not policy.is_file():  # a run still training: its learning curve only
         print(
             f"{first}: no policy.json yet (the run is not finished): wrote the learning curve only",
             file=sys.stderr,
         )
-        print(written[0])
+        print("\n".join(str(path) for path in written))
         return 0
     config = run_config(args, first)
     n_joints = config.robot.n_segments - 1

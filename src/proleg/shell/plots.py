@@ -109,6 +109,8 @@ class LearningCurve:
         reward: eq. 10 reward of each episode.
         crossed: whether each episode crossed the terrain.
         scenario: the run's scenario name ("" if unknown).
+        exploration_std: the mean σ of the Gaussian units in each episode (NaN in runs
+            written before metrics.csv had the column).
     """
 
     label: str
@@ -116,6 +118,7 @@ class LearningCurve:
     reward: np.ndarray
     crossed: np.ndarray
     scenario: str = ""
+    exploration_std: np.ndarray | None = None
 
     @classmethod
     def read(cls, run_dir: PathLike) -> LearningCurve:
@@ -133,6 +136,7 @@ class LearningCurve:
             episode = np.array([int(row["episode"]) for row in rows], dtype=int)
             reward = np.array([float(row["reward"]) for row in rows])
             crossed = np.array([row["crossed"] == "True" for row in rows], dtype=bool)
+            std = np.array([float(row.get("exploration_std") or "nan") for row in rows])
         except (KeyError, TypeError, ValueError, csv.Error) as error:
             raise ValueError(f"{metrics}: unreadable metrics ({error})") from None
         if len(rows) == 0:
@@ -147,7 +151,48 @@ class LearningCurve:
             scenario = str(config.get("scenario", {}).get("name", ""))
         except (OSError, tomllib.TOMLDecodeError):
             pass
-        return cls(label, episode, reward, crossed, scenario)
+        return cls(label, episode, reward, crossed, scenario, std)
+
+
+def plot_exploration_std(run_dirs: Sequence[PathLike], out_png: PathLike) -> Path | None:
+    """The mean σ of each run's exploration per episode, when the learner adapts it.
+
+    Args:
+        run_dirs: run folders (each with ``metrics.csv``).
+        out_png: the PNG to write.
+
+    Returns:
+        The path written, or None when no run's σ changed (nothing worth a figure).
+    """
+    curves = [LearningCurve.read(run_dir) for run_dir in run_dirs]
+    varying = [
+        c
+        for c in curves
+        if c.exploration_std is not None
+        and np.isfinite(c.exploration_std).any()
+        and np.nanmax(c.exploration_std) > np.nanmin(c.exploration_std)
+    ]
+    if not varying:
+        return None
+    figure = _figure(9.0, 3.6)
+    axes = figure.add_subplot()
+    for i, curve in enumerate(varying):
+        color = f"C{(i + 1) % 10}" if len(varying) > 1 else "C0"
+        axes.plot(curve.episode, curve.exploration_std, color=color, lw=1.0, label=curve.label)
+        if curve.crossed.any():
+            axes.plot(
+                curve.episode[curve.crossed],
+                curve.exploration_std[curve.crossed],
+                "^",
+                color=color,
+                ms=3,
+            )
+    axes.set_xlabel("episode")
+    axes.set_ylabel("mean σ of the weight perturbations")
+    axes.set_title("exploration adapted by the reward (triangles: crossing episodes)")
+    axes.grid(alpha=0.3)
+    axes.legend(loc="upper right", fontsize="small", ncol=2)
+    return _save(figure, out_png)
 
 
 def plot_learning_curves(run_dirs: Sequence[PathLike], out_png: PathLike) -> Path:
