@@ -18,9 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from proleg.config import read_config
-from proleg.control import GaussianPolicy, NeuralFeedback
 from proleg.learning.checkpoint import list_checkpoints, load_checkpoint
-from proleg.world.episode import EpisodeRunner
+from proleg.world.episode import evaluate_weights
 
 
 def main() -> None:
@@ -47,11 +46,8 @@ def main() -> None:
                 rows.append((r, checkpoint.episode, checkpoint.weights))
     if not rows:
         parser.error(f"no checkpoint at a multiple of {args.every} episodes")
-    runner = EpisodeRunner(config, batch_size=len(rows))
-    policy = GaussianPolicy(
-        np.stack([w for _, _, w in rows]), config.policy, None, deterministic=True
-    )
-    results, _ = runner.run(runner.controller(NeuralFeedback(policy), config.controller))
+    weights = np.stack([w for _, _, w in rows])
+    results = evaluate_weights(config, weights, config.policy, config.controller)
     episodes = sorted({e for _, e, _ in rows})
     curve = []
     print("| episode | seeds | greedy policies that cross | median reward [min, max] |")

@@ -111,9 +111,9 @@ def cmd_plot(args: argparse.Namespace) -> int:
     sigma = plots.plot_exploration_std(runs, out_dir / "exploration_std.png")
     if sigma is not None:
         written.append(sigma)
-    if not policy.is_file():  # a run still training: its learning curve only
+    if not policy.is_file():  # a run still training: its training curves only
         print(
-            f"{first}: no policy.json yet (the run is not finished): wrote the learning curve only",
+            f"{first}: no policy.json yet (the run is not finished): training curves only",
             file=sys.stderr,
         )
         print("\n".join(str(path) for path in written))

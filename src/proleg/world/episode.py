@@ -23,6 +23,7 @@ from proleg.control import (
     GaussianPolicy,
     NeuralFeedback,
     OpenLoop,
+    PolicyConfig,
     SensoryFeedback,
     TouchReflex,
 )
@@ -302,10 +303,21 @@ def evaluate_policy_files(
     files = [load_policy(p) for p in paths]
     if any(f.controller != files[0].controller or f.policy != files[0].policy for f in files):
         raise ValueError("the policies were trained with different controller parameters")
-    runner = EpisodeRunner(config, batch_size=len(files))
     weights = np.stack([f.weights for f in files])
-    policy = GaussianPolicy(weights, files[0].policy, None, deterministic=True)
-    controller = runner.controller(NeuralFeedback(policy), files[0].controller)
+    return evaluate_weights(config, weights, files[0].policy, files[0].controller, steps)
+
+
+def evaluate_weights(
+    config: Config,
+    weights: np.ndarray,
+    policy_config: PolicyConfig,
+    controller_config: ControllerConfig,
+    steps: int | None = None,
+) -> list[EpisodeResult]:
+    """One deterministic episode of each of B weight sets (B, I', J), in one batch."""
+    runner = EpisodeRunner(config, batch_size=len(weights))
+    policy = GaussianPolicy(weights, policy_config, None, deterministic=True)
+    controller = runner.controller(NeuralFeedback(policy), controller_config)
     return runner.run(controller, steps=steps)[0]
 
 

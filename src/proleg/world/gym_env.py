@@ -180,7 +180,6 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         self.metadata = {**self.metadata, "render_fps": 1.0 / self.simulation.control_step_s}
 
         self._renderer: mujoco.Renderer | None = None
-        self._t = 0
         self._contact = np.zeros(n_modules)
         self._module_state = np.ones(n_modules)
         self._start_x_m = 0.0
@@ -222,7 +221,6 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         lam = np.asarray(action, dtype=np.float64).reshape(1, -1)
         _, target = self._controller.act(lam)
         sim.step(target)
-        self._t = self._controller.t
 
         reward_touch = self._touch_scale * float(self._module_state.mean())
         com_x = float(sim.com_m()[0, 0])
@@ -230,7 +228,7 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         self._com_x_m = com_x
         self._tail_x_m = float(sim.tail_x_m()[0])
         if self._steps_to_cross < 0 and self._tail_x_m > self.success_x_m:
-            self._steps_to_cross = self._t
+            self._steps_to_cross = self._controller.t
         self._read_pads()
         reward = reward_speed + reward_touch
         fell = bool(off_track(self.config.terrain, sim.com_m())[0])
@@ -257,20 +255,19 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
     def _reset_world(self) -> None:
         self.simulation.reset()
         self._controller.reset()
-        self._t = 0
         self._steps_to_cross = -1
         self._start_x_m = self._com_x_m = float(self.simulation.com_m()[0, 0])
         self._tail_x_m = float(self.simulation.tail_x_m()[0])
         self._read_pads()
 
     def _read_pads(self) -> None:
-        """Eqs. 2-3 on the current pad forces: s and S of control step ``self._t``."""
+        """Eqs. 2-3 on the current pad forces: s and S of the controller's step t."""
         contact, state = self._controller.sense(self.simulation.pad_forces_n())
         self._contact = contact[0]
         self._module_state = state[0]
 
     def _observation(self) -> np.ndarray:
-        angle = 2.0 * np.pi * self._t / self._period_steps
+        angle = 2.0 * np.pi * self._controller.t / self._period_steps
         return np.concatenate(
             [
                 self._module_state,
