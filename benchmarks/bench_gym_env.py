@@ -49,7 +49,10 @@ def _timers_caterpillar(steps: int):
     actuators = sim.index.actuator_ids
     zeros = np.zeros(raw.action_space.shape)
     targets = np.stack(
-        [raw._generator.joint_angles_rad(t, np.zeros((1, zeros.size)))[0] for t in range(steps)]
+        [
+            raw._controller.generator.joint_angles_rad(t, np.zeros((1, zeros.size)))[0]
+            for t in range(steps)
+        ]
     )
     substeps = sim.substeps
 
