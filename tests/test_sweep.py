@@ -258,7 +258,6 @@ def test_cell_names():
 
 def test_ray_backend_writes_the_local_backends_run_folders(tmp_path, monkeypatch, reference):
     ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'proleg[ray]')")
-    monkeypatch.setenv("RAY_AUTH_MODE", "disabled")
     source = str(Path(proleg.__file__).parents[1])  # the workers import this proleg
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join([source, os.environ.get("PYTHONPATH", "")]))
     temp = tempfile.mkdtemp(prefix="ray", dir="/tmp")  # short: Ray's socket paths are limited
