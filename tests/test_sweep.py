@@ -273,3 +273,23 @@ def test_ray_backend_writes_the_local_backends_run_folders(tmp_path, monkeypatch
     finally:
         ray.shutdown()
         shutil.rmtree(temp, ignore_errors=True)
+
+
+def test_probe_of_a_ray_address_with_nothing_listening_fails_fast():
+    import socket
+    import time
+
+    with socket.socket() as free:  # a port on which nothing listens once this closes
+        free.bind(("127.0.0.1", 0))
+        port = free.getsockname()[1]
+    tick = time.perf_counter()
+    with pytest.raises(backends.SweepError, match=f"127.0.0.1:{port}: Connection refused"):
+        backends.probe_address(f"127.0.0.1:{port}")
+    with pytest.raises(backends.SweepError, match="cannot reach a Ray cluster"):
+        backends.probe_address(f"ray://127.0.0.1:{port}")
+    assert time.perf_counter() - tick < backends.PROBE_TIMEOUT_S
+    backends.probe_address("auto")  # left to Ray
+    with socket.socket() as server:  # something listens: the probe passes
+        server.bind(("127.0.0.1", 0))
+        server.listen()
+        backends.probe_address(f"127.0.0.1:{server.getsockname()[1]}")

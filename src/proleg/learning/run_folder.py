@@ -6,18 +6,21 @@ runs/<scenario>__<seed>__<time>/
     metrics.csv       one row per episode
     policy.json       the final deterministic policy (a policy file)
     checkpoints/      episode_000025.npz, ... (see ``checkpoint``)
+    .lock             who trains in the folder now (see ``RunLock``)
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import os
 import platform
+import socket
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 METRIC_FIELDS = (
     "episode",
@@ -58,6 +61,89 @@ def default_run_dir(root: Path, scenario: str, seed: int) -> Path:
         n += 1
         path = Path(root) / f"{scenario}__{seed}__{stamp}-{n}"
     return path
+
+
+LOCK_NAME = ".lock"
+
+
+class RunFolderLocked(ValueError):
+    """Another live process trains in the run folder; the message says which."""
+
+
+class RunLock:
+    """An exclusive lock on a run folder (or a sweep's folder) while a process writes to it.
+
+    The lock is ``fcntl.flock`` on ``FOLDER/.lock``, which also holds the owner's pid, host
+    and command line, so a second process can say who holds it. The operating system drops
+    the lock when its process ends, however it ends (kill -9 included): a lock file left by
+    a dead process is taken over at once, it never blocks. Where ``fcntl`` does not exist
+    (Windows) the folder is not locked.
+
+    Args:
+        folder: the folder to lock (created if missing).
+
+    Raises:
+        RunFolderLocked: a live process holds the lock.
+        OSError: the folder cannot be created or written.
+    """
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = Path(folder)
+        self.path = self.folder / LOCK_NAME
+        self._handle: TextIO | None = None
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover  (not on POSIX)
+            return
+        self.folder.mkdir(parents=True, exist_ok=True)
+        handle = open(self.path, "a+")  # noqa: SIM115  (kept open while locked)
+        try:
+            fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            handle.seek(0)
+            owner = handle.read().strip()
+            handle.close()
+            raise RunFolderLocked(f"{self.folder}: in use by {_describe_owner(owner)}") from None
+        handle.seek(0)
+        handle.truncate()
+        owner = {
+            "pid": os.getpid(),
+            "host": socket.gethostname(),
+            "since": time.strftime("%Y-%m-%dT%H:%M:%S"),
+            "command": " ".join([Path(sys.argv[0]).name, *sys.argv[1:]]) if sys.argv else "",
+        }
+        handle.write(json.dumps(owner) + "\n")
+        handle.flush()
+        self._handle = handle
+
+    @property
+    def held(self) -> bool:
+        """Whether this object holds the lock now."""
+        return self._handle is not None
+
+    def release(self) -> None:
+        """Drop the lock; the file stays, emptied (a killed owner's record is never read)."""
+        if self._handle is not None:
+            with contextlib.suppress(OSError):
+                self._handle.truncate(0)
+            self._handle.close()
+            self._handle = None
+
+    def __enter__(self) -> RunLock:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
+
+
+def _describe_owner(text: str) -> str:
+    try:
+        owner = json.loads(text)
+        who = f"process {owner['pid']} on {owner['host']} since {owner['since']}"
+        command = owner.get("command")
+    except (ValueError, KeyError, TypeError):
+        return "another process (its lock file names none)"
+    return f"{who} ({command}); wait for it to end or stop it" if command else who
 
 
 def write_json(path: Path, document: dict[str, Any]) -> None:

@@ -9,9 +9,12 @@ run writes.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import signal
+import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,8 +23,21 @@ import numpy as np
 from proleg.config import Config, dumps, read_config
 from proleg.control import EpisodicReinforce, GaussianPolicy, NeuralFeedback
 from proleg.control.policy_file import PolicyFile, save_policy
-from proleg.learning.checkpoint import Checkpoint, latest_valid_checkpoint, save_checkpoint
-from proleg.learning.run_folder import MetricsLog, read_json, versions, write_json
+from proleg.learning.checkpoint import (
+    Checkpoint,
+    CheckpointError,
+    list_checkpoints,
+    load_checkpoint,
+    save_checkpoint,
+)
+from proleg.learning.run_folder import (
+    MetricsLog,
+    RunLock,
+    read_json,
+    read_metrics,
+    versions,
+    write_json,
+)
 from proleg.world.episode import EpisodeRunner, flat_speed
 from proleg.world.reward import EpisodeResult
 
@@ -46,6 +62,63 @@ class EpisodeReport:
 
 
 ProgressCallback = Callable[[EpisodeReport], None]
+
+
+@contextlib.contextmanager
+def _signals_deferred() -> Iterator[None]:
+    """Let a second Ctrl-C (or SIGTERM) not cut short the saving after the first one.
+
+    Only the main thread can set signal handlers; elsewhere (a Ray worker's thread) this
+    does nothing.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    for sig in previous:
+        signal.signal(sig, lambda *_: None)
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def resume_point(run_dir: Path, warn: Callable[[str], None] = print) -> Checkpoint | None:
+    """The checkpoint a run continues from: the newest that verifies and that metrics.csv covers.
+
+    A checkpoint after episode n is used only if ``metrics.csv`` holds the rows of episodes
+    1..n: otherwise the learning curve would have a hole (a deleted or truncated
+    metrics.csv); an older checkpoint is taken instead and the lost episodes run again,
+    bit-identically. Each checkpoint skipped is reported through ``warn``.
+    """
+    metrics = Path(run_dir) / "metrics.csv"
+    try:
+        rows = read_metrics(metrics) if metrics.is_file() else []
+        episodes = [int(row["episode"]) for row in rows]
+    except (ValueError, KeyError, TypeError):
+        warn(f"{metrics}: unreadable; its rows are dropped and the episodes run again")
+        episodes = []
+    covered = 0
+    for episode in episodes:
+        if episode != covered + 1:
+            break
+        covered = episode
+    for path in reversed(list_checkpoints(run_dir)):
+        try:
+            checkpoint = load_checkpoint(path)
+        except CheckpointError as error:
+            warn(f"skipping {error}")
+            continue
+        if checkpoint.episode > covered:
+            have = f"episodes 1-{covered}" if covered else "no episode"
+            warn(
+                f"skipping {path}: {metrics} holds {have}, not the {checkpoint.episode} "
+                "this checkpoint follows"
+            )
+            continue
+        return checkpoint
+    return None
 
 
 def seed_generators(seed: int) -> tuple[np.random.Generator, np.random.Generator]:
@@ -90,6 +163,9 @@ class Trainer:
         self.learner = EpisodicReinforce(config.learner, self.policy.weights.shape)
         self.controller = self.runner.controller(NeuralFeedback(self.policy))
         self.episode = 0
+        self._metrics: list[MetricsLog] = []
+        self._locks: list[RunLock] = []
+        self.boundary: list[Checkpoint] | None = None
         self.v0 = flat_speed(
             config.robot, config.physics, config.controller, config.reward.flat_steps
         )
@@ -103,14 +179,33 @@ class Trainer:
         run_dirs: Sequence[Path],
         nthread: int | None = None,
     ) -> Trainer:
-        """Start new runs: write each folder's config.toml and run.json."""
-        for seed, run_dir in zip(seeds, run_dirs, strict=True):
-            if (run_dir / "run.json").exists():
-                raise ValueError(f"{run_dir}: already a run folder (use --resume to continue it)")
-            run_dir.mkdir(parents=True, exist_ok=True)
-            seeded = config.replace(training=dataclasses.replace(config.training, seed=seed))
-            (run_dir / "config.toml").write_text(dumps(seeded))
-        trainer = cls(config, seeds, run_dirs, nthread)
+        """Start new runs: write each folder's config.toml and run.json.
+
+        Raises:
+            RunFolderLocked: another process trains in one of the folders.
+            ValueError: a folder holds a run already.
+        """
+        run_dirs = [Path(d) for d in run_dirs]
+        locks = _lock_all(run_dirs)
+        written: list[Path] = []
+        try:
+            for run_dir in run_dirs:
+                if (run_dir / "run.json").exists():
+                    raise ValueError(
+                        f"{run_dir}: already a run folder (use --resume to continue it)"
+                    )
+            for seed, run_dir in zip(seeds, run_dirs, strict=True):
+                seeded = config.replace(training=dataclasses.replace(config.training, seed=seed))
+                written.append(run_dir / "config.toml")
+                written[-1].write_text(dumps(seeded))
+            trainer = cls(config, seeds, run_dirs, nthread)
+        except BaseException:  # Ctrl-C while v0 is measured included: leave no half folder
+            for path in written:
+                path.unlink(missing_ok=True)
+            for lock in locks:
+                lock.release()
+            raise
+        trainer._locks = locks
         for seed, run_dir in zip(trainer.seeds, trainer.run_dirs, strict=True):
             write_json(
                 run_dir / "run.json",
@@ -135,8 +230,9 @@ class Trainer:
         nthread: int | None = None,
         warn: Callable[[str], None] = print,
         episodes: int | None = None,
+        note: Callable[[str], None] | None = None,
     ) -> Trainer:
-        """Continue runs from their newest valid checkpoints.
+        """Continue runs from their newest usable checkpoints (``resume_point``).
 
         Metrics after the checkpoint are dropped and those episodes run again, so the
         finished run is bit-identical to one that was never interrupted.
@@ -144,12 +240,37 @@ class Trainer:
         Args:
             run_dirs: the run folders (seeds of one configuration).
             nthread: threads of the batched simulation.
-            warn: told about each checkpoint that is skipped as corrupt.
+            warn: told about each checkpoint that is skipped (corrupt, or not covered by
+                metrics.csv).
             episodes: a new total number of episodes, to extend finished runs (written into
                 each ``config.toml``); with one episode per update the extended run equals
                 one trained for that many episodes from the start.
+            note: told where the runs continue from (or that they start over).
+
+        Raises:
+            RunFolderLocked: another process trains in one of the folders.
+            ValueError: a folder is not a run folder, or the folders do not fit together.
         """
         run_dirs = [Path(d) for d in run_dirs]
+        locks = _lock_all(run_dirs)
+        try:
+            trainer = cls._resume(run_dirs, nthread, warn, episodes, note)
+        except BaseException:
+            for lock in locks:
+                lock.release()
+            raise
+        trainer._locks = locks
+        return trainer
+
+    @classmethod
+    def _resume(
+        cls,
+        run_dirs: list[Path],
+        nthread: int | None,
+        warn: Callable[[str], None],
+        episodes: int | None,
+        note: Callable[[str], None] | None,
+    ) -> Trainer:
         configs = [read_config(d / "config.toml") for d in run_dirs]
         if episodes is not None:
             if episodes < 1:
@@ -166,9 +287,9 @@ class Trainer:
         checkpoints = []
         for d in run_dirs:
             read_json(d / "run.json")
-            checkpoint, problems = latest_valid_checkpoint(d)
-            for problem in problems:
-                warn(f"skipping {problem}")
+            checkpoint = resume_point(d, warn)
+            if checkpoint is None and list_checkpoints(d):
+                warn(f"{d}: no usable checkpoint; training starts over from episode 0")
             checkpoints.append(checkpoint)
         done = {c.episode if c else 0 for c in checkpoints}
         if len(done) != 1:
@@ -199,32 +320,45 @@ class Trainer:
                 trainer.policy.std = np.stack([c.exploration_std for c in checkpoints])
         trainer.episode = start
         trainer._metrics = [MetricsLog(d / "metrics.csv", keep_episodes=start) for d in run_dirs]
+        if note is not None:
+            total = base.training.episodes
+            if start == total:
+                note(f"all {total} episodes are done: nothing to train")
+            elif start:
+                note(f"resuming from the checkpoint after episode {start} of {total}")
+            else:
+                note(f"no checkpoint yet: training starts from episode 0 of {total}")
         return trainer
 
     # -- training ------------------------------------------------------------------------------
-    def _checkpoint(self) -> None:
+    def _snapshot(self) -> list[Checkpoint]:
+        """Each seed's state now, copied; taken between updates only."""
         state = self.learner.state_dict()
-        for b, run_dir in enumerate(self.run_dirs):
-            save_checkpoint(
-                run_dir,
-                Checkpoint(
-                    episode=self.episode,
-                    weights=self.policy.weights[b],
-                    learner={
-                        "eligibility": state["eligibility"][b : b + 1],
-                        "steps": state["steps"],
-                        "baseline": state["baseline"][b : b + 1],
-                        "episodes": state["episodes"],
-                    },
-                    rng_state=self.noise_rngs[b].bit_generator.state,
-                    exploration_std=self.policy.std[b],
-                ),
+        return [
+            Checkpoint(
+                episode=self.episode,
+                weights=self.policy.weights[b].copy(),
+                learner={
+                    "eligibility": state["eligibility"][b : b + 1],
+                    "steps": state["steps"],
+                    "baseline": state["baseline"][b : b + 1],
+                    "episodes": state["episodes"],
+                },
+                rng_state=self.noise_rngs[b].bit_generator.state,
+                exploration_std=self.policy.std[b].copy(),
             )
+            for b in range(len(self.run_dirs))
+        ]
 
-    def _status(self, status: str) -> None:
+    def _save(self, snapshot: list[Checkpoint]) -> None:
+        for run_dir, checkpoint in zip(self.run_dirs, snapshot, strict=True):
+            save_checkpoint(run_dir, checkpoint)
+
+    def _status(self, status: str, episodes_done: int | None = None) -> None:
+        done = self.episode if episodes_done is None else episodes_done
         for run_dir in self.run_dirs:
             document = read_json(run_dir / "run.json")
-            document.update(status=status, episodes_done=self.episode)
+            document.update(status=status, episodes_done=done)
             write_json(run_dir / "run.json", document)
 
     def _save_policies(self) -> None:
@@ -242,17 +376,25 @@ class Trainer:
     def train(self, progress: ProgressCallback | None = None) -> int:
         """Run the remaining episodes; Ctrl-C stops after saving the last finished update.
 
+        A KeyboardInterrupt (Ctrl-C, or SIGTERM turned into one by the shell) may come at
+        any moment, in the middle of an episode too: what is saved then is the state right
+        after the last update (weights, learner, generators), kept in memory at each
+        update, so that ``resume`` continues exactly as if nothing had happened. The
+        episodes since that update (at most ``training.episodes_per_update``) run again.
+
         Returns:
             Episodes finished in total.
 
         Raises:
-            KeyboardInterrupt: after the state of the last update has been checkpointed.
+            KeyboardInterrupt: after the state of the last update has been checkpointed
+                and run.json says "interrupted" with the episodes saved.
         """
         total = self.config.training.episodes
         per_update = self.config.training.episodes_per_update
         every = self.config.training.checkpoint_every
         started, start_episode = time.perf_counter(), self.episode
         saved = self.episode
+        self.boundary = self._snapshot()
         try:
             while self.episode < total:
                 tick = time.perf_counter()
@@ -283,11 +425,11 @@ class Trainer:
                             **{k: v for k, v in result.as_dict().items() if k != "speed_m_per_s"},
                         }
                     )
-                if self.learner.pending_episodes == 0 and (
-                    self.episode % every == 0 or self.episode == total
-                ):
-                    self._checkpoint()
-                    saved = self.episode
+                if self.learner.pending_episodes == 0:
+                    self.boundary = self._snapshot()
+                    if self.episode % every == 0 or self.episode == total:
+                        self._save(self.boundary)
+                        saved = self.episode
                 if progress is not None:
                     progress(
                         EpisodeReport(
@@ -299,20 +441,43 @@ class Trainer:
                         )
                     )
         except KeyboardInterrupt:
-            if self.learner.pending_episodes == 0 and saved != self.episode:
-                self._checkpoint()
-            self._status("interrupted")
-            self._close()
+            with _signals_deferred():
+                boundary = self.boundary
+                if boundary[0].episode not in (saved, 0):
+                    self._save(boundary)
+                self._status("interrupted", boundary[0].episode)
+                self.close()
             raise
         except Exception:
             self._status("failed")
-            self._close()
+            self.close()
             raise
         self._save_policies()
         self._status("finished")
-        self._close()
+        self.close()
         return self.episode
 
-    def _close(self) -> None:
+    @property
+    def episodes_saved(self) -> int:
+        """Episodes a resume would not run again: those up to the last update kept."""
+        return self.boundary[0].episode if self.boundary else self.episode
+
+    def close(self) -> None:
+        """Close metrics.csv and unlock the run folders (``train`` does it when it ends)."""
         for log in self._metrics:
             log.close()
+        for lock in self._locks:
+            lock.release()
+
+
+def _lock_all(run_dirs: Sequence[Path]) -> list[RunLock]:
+    """Lock every folder, or none: a folder already locked releases those taken before it."""
+    locks: list[RunLock] = []
+    try:
+        for run_dir in run_dirs:
+            locks.append(RunLock(Path(run_dir)))
+    except BaseException:
+        for lock in locks:
+            lock.release()
+        raise
+    return locks

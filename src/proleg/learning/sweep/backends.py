@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import os
+import socket
 import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -16,6 +17,8 @@ from proleg.learning.sweep.sweep_file import SweepError, Unit
 from proleg.learning.sweep.training import Outcome, describe, train_batch, train_unit
 
 RAY_HINT = 'the ray backend needs Ray: pip install "proleg[ray]"'
+#: Seconds the Ray tasks of an interrupted sweep get to save their state before being killed.
+CANCEL_GRACE_S = 10.0
 
 
 class LocalBackend:
@@ -118,6 +121,40 @@ def import_ray() -> Any:
     return ray
 
 
+#: Seconds ``probe_address`` waits for a cluster's port to answer.
+PROBE_TIMEOUT_S = 3.0
+
+
+def probe_address(address: str, timeout_s: float = PROBE_TIMEOUT_S) -> None:
+    """Check that something listens at a Ray address, before ``ray.init`` waits minutes on it.
+
+    ``HOST:PORT`` and ``ray://HOST:PORT`` are probed with one TCP connection; ``auto``,
+    ``local`` and addresses without a port are left to Ray (they fail fast there).
+
+    Raises:
+        SweepError: nothing answers at the address within ``timeout_s``.
+    """
+    target = address.removeprefix("ray://")
+    host, sep, port_text = target.rpartition(":")
+    if not sep or not port_text.isdigit() or not host:
+        return
+    host = host.strip("[]")
+    try:
+        with socket.create_connection((host, int(port_text)), timeout=timeout_s):
+            pass
+    except TimeoutError:
+        raise SweepError(
+            f"cannot reach a Ray cluster at {address}: no answer within {timeout_s:g} s "
+            "(is `ray start --head` running there, and the port open?)"
+        ) from None
+    except OSError as error:
+        reason = error.strerror or type(error).__name__
+        raise SweepError(
+            f"cannot reach a Ray cluster at {address}: {reason} "
+            "(is `ray start --head` running there?)"
+        ) from None
+
+
 def worker_pythonpath() -> str | None:
     """A PYTHONPATH for local Ray workers if a fresh interpreter would not find proleg.
 
@@ -178,6 +215,7 @@ class RayBackend:
             return False
         kwargs = dict(self.init_kwargs)
         if self.address:
+            probe_address(self.address)
             kwargs["address"] = self.address
         else:
             kwargs.setdefault("num_cpus", os.cpu_count())
@@ -212,10 +250,22 @@ class RayBackend:
                     unit = pending.pop(ref)
                     outcomes.append(_report(self._outcome(ray, ref, unit), status, listener))
         except KeyboardInterrupt:
-            for ref in pending:
-                ray.cancel(ref, force=True)
+            self._cancel(ray, list(pending))
             raise
         return outcomes
+
+    def _cancel(self, ray: Any, refs: list[Any]) -> None:
+        """Stop running tasks as Ctrl-C stops a local run, then kill what still runs.
+
+        ``ray.cancel(force=False)`` raises KeyboardInterrupt inside each task, whose trainer
+        then saves the state of its last update and marks its run interrupted; tasks that
+        do not end within ``CANCEL_GRACE_S`` are killed (their periodic checkpoints stay).
+        """
+        for ref in refs:
+            ray.cancel(ref, force=False)
+        _, still = ray.wait(refs, num_returns=len(refs), timeout=CANCEL_GRACE_S)
+        for ref in still:
+            ray.cancel(ref, force=True)
 
     @staticmethod
     def _outcome(ray: Any, ref: Any, unit: Unit) -> Outcome:

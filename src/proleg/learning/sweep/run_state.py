@@ -6,9 +6,9 @@ import shutil
 from pathlib import Path
 
 from proleg.config import ConfigError, read_config
-from proleg.learning.checkpoint import latest_valid_checkpoint
 from proleg.learning.run_folder import read_json
 from proleg.learning.sweep.sweep_file import SweepError, Unit
+from proleg.learning.trainer import resume_point
 
 
 def folder_state(run_dir: Path, episodes: int) -> str:
@@ -34,8 +34,8 @@ def folder_state(run_dir: Path, episodes: int) -> str:
 
 
 def start_episode(run_dir: Path) -> int:
-    """The episode a resumed run continues from (its newest valid checkpoint, else 0)."""
-    checkpoint, _ = latest_valid_checkpoint(run_dir)
+    """The episode a resumed run continues from (``Trainer.resume``'s checkpoint, else 0)."""
+    checkpoint = resume_point(run_dir, warn=lambda message: None)
     return checkpoint.episode if checkpoint else 0
 
 
