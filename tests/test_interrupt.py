@@ -276,3 +276,26 @@ def test_sweep_sigint_at_random_moments_then_rerun_equals_uninterrupted(tmp_path
     assert main(command[3:] + ["--out", str(out)]) == 0
     for seed in (0, 1):
         _same_run(out / "base" / f"climb__{seed}", reference / "base" / f"climb__{seed}")
+
+
+def test_a_second_sweep_on_one_output_folder_is_refused(tmp_path, capsys):
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text(SWEEP)
+    out = tmp_path / "out"
+    with RunLock(out):
+        assert main(["sweep", str(sweep), "--quiet", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"{out}: in use by process {os.getpid()}" in err and "Traceback" not in err
+    assert not (out / "sweep.json").exists()
+
+
+def test_a_checkpoint_folder_that_cannot_be_written_fails_in_one_line(tmp_path, capsys):
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "checkpoints").write_text("a file where the checkpoint folder goes")
+    assert main(["train", "--quiet", "--out", str(run), *TINY]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert f"cannot write or read {run / 'checkpoints'}" in err
+    info = json.loads((run / "run.json").read_text())
+    assert info["status"] == "failed" and info["episodes_done"] == 0  # none saved

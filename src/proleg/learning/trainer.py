@@ -449,7 +449,7 @@ class Trainer:
                 self.close()
             raise
         except Exception:
-            self._status("failed")
+            self._status("failed", saved)  # what a resume starts from
             self.close()
             raise
         self._save_policies()

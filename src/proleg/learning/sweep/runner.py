@@ -6,7 +6,7 @@ import contextlib
 from dataclasses import dataclass
 from pathlib import Path
 
-from proleg.learning.run_folder import write_json
+from proleg.learning.run_folder import RunLock, write_json
 from proleg.learning.sweep.backends import LocalBackend, RayBackend, import_ray
 from proleg.learning.sweep.run_state import check_folder
 from proleg.learning.sweep.status import SweepListener, SweepStatus
@@ -110,11 +110,23 @@ def run_sweep(
 
     Raises:
         SweepError: the backend cannot run, or a folder holds another configuration's run.
+        RunFolderLocked: another process runs a sweep into ``out``.
         KeyboardInterrupt: after sweep.json marks the unfinished runs interrupted.
     """
     listener = listener or SweepListener()
     runner = choose_backend(sweep, backend, address, nthread, ray_init)
     out = Path(out) if out is not None else sweep.default_out()
+    with RunLock(out):  # one sweep process per output folder
+        return _run_locked(sweep, out, runner, listener, evaluate)
+
+
+def _run_locked(
+    sweep: Sweep,
+    out: Path,
+    runner: LocalBackend | RayBackend,
+    listener: SweepListener,
+    evaluate: bool,
+) -> SweepResult:
     plan = prepare(sweep, out)
     todo = [unit for unit, state in plan if state != "finished"]
     outcomes = [Outcome(u.cell.name, u.seed, "skipped") for u, s in plan if s == "finished"]
