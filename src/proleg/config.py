@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import math
 import tomllib
 import types
 import typing
@@ -35,9 +36,28 @@ from proleg.world.terrain import TerrainConfig
 
 DEFAULT_SCENARIO = "climb"
 
+#: The most control steps of an episode (and of the v0 run): 1e6 steps are 14 h of simulated
+#: time and several minutes of wall time per episode (the paper's episodes have 4000), so a
+#: larger value is a typing mistake, not an experiment, and would run for days.
+MAX_STEPS = 1_000_000
+#: The most episodes of a training run (the paper: 1000; 1e5 of 4000 steps are days).
+MAX_EPISODES = 100_000
+#: Seeds are 64-bit integers, as TOML (config.toml) stores them: 0 <= seed < 2**63.
+MAX_SEED = 2**63 - 1
+#: The most seeds of one ``--seeds`` (one world each in a lockstep batch).
+MAX_SEEDS = 1000
+
 
 class ConfigError(ValueError):
     """A configuration value that cannot be used; the message names the key and source."""
+
+
+def _in_range(key: str, value: int, low: int, high: int) -> None:
+    """Refuse an integer outside ``low..high`` with a ValueError naming ``key``."""
+    if value < low:
+        raise ValueError(f"{key} must be >= {low}, got {value}")
+    if value > high:
+        raise ValueError(f"{key} must be <= {high}, got {value}")
 
 
 @dataclass(frozen=True)
@@ -45,10 +65,12 @@ class EpisodeConfig:
     """Start pose, length and success rule of an episode.
 
     Attributes:
-        steps: control steps per episode (fixed, as in the paper).
-        head_x_m: x of the head segment's centre at the start.
+        steps: control steps per episode (fixed, as in the paper), 1 to ``MAX_STEPS``
+            (1 000 000: 14 h of simulated time; anything longer is a typo that would run
+            for days).
+        head_x_m: x of the head segment's centre at the start (finite).
         success_x_m: the episode is crossed once the tail passes this x; a negative value
-            means the end of the terrain's obstacles.
+            means the end of the terrain's obstacles (finite).
     """
 
     steps: int = 4000
@@ -56,8 +78,10 @@ class EpisodeConfig:
     success_x_m: float = -1.0
 
     def __post_init__(self) -> None:
-        if self.steps < 1:
-            raise ValueError(f"episode.steps must be >= 1, got {self.steps}")
+        _in_range("episode.steps", self.steps, 1, MAX_STEPS)
+        for name in ("head_x_m", "success_x_m"):
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f"episode.{name} must be finite, got {getattr(self, name)}")
 
 
 @dataclass(frozen=True)
@@ -66,7 +90,8 @@ class RewardConfig:
 
     Attributes:
         eta: η, the weight of the speed term (the paper: 0.8).
-        flat_steps: control steps of the open-loop run on flat ground that measures v0.
+        flat_steps: control steps of the open-loop run on flat ground that measures v0,
+            20 to ``MAX_STEPS`` (as an episode).
     """
 
     eta: float = 0.8
@@ -75,8 +100,7 @@ class RewardConfig:
     def __post_init__(self) -> None:
         if not 0.0 <= self.eta <= 1.0:
             raise ValueError(f"reward.eta must be in [0, 1], got {self.eta}")
-        if self.flat_steps < 20:
-            raise ValueError(f"reward.flat_steps must be >= 20, got {self.flat_steps}")
+        _in_range("reward.flat_steps", self.flat_steps, 20, MAX_STEPS)
 
 
 @dataclass(frozen=True)
@@ -84,11 +108,13 @@ class TrainingConfig:
     """The episodic training loop.
 
     Attributes:
-        episodes: number of episodes (the paper: 1000).
-        seed: seed of the weight initialisation and the exploration noise.
-        checkpoint_every: episodes between checkpoints.
+        episodes: number of episodes (the paper: 1000), 1 to ``MAX_EPISODES`` (100 000,
+            days of training; more is a typo).
+        seed: seed of the weight initialisation and the exploration noise, 0 to
+            ``MAX_SEED`` (2**63 - 1: a TOML integer, as config.toml stores it).
+        checkpoint_every: episodes between checkpoints, 1 to ``MAX_EPISODES``.
         episodes_per_update: episodes run under the same weights before one update
-            (gradients averaged); the paper's update is 1.
+            (gradients averaged); the paper's update is 1. At most ``MAX_EPISODES``.
     """
 
     episodes: int = 1000
@@ -97,16 +123,10 @@ class TrainingConfig:
     episodes_per_update: int = 1
 
     def __post_init__(self) -> None:
-        if self.episodes < 1:
-            raise ValueError(f"training.episodes must be >= 1, got {self.episodes}")
-        if self.seed < 0:
-            raise ValueError(f"training.seed must be >= 0, got {self.seed}")
-        if self.checkpoint_every < 1:
-            raise ValueError(f"training.checkpoint_every must be >= 1, got {self.checkpoint_every}")
-        if self.episodes_per_update < 1:
-            raise ValueError(
-                f"training.episodes_per_update must be >= 1, got {self.episodes_per_update}"
-            )
+        _in_range("training.episodes", self.episodes, 1, MAX_EPISODES)
+        _in_range("training.seed", self.seed, 0, MAX_SEED)
+        _in_range("training.checkpoint_every", self.checkpoint_every, 1, MAX_EPISODES)
+        _in_range("training.episodes_per_update", self.episodes_per_update, 1, MAX_EPISODES)
 
 
 @dataclass(frozen=True)
@@ -259,10 +279,20 @@ def _flatten(table: dict[str, Any], prefix: str) -> list[str]:
 
 
 def _read_toml(path: Path) -> dict[str, Any]:
+    """The tables of a TOML file; every way of failing is a ``ConfigError`` naming it."""
     try:
-        return tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_bytes().decode("utf-8"))
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: a folder, not a TOML file") from None
+    except OSError as error:  # permission denied, a path through a file, ...
+        raise ConfigError(f"{path}: cannot read it ({error.strerror or error})") from None
+    except UnicodeDecodeError as error:
+        raise ConfigError(
+            f"{path}: not a TOML file (not UTF-8 text: byte {error.start} is "
+            f"{error.object[error.start]:#04x})"
+        ) from None
     except tomllib.TOMLDecodeError as error:
         raise ConfigError(f"{path}: not valid TOML ({error})") from None
 
@@ -276,7 +306,7 @@ def scenario_names() -> list[str]:
 def scenario_path(name_or_path: str) -> Path:
     """The TOML file of a shipped scenario name, or the user's scenario file."""
     candidate = Path(name_or_path)
-    if candidate.suffix == ".toml" or candidate.exists():
+    if name_or_path and (candidate.suffix == ".toml" or candidate.exists()):
         return candidate
     shipped = resources.files("proleg") / "scenarios" / f"{name_or_path}.toml"
     if not shipped.is_file():
@@ -303,23 +333,32 @@ def parse_override(text: str) -> tuple[list[str], Any]:
 
 
 def parse_seeds(text: str) -> list[int]:
-    """``"0-9"``, ``"0,3,5"`` or ``"2"`` → a list of distinct seeds >= 0.
+    """``"0-9"``, ``"0,3,5"`` or ``"2"`` → a list of at most ``MAX_SEEDS`` distinct seeds >= 0.
 
     Raises:
         ConfigError: for anything else (the message quotes ``text``).
     """
     seeds: list[int] = []
+    too_many = ConfigError(f"seeds {text!r}: at most {MAX_SEEDS} seeds at once")
     try:
         for part in str(text).split(","):
             if "-" in part.strip()[1:]:
                 low, high = part.split("-", 1)
+                if int(high) - int(low) >= MAX_SEEDS:
+                    raise too_many
                 seeds.extend(range(int(low), int(high) + 1))
             else:
                 seeds.append(int(part))
+    except ConfigError:
+        raise
     except ValueError:
         raise ConfigError(f"seeds {text!r}: expected e.g. 0-9 or 0,3,5") from None
     if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
         raise ConfigError(f"seeds {text!r}: expected distinct integers >= 0, e.g. 0-9 or 0,3,5")
+    if len(seeds) > MAX_SEEDS:
+        raise too_many
+    if max(seeds) > MAX_SEED:
+        raise ConfigError(f"seeds {text!r}: a seed must be <= 2**63 - 1, got {max(seeds)}")
     return seeds
 
 

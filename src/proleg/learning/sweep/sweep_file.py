@@ -16,6 +16,8 @@ import tomli_w
 
 from proleg.config import (
     DEFAULT_SCENARIO,
+    MAX_SEED,
+    MAX_SEEDS,
     Config,
     ConfigError,
     load_config,
@@ -134,8 +136,10 @@ def parse_seeds(value: Any, source: str) -> tuple[int, ...]:
             raise SweepError(f"{message}, got {value!r}") from None
     else:
         raise SweepError(f"{message}, got {value!r}")
-    if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
+    if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds) or max(seeds) > MAX_SEED:
         raise SweepError(f"{message}, got {value!r}")
+    if len(seeds) > MAX_SEEDS:
+        raise SweepError(f"{source}: at most {MAX_SEEDS} seeds, got {len(seeds)}")
     return tuple(seeds)
 
 
@@ -190,6 +194,27 @@ def _sweep_table(data: dict[str, Any], path: Path) -> dict[str, Any]:
         if key in header and not isinstance(header[key], str):
             raise SweepError(f"{path}: sweep.{key} must be a string, got {header[key]!r}")
     return header
+
+
+#: The ``[sweep]`` keys that say what to train (``name``, ``backend`` and ``address`` only
+#: say where and how).
+WHAT_KEYS = ("scenario", "seeds")
+
+
+def _refuse_empty(data: dict[str, Any], header: dict[str, Any], path: Path) -> None:
+    """Refuse a sweep file that says nothing about what to train.
+
+    An empty file, or a ``[sweep]`` table with nothing but ``name``, ``backend`` or
+    ``address``, would run one seed of the default configuration (1000 episodes): surely
+    a file saved too early, or the wrong file.
+    """
+    if data.get("set") or data.get("grid") or any(k in header for k in WHAT_KEYS):
+        return
+    raise SweepError(
+        f"{path}: an empty sweep (no [grid] or [set] values and no sweep.scenario or "
+        "sweep.seeds): it would train one seed of the default configuration; say what to "
+        "train (see docs/sweeps.md)"
+    )
 
 
 def _fixed_table(data: dict[str, Any], path: Path) -> dict[str, Any]:
@@ -279,6 +304,7 @@ def load_sweep(path: str | Path) -> Sweep:
     path = Path(path)
     data = _read_file(path)
     header = _sweep_table(data, path)
+    _refuse_empty(data, header, path)
     name = header.get("name", path.stem)
     if not _SAFE_NAME.match(name):
         raise SweepError(
