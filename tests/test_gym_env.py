@@ -10,6 +10,7 @@ from gymnasium.utils.env_checker import check_env
 from proleg import GYM_MAX_EPISODE_STEPS
 from proleg.config import load_config
 from proleg.control import TouchReflex
+from proleg.world import task
 from proleg.world.episode import EpisodeRunner, make_feedback
 from proleg.world.gym_env import ENV_ID, CaterpillarClimbEnv, make_env, register_envs
 
@@ -133,3 +134,30 @@ def test_rgb_array_frame(env):
     frame = env.render()
     assert frame.shape == (48, 64, 3) and frame.dtype == np.uint8
     assert frame.std() > 0
+
+
+def test_crossing_and_leaving_the_track_are_reported_as_in_the_runner(monkeypatch):
+    start = CaterpillarClimbEnv(overrides=SHORT)
+    _, info = start.reset()
+    line = info["tail_x_m"] + 0.02  # a line the open-loop gait passes within 100 steps
+    start.close()
+    overrides = [*SHORT, f"episode.success_x_m={line}"]
+    config = load_config("climb", None, overrides)
+    runner = EpisodeRunner(config)
+    expected = runner.run(runner.controller(make_feedback("open-loop", 6, 1)[0]))[0][0]
+    assert expected.crossed and 1 < expected.steps_to_cross < 100
+    env = CaterpillarClimbEnv(overrides=overrides)
+    env.reset()
+    seen = []
+    for _ in range(100):
+        *_, info = env.step(np.zeros(env.action_space.shape))
+        seen.append(info["crossed"])
+    assert seen.index(True) + 1 == expected.steps_to_cross == info["steps_to_cross"]
+    assert all(seen[expected.steps_to_cross - 1 :])
+    assert not any(env.step(np.zeros(env.action_space.shape))[2] for _ in range(5))
+    # "fallen" as soon as the centre of mass is below z = 0.05 m: at once, and for good
+    monkeypatch.setattr(task, "FALL_DEPTH_M", -0.05)
+    env.reset()
+    ends = [env.step(np.zeros(env.action_space.shape))[2] for _ in range(5)]
+    assert ends == [True] * 5
+    env.close()

@@ -29,19 +29,19 @@ from proleg.control import (
 )
 from proleg.control.policy_file import load_policy
 from proleg.world.physics import PhysicsConfig
-from proleg.world.reward import EpisodeResult, eq10_reward
+from proleg.world.reward import EpisodeResult
 from proleg.world.robot import RobotConfig
 from proleg.world.simulation import Simulation
-from proleg.world.terrain import TerrainConfig, obstacle_end_x_m
+from proleg.world.task import FALL_DEPTH_M, StepKernel, Task, off_track, success_line_m
+from proleg.world.terrain import TerrainConfig
+
+__all__ = ["FALL_DEPTH_M", "EpisodeRunner", "Recording", "flat_speed", "off_track"]
 
 REFERENCE_CONTROLLERS = ("open-loop", "reflex")
 
 #: Called after each control step with the controller's quantities and the (B,) mask of the
 #: worlds still on the track.
 StepCallback = Callable[[ControlStep, np.ndarray], None]
-
-#: A robot whose centre of mass is this far below the flat ground has fallen off the track.
-FALL_DEPTH_M = 0.2
 
 
 @dataclass(frozen=True)
@@ -108,28 +108,6 @@ def make_feedback(
     return NeuralFeedback(policy), policy_file.controller
 
 
-def success_line_m(config: Config) -> float:
-    """The x the tail must pass to cross the terrain.
-
-    ``episode.success_x_m``, or, where that is negative, the end of the terrain's obstacles.
-    """
-    success = config.episode.success_x_m
-    return obstacle_end_x_m(config.terrain) if success < 0 else success
-
-
-def off_track(terrain: TerrainConfig, com_m: np.ndarray) -> np.ndarray:
-    """Worlds whose robot left the track: beside its width, or below the ground, (B,) bool.
-
-    Args:
-        terrain: the ground (a ``flat`` plane has no sides).
-        com_m: centres of mass, (B, 3).
-    """
-    below = com_m[:, 2] < -FALL_DEPTH_M
-    if terrain.kind == "flat":
-        return below
-    return below | (np.abs(com_m[:, 1]) > terrain.width_m / 2)
-
-
 class EpisodeRunner:
     """Runs episodes of one scenario for B worlds in lockstep.
 
@@ -158,7 +136,21 @@ class EpisodeRunner:
             seeds,
         )
         self.batch_size = batch_size
-        self.success_x_m = success_line_m(config)
+        self.success_x_m = success_line_m(config.episode.success_x_m, config.terrain)
+
+    def task(self, flat_speed_m_per_s: float, steps: int | None = None) -> Task:
+        """This scenario's ``Task`` for B worlds: eq. 10 with v0, the line, the track."""
+        config = self.config
+        return Task(
+            config.terrain,
+            config.reward.eta,
+            flat_speed_m_per_s,
+            config.episode.success_x_m,
+            config.episode.steps if steps is None else steps,
+            config.robot.n_segments,
+            self.simulation.control_step_s,
+            self.batch_size,
+        )
 
     def controller(
         self, feedback: SensoryFeedback, controller_config: ControllerConfig | None = None
@@ -209,52 +201,16 @@ class EpisodeRunner:
                 self.config.reward.flat_steps,
             )
         sim = self.simulation
-        sim.reset(start_shift_m)
-        controller.reset()
-        start_x = sim.com_m()[:, 0]
-        state_sum = np.zeros(self.batch_size)
-        crossed_at = np.full(self.batch_size, -1, dtype=np.int64)
-        fell_at = np.full(self.batch_size, -1, dtype=np.int64)
-        active = np.ones(self.batch_size, dtype=bool)
+        kernel = StepKernel(sim, controller, self.task(flat_speed_m_per_s, steps))
+        kernel.reset(start_shift_m)
         log = _Log(self.batch_size, steps, sim) if record else None
-        terrain = self.config.terrain
         for t in range(steps):
-            target = controller.step(sim.pad_forces_n())
-            sim.step(target, active)
-            last = controller.last
-            state_sum += last.module_state.sum(axis=1) * active
-            newly = (sim.tail_x_view > self.success_x_m) & (crossed_at < 0) & active
-            crossed_at[newly] = t + 1
-            off = off_track(terrain, sim.com_view) & active
-            if off.any():
-                fell_at[off] = t + 1
-                active &= ~off
+            kernel.step()
             if log is not None:
-                log.add(t, sim, last)
+                log.add(t, sim, controller.last)
             if on_step is not None:
-                on_step(last, active)
-        duration_s = steps * sim.control_step_s
-        distance = sim.com_m()[:, 0] - start_x
-        eta = self.config.reward.eta
-        results = []
-        for b in range(self.batch_size):
-            speed = float(distance[b] / duration_s)
-            speed_ratio = speed / flat_speed_m_per_s
-            touch_ratio = float(state_sum[b] / (steps * self.config.robot.n_segments))
-            results.append(
-                EpisodeResult(
-                    reward=eq10_reward(eta, speed_ratio, touch_ratio),
-                    speed_ratio=speed_ratio,
-                    touch_ratio=touch_ratio,
-                    distance_m=float(distance[b]),
-                    speed_m_per_s=speed,
-                    crossed=bool(crossed_at[b] > 0),
-                    steps_to_cross=int(crossed_at[b]) if crossed_at[b] > 0 else None,
-                    eta=eta,
-                    steps_to_fall=int(fell_at[b]) if fell_at[b] > 0 else None,
-                )
-            )
-        return results, (log.finish(sim) if log is not None else None)
+                on_step(controller.last, kernel.task.active)
+        return kernel.results(), (log.finish(sim) if log is not None else None)
 
 
 class _Log:
@@ -330,14 +286,17 @@ def flat_speed(
     Measured once per configuration (cached for the process): ``steps`` control steps of
     the same robot, physics and Table II gait on the ``flat`` terrain.
     """
-    sim = Simulation(robot, TerrainConfig(kind="flat"), physics, head_x_m=0.75)
-    control = Controller(
-        controller, robot.n_segments - 1, robot.n_segments, OpenLoop(robot.n_segments - 1), 1
-    )
-    start_x = sim.com_m()[0, 0]
+    flat = TerrainConfig(kind="flat")
+    sim = Simulation(robot, flat, physics, head_x_m=0.75)
+    n_joints = robot.n_segments - 1
+    control = Controller(controller, n_joints, robot.n_segments, OpenLoop(n_joints), 1)
+    # η = 1 and v0 = 1: the task's speed is all that is read here
+    task = Task(flat, 1.0, 1.0, 0.0, steps, robot.n_segments, sim.control_step_s)
+    kernel = StepKernel(sim, control, task)
+    kernel.reset()
     for _ in range(steps):
-        sim.step(control.step(sim.pad_forces_n()))
-    speed = float((sim.com_m()[0, 0] - start_x) / (steps * sim.control_step_s))
+        kernel.step()
+    speed = kernel.results()[0].speed_m_per_s
     if speed <= 0:
         raise ValueError(f"the open-loop gait does not move forward on flat ground (v0 = {speed})")
     return speed

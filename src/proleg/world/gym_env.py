@@ -2,9 +2,10 @@
 
 The agent replaces the high level of the paper's Fig. 1: each environment step it gives the
 sensory input λ of every joint; the environment runs the rest of the controller and the
-world exactly as ``proleg.world.episode.EpisodeRunner`` does (same ``Simulation``, same
-``proleg.control.Controller`` built from ``config.controller``, split into its two halves
-``Controller.sense`` and ``Controller.act`` around the agent):
+world exactly as ``proleg.world.episode.EpisodeRunner`` does: the same ``Simulation``,
+``proleg.control.Controller``, ``proleg.world.task.Task`` (eq. 10, crossing, leaving the
+track, the observation) and ``StepKernel``, whose controller step is split into its two
+halves ``Controller.sense`` and ``Controller.act`` around the agent:
 
     λ_t → eq. 4 (Ω_t) → eq. 1 (φ_t) → one control step of physics → pads → eqs. 2-3 (S_t+1)
 
@@ -39,8 +40,11 @@ S_0..S_(n-1)). ``info`` carries both terms (``reward_speed``, ``reward_touch``) 
 ``distance_m`` (centre of mass, since reset), ``tail_x_m``, ``crossed`` (the tail passed the
 success line, as in the runner) and ``steps_to_cross`` (-1 until it does).
 
-**Episode end**: ``terminated`` is always False (fixed-length episodes as in the paper;
-crossing is reported in ``info``). Truncation is the registration's ``max_episode_steps`` =
+**Episode end**: ``terminated`` is True once the robot has left the track (beside the
+terrain's width or 0.2 m below the ground, ``proleg.world.task.off_track``): the runner
+freezes such a world and adds nothing more to eq. 10, and so does this environment.
+Otherwise episodes have a fixed length as in the paper (crossing is reported in ``info``,
+not as termination). Truncation is the registration's ``max_episode_steps`` =
 ``episode.steps`` of the default scenario (4000). For another scenario or an
 ``episode.steps`` override, use ``make_env`` (it passes the configuration's ``episode.steps``
 as ``max_episode_steps``), or pass ``max_episode_steps=n`` to ``gymnasium.make`` yourself: the
@@ -77,21 +81,17 @@ from gymnasium import spaces
 from proleg import GYM_ENV_ID, register_gym_env
 from proleg.config import Config, load_config
 from proleg.control import Controller, OpenLoop
-from proleg.world.episode import flat_speed, off_track, success_line_m
+from proleg.world.episode import flat_speed
 from proleg.world.rendering import make_renderer
 from proleg.world.simulation import Simulation
+from proleg.world.task import OBSERVATION, StepKernel, Task
 
 ENV_ID = GYM_ENV_ID
 DEFAULT_SCENARIO = "climb"
 CAMERA = "track"
 
-#: The parts of the observation vector, in order: (name, what it is).
-OBSERVATION_LAYOUT = (
-    ("module_state", "S of eq. 3, I values in {0, 1}"),
-    ("contact", "s of eq. 2, I values in {0, 1}"),
-    ("offset", "Ω / A of eq. 4, J values in [-1, 1]"),
-    ("phase", "(sin, cos) of 2π t / T, t the next action's control step"),
-)
+#: The parts of the observation vector, in order: (name, what it is) (``Task.observation``).
+OBSERVATION_LAYOUT = OBSERVATION
 
 
 class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
@@ -150,22 +150,21 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         self._controller = Controller(
             control, n_joints, n_modules, OpenLoop(n_joints), batch_size=1
         )
-        amplitude = self._controller.generator.amplitude_rad
-        self._inverse_amplitude = np.divide(
-            1.0, amplitude, out=np.zeros_like(amplitude), where=amplitude > 0
-        )
-        self._period_steps = float(control.period_steps)
-
         self.episode_steps = config.episode.steps
         self.flat_speed_m_per_s = flat_speed(
             config.robot, config.physics, control, config.reward.flat_steps
         )
-        self.success_x_m = success_line_m(config)
-        eta = config.reward.eta
-        self._speed_scale = eta / (
-            self.episode_steps * self.simulation.control_step_s * self.flat_speed_m_per_s
+        self.task = Task(
+            config.terrain,
+            config.reward.eta,
+            self.flat_speed_m_per_s,
+            config.episode.success_x_m,
+            self.episode_steps,
+            n_modules,
+            self.simulation.control_step_s,
         )
-        self._touch_scale = (1.0 - eta) / self.episode_steps
+        self.success_x_m = self.task.success_x_m
+        self._kernel = StepKernel(self.simulation, self._controller, self.task)
 
         sizes = {"module_state": n_modules, "contact": n_modules, "offset": n_joints, "phase": 2}
         self.observation_slices: dict[str, slice] = {}
@@ -180,12 +179,8 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         self.metadata = {**self.metadata, "render_fps": 1.0 / self.simulation.control_step_s}
 
         self._renderer: mujoco.Renderer | None = None
-        self._contact = np.zeros(n_modules)
-        self._module_state = np.ones(n_modules)
-        self._start_x_m = 0.0
-        self._com_x_m = 0.0
-        self._tail_x_m = 0.0
-        self._steps_to_cross = -1
+        self._contact = np.zeros((1, n_modules))
+        self._module_state = np.ones((1, n_modules))
         self._reset_world()
 
     # -- the MDP -----------------------------------------------------------------------------
@@ -213,26 +208,17 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
 
         Returns:
             (observation, reward, terminated, truncated, info). ``terminated`` is True only
-            when the robot left the track (``proleg.world.episode.off_track``: beside the
+            when the robot left the track (``proleg.world.task.off_track``: beside the
             terrain or fallen below the ground), after which ``EpisodeRunner`` would add
             nothing more to eq. 10 either; truncation is the ``TimeLimit`` wrapper's.
         """
-        sim = self.simulation
         lam = np.asarray(action, dtype=np.float64).reshape(1, -1)
-        _, target = self._controller.act(lam)
-        sim.step(target)
-
-        reward_touch = self._touch_scale * float(self._module_state.mean())
-        com_x = float(sim.com_m()[0, 0])
-        reward_speed = self._speed_scale * (com_x - self._com_x_m)
-        self._com_x_m = com_x
-        self._tail_x_m = float(sim.tail_x_m()[0])
-        if self._steps_to_cross < 0 and self._tail_x_m > self.success_x_m:
-            self._steps_to_cross = self._controller.t
-        self._read_pads()
-        reward = reward_speed + reward_touch
-        fell = bool(off_track(self.config.terrain, sim.com_m())[0])
-        return self._observation(), reward, fell, False, self._info(reward_speed, reward_touch)
+        terms = self._kernel.act(lam, self._module_state)
+        self._contact, self._module_state = self._kernel.sense()
+        reward_speed, reward_touch = float(terms.speed[0]), float(terms.touch[0])
+        fell = not bool(self.task.active[0])  # left the track, now or before
+        info = self._info(reward_speed, reward_touch)
+        return self._observation(), reward_speed + reward_touch, fell, False, info
 
     # -- rendering ---------------------------------------------------------------------------
     def render(self) -> np.ndarray | None:
@@ -253,38 +239,21 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
 
     # -- internals ---------------------------------------------------------------------------
     def _reset_world(self) -> None:
-        self.simulation.reset()
-        self._controller.reset()
-        self._steps_to_cross = -1
-        self._start_x_m = self._com_x_m = float(self.simulation.com_m()[0, 0])
-        self._tail_x_m = float(self.simulation.tail_x_m()[0])
-        self._read_pads()
-
-    def _read_pads(self) -> None:
-        """Eqs. 2-3 on the current pad forces: s and S of the controller's step t."""
-        contact, state = self._controller.sense(self.simulation.pad_forces_n())
-        self._contact = contact[0]
-        self._module_state = state[0]
+        self._kernel.reset()
+        self._contact, self._module_state = self._kernel.sense()
 
     def _observation(self) -> np.ndarray:
-        angle = 2.0 * np.pi * self._controller.t / self._period_steps
-        return np.concatenate(
-            [
-                self._module_state,
-                self._contact,
-                self._controller.adapter.offset_rad[0] * self._inverse_amplitude,
-                [np.sin(angle), np.cos(angle)],
-            ]
-        )
+        return self.task.observation(self._controller, self._contact, self._module_state)[0]
 
     def _info(self, reward_speed: float, reward_touch: float) -> dict[str, Any]:
+        task = self.task
         return {
             "reward_speed": reward_speed,
             "reward_touch": reward_touch,
-            "distance_m": self._com_x_m - self._start_x_m,
-            "crossed": self._steps_to_cross > 0,
-            "steps_to_cross": self._steps_to_cross,
-            "tail_x_m": self._tail_x_m,
+            "distance_m": float(self.simulation.com_view[0, 0] - task.start_x_m[0]),
+            "crossed": bool(task.crossed_at[0] > 0),
+            "steps_to_cross": int(task.crossed_at[0]),
+            "tail_x_m": float(self.simulation.tail_x_view[0]),
         }
 
 

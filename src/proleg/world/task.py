@@ -1,0 +1,263 @@
+"""What an episode means, and the one step that every loop takes (after dm_control's Task).
+
+``Simulation`` is the physics: bodies, contacts, sensors. A ``Task`` says what an episode
+of B worlds is on top of it: eq. 10 (η, v0 and its per-step terms of speed and touch), the
+success line the tail must pass, when a robot has left the track (and is frozen there), and
+what a Gymnasium agent observes. ``StepKernel`` is the one loop body that runs them:
+
+    controller step (Fig. 1: pads → eqs. 2-3 → λ → eq. 4 → eq. 1) → physics step → task terms
+
+It is used by ``EpisodeRunner`` (training, evaluation, plots, video), the v0 measurement,
+the Gymnasium environment (which splits the controller step around its agent) and the
+interactive viewer, so that what an episode means is written once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from proleg.control import Controller
+from proleg.world.reward import EpisodeResult, eq10_reward
+from proleg.world.simulation import Simulation
+from proleg.world.terrain import TerrainConfig, obstacle_end_x_m
+
+#: A robot whose centre of mass is this far below the flat ground has fallen off the track.
+FALL_DEPTH_M = 0.2
+
+
+def success_line_m(success_x_m: float, terrain: TerrainConfig) -> float:
+    """The x the tail must pass to cross the terrain.
+
+    Args:
+        success_x_m: ``episode.success_x_m``; a negative value means the end of the
+            terrain's obstacles.
+        terrain: the ground.
+    """
+    return obstacle_end_x_m(terrain) if success_x_m < 0 else success_x_m
+
+
+def off_track(terrain: TerrainConfig, com_m: np.ndarray) -> np.ndarray:
+    """Worlds whose robot left the track: beside its width, or below the ground, (B,) bool.
+
+    Args:
+        terrain: the ground (a ``flat`` plane has no sides).
+        com_m: centres of mass, (B, 3).
+    """
+    below = com_m[:, 2] < -FALL_DEPTH_M
+    if terrain.kind == "flat":
+        return below
+    return below | (np.abs(com_m[:, 1]) > terrain.width_m / 2)
+
+
+@dataclass(frozen=True)
+class StepTerms:
+    """The per-step share of eq. 10 for B worlds: summed over n steps, the episode's reward.
+
+    Attributes:
+        speed: η Δx_t / (n dt v0), (B,), Δx_t the centre of mass's forward move in step t.
+        touch: (1 - η) mean_i S_(i,t) / n, (B,), S_t the module states the step ran on.
+        crossed_now: the worlds whose tail passed the success line in this step, (B,).
+        fell_now: the worlds that left the track in this step, (B,).
+    """
+
+    speed: np.ndarray
+    touch: np.ndarray
+    crossed_now: np.ndarray
+    fell_now: np.ndarray
+
+    @property
+    def reward(self) -> np.ndarray:
+        """The step's reward, speed + touch, (B,)."""
+        return self.speed + self.touch
+
+
+class Task:
+    """Eq. 10, the success line and leaving the track, for B worlds of one scenario.
+
+    Args:
+        terrain: the ground (its obstacles place the default success line, its width the
+            track's sides).
+        eta: η of eq. 10.
+        flat_speed_m_per_s: v0 of eq. 10.
+        success_x_m: ``episode.success_x_m`` (negative: the end of the obstacles).
+        episode_steps: n of eq. 10, for the per-step terms.
+        n_modules: I, the number of module states averaged.
+        control_step_s: dt.
+        batch_size: B.
+
+    Attributes:
+        active: (B,) the worlds still on the track (the others are frozen).
+        crossed_at: (B,) the control step count at which the tail passed the line, or -1.
+        fell_at: (B,) the control step count at which the robot left the track, or -1.
+    """
+
+    def __init__(
+        self,
+        terrain: TerrainConfig,
+        eta: float,
+        flat_speed_m_per_s: float,
+        success_x_m: float,
+        episode_steps: int,
+        n_modules: int,
+        control_step_s: float,
+        batch_size: int = 1,
+    ) -> None:
+        self.terrain = terrain
+        self.eta = float(eta)
+        self.flat_speed_m_per_s = float(flat_speed_m_per_s)
+        self.success_x_m = success_line_m(success_x_m, terrain)
+        self.episode_steps = int(episode_steps)
+        self.n_modules = int(n_modules)
+        self.control_step_s = float(control_step_s)
+        self.batch_size = int(batch_size)
+        self._speed_scale = self.eta / (
+            self.episode_steps * self.control_step_s * self.flat_speed_m_per_s
+        )
+        self._touch_scale = (1.0 - self.eta) / self.episode_steps
+        self.reset(np.zeros((self.batch_size, 3)))
+
+    def reset(self, com_m: np.ndarray) -> None:
+        """A new episode from the robots' centres of mass ``com_m`` (B, 3)."""
+        b = self.batch_size
+        self.start_x_m = np.array(com_m[:, 0], dtype=np.float64)
+        self._com_x_m = self.start_x_m.copy()
+        self.state_sum = np.zeros(b)
+        self.crossed_at = np.full(b, -1, dtype=np.int64)
+        self.fell_at = np.full(b, -1, dtype=np.int64)
+        self.active = np.ones(b, dtype=bool)
+        self.steps = 0
+
+    def after_step(self, sim: Simulation, module_state: np.ndarray) -> StepTerms:
+        """Account for one control step that ``sim`` has just taken on ``module_state`` S_t.
+
+        The touch of a world counts while it is on the track; a world whose robot leaves
+        the track now is marked (``fell_at``) and inactive from the next step on.
+
+        Args:
+            sim: the physics, after its step.
+            module_state: S_t, (B, I), the states the controller's step ran on.
+
+        Returns:
+            This step's terms of eq. 10 and the crossings and falls it saw.
+        """
+        self.steps += 1
+        touching = module_state.sum(axis=1) * self.active
+        self.state_sum += touching
+        crossed_now = (sim.tail_x_view > self.success_x_m) & (self.crossed_at < 0) & self.active
+        self.crossed_at[crossed_now] = self.steps
+        com = sim.com_view
+        fell_now = off_track(self.terrain, com) & self.active
+        if fell_now.any():
+            self.fell_at[fell_now] = self.steps
+            self.active &= ~fell_now
+        com_x = com[:, 0]
+        speed = self._speed_scale * (com_x - self._com_x_m)
+        self._com_x_m = com_x.copy()
+        touch = self._touch_scale * (touching / self.n_modules)
+        return StepTerms(speed, touch, crossed_now, fell_now)
+
+    def results(self, com_m: np.ndarray) -> list[EpisodeResult]:
+        """Eq. 10 and the outcome of each world after ``self.steps`` control steps.
+
+        Args:
+            com_m: the centres of mass now, (B, 3).
+        """
+        steps = self.steps
+        duration_s = steps * self.control_step_s
+        distance = com_m[:, 0] - self.start_x_m
+        results = []
+        for b in range(self.batch_size):
+            speed = float(distance[b] / duration_s)
+            speed_ratio = speed / self.flat_speed_m_per_s
+            touch_ratio = float(self.state_sum[b] / (steps * self.n_modules))
+            crossed, fell = int(self.crossed_at[b]), int(self.fell_at[b])
+            results.append(
+                EpisodeResult(
+                    reward=eq10_reward(self.eta, speed_ratio, touch_ratio),
+                    speed_ratio=speed_ratio,
+                    touch_ratio=touch_ratio,
+                    distance_m=float(distance[b]),
+                    speed_m_per_s=speed,
+                    crossed=crossed > 0,
+                    steps_to_cross=crossed if crossed > 0 else None,
+                    eta=self.eta,
+                    steps_to_fall=fell if fell > 0 else None,
+                )
+            )
+        return results
+
+    def observation(
+        self, controller: Controller, contact: np.ndarray, module_state: np.ndarray
+    ) -> np.ndarray:
+        """What an agent that gives λ sees before step t: (B, 2I + J + 2), ``OBSERVATION``.
+
+        Args:
+            controller: the controller at step t (its adapter's Ω and its clock).
+            contact: s_t of eq. 2, (B, I).
+            module_state: S_t of eq. 3, (B, I).
+        """
+        amplitude = controller.generator.amplitude_rad
+        inverse = np.divide(1.0, amplitude, out=np.zeros_like(amplitude), where=amplitude > 0)
+        angle = 2.0 * np.pi * controller.t / float(controller.config.period_steps)
+        phase = np.broadcast_to([np.sin(angle), np.cos(angle)], (controller.batch_size, 2))
+        offset = controller.adapter.offset_rad * inverse
+        return np.concatenate([module_state, contact, offset, phase], axis=1)
+
+
+#: The parts of ``Task.observation``, in order: (name, what it is).
+OBSERVATION = (
+    ("module_state", "S of eq. 3, I values in {0, 1}"),
+    ("contact", "s of eq. 2, I values in {0, 1}"),
+    ("offset", "Ω / A of eq. 4, J values in [-1, 1]"),
+    ("phase", "(sin, cos) of 2π t / T, t the next action's control step"),
+)
+
+
+class StepKernel:
+    """The one loop body: controller step → physics step → task terms, for B worlds.
+
+    Args:
+        simulation: the physics.
+        controller: Fig. 1's stack (its feedback gives λ in ``step``; an agent gives it in
+            ``act``).
+        task: what the episode means.
+    """
+
+    def __init__(self, simulation: Simulation, controller: Controller, task: Task) -> None:
+        if controller.batch_size != simulation.batch_size:
+            raise ValueError(
+                f"the controller has batch size {controller.batch_size}, the simulation "
+                f"{simulation.batch_size}"
+            )
+        self.simulation = simulation
+        self.controller = controller
+        self.task = task
+
+    def reset(self, start_shift_m: np.ndarray | None = None) -> None:
+        """Worlds to the initial pose (shifted along x by ``start_shift_m``), all reset."""
+        self.simulation.reset(start_shift_m)
+        self.controller.reset()
+        self.task.reset(self.simulation.com_view)
+
+    def step(self) -> StepTerms:
+        """One closed-loop control step: the controller's own feedback gives λ."""
+        sim = self.simulation
+        target = self.controller.step(sim.pad_forces_n())
+        sim.step(target, self.task.active)
+        return self.task.after_step(sim, self.controller.last.module_state)
+
+    def sense(self) -> tuple[np.ndarray, np.ndarray]:
+        """The sensor filter on the pads now: (s_t, S_t), each (B, I) (for ``act``)."""
+        return self.controller.sense(self.simulation.pad_forces_n())
+
+    def act(self, sensory_input: np.ndarray, module_state: np.ndarray) -> StepTerms:
+        """One control step under an agent's λ, after ``sense`` gave S_t = ``module_state``."""
+        _, target = self.controller.act(sensory_input)
+        self.simulation.step(target, self.task.active)
+        return self.task.after_step(self.simulation, module_state)
+
+    def results(self) -> list[EpisodeResult]:
+        """The episode's results so far (``Task.results``)."""
+        return self.task.results(self.simulation.com_view)
