@@ -7,6 +7,9 @@ line, ``proleg <command>: error: ...``, naming the thing that is wrong; no trace
 from __future__ import annotations
 
 import hashlib
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -94,6 +97,57 @@ def test_binary_or_unreadable_toml_names_the_file(tmp_path, capsys, monkeypatch)
     _refused(capsys, ["config", "--show", "--config", str(secret)], str(secret), "ermission")
 
 
+def test_train_out_that_cannot_be_a_run_folder(tmp_path, capsys, a_file):
+    tiny = ["--episodes", "1", *TINY, "--quiet"]
+    _refused(
+        capsys, ["train", "--out", str(a_file), *tiny], "cannot create run folder", str(a_file)
+    )
+    _refused(
+        capsys,
+        ["train", "--out", str(a_file), "--seeds", "0-1", *tiny],
+        "cannot create run folder",
+        str(a_file),
+    )
+    _refused(capsys, ["train", "--out", str(a_file / "sub"), *tiny], str(a_file / "sub"))
+    _refused(capsys, ["train", "--out", "/proc/x", *tiny], "cannot create run folder", "/proc/x")
+    assert a_file.read_text() == "not a folder\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]
+
+
+def test_outputs_in_missing_or_impossible_folders(tmp_path, capsys, a_file, run_dir):
+    missing = tmp_path / "missing" / "m.xml"
+    _refused(capsys, ["export-xml", "-o", str(missing)], str(missing), "no folder")
+    _refused(capsys, ["export-xml", "-o", str(a_file / "m.xml")], str(a_file / "m.xml"))
+    _refused(capsys, ["export-xml", "-o", str(tmp_path)], str(tmp_path), "folder")
+    assert not missing.parent.exists()
+
+    before = _digest(run_dir)
+    _refused(capsys, ["plot", str(run_dir), "-o", str(a_file / "figs")], str(a_file / "figs"))
+    assert _digest(run_dir) == before
+
+    small = ["--steps", "2", "--width", "32", "--height", "32"]
+    for out in (a_file / "x.mp4", Path("/proc/x.mp4")):
+        _refused(capsys, ["render", "open-loop", "-o", str(out), *small], str(out))
+    strip = ["render", "open-loop", "--frames", "2", *small]
+    _refused(capsys, [*strip, "-o", str(a_file / "s.png")], str(a_file / "s.png"))
+    _refused(capsys, [*strip, "-o", "/proc/s.png"], "/proc/s.png")
+    assert a_file.read_text() == "not a folder\n"
+
+
+# -- B: run --controller RUN --------------------------------------------------------------------
+def test_run_accepts_a_run_folder(tmp_path, capsys, run_dir):
+    # the run's own configuration (flat, 5 steps) unless --scenario is given
+    assert main(["run", "--controller", str(run_dir)]) == 0
+    out = capsys.readouterr().out
+    assert "flat" in out and "climb" not in out
+    assert main(["run", "--controller", str(run_dir), "--scenario", "climb", "--steps", "3"]) == 0
+    assert "climb" in capsys.readouterr().out
+    unfinished = tmp_path / "unfinished"
+    unfinished.mkdir()
+    (unfinished / "config.toml").write_text((run_dir / "config.toml").read_text())
+    _refused(capsys, ["run", "--controller", str(unfinished)], str(unfinished), "no policy.json")
+
+
 # -- C: silent surprises ------------------------------------------------------------------------
 @pytest.mark.parametrize("text", ["", "# nothing\n", "[sweep]\n", '[sweep]\nname = "x"\n'])
 def test_an_empty_sweep_file_is_refused(tmp_path, capsys, text):
@@ -108,6 +162,19 @@ def test_a_sweep_of_seeds_alone_is_still_a_sweep(tmp_path):
     path = tmp_path / "seeds.toml"
     path.write_text('[sweep]\nseeds = "0-1"\n')
     assert [cell.name for cell in load_sweep(path).cells] == ["base"]
+
+
+@pytest.mark.parametrize("threads", ["0", "-3", "10000"])
+def test_threads_out_of_range(tmp_path, capsys, threads):
+    out = tmp_path / "run"
+    argv = ["train", "--threads", threads, "--episodes", "1", *TINY, "--out", str(out), "--quiet"]
+    _refused(capsys, argv, "--threads", threads, "1..")
+    assert not out.exists()
+    sweep = tmp_path / "s.toml"
+    sweep.write_text('[set]\n"training.episodes" = 1\n"episode.steps" = 3\n')
+    argv = ["sweep", str(sweep), "--threads", threads, "--out", str(tmp_path / "sw"), "--quiet"]
+    _refused(capsys, argv, "--threads", "1..")
+    assert not (tmp_path / "sw").exists()
 
 
 @pytest.mark.parametrize(
@@ -136,3 +203,58 @@ def test_the_largest_allowed_values_still_load():
         ]
     )
     assert config.episode.steps == 1_000_000 and config.training.episodes == 100_000
+
+
+def test_render_says_when_a_strip_has_fewer_frames_than_asked(tmp_path, capsys):
+    _gl_or_skip()
+    out = tmp_path / "strip.png"
+    argv = ["render", "open-loop", "--frames", "30", "--steps", "4", "-o", str(out)]
+    assert main([*argv, "--width", "32", "--height", "32"]) == 0
+    err = capsys.readouterr().err
+    assert "only 5 frames: the episode has 4 steps" in err
+    assert "5 frames in" in err
+    argv = ["render", "open-loop", "--frames", "1000", "--steps", "4", "-o", str(out)]
+    _refused(capsys, [*argv, "--width", "32", "--height", "32"], "--frames", "1000")
+
+
+# -- D: messages that name the wrong thing ------------------------------------------------------
+def test_train_episodes_and_seed_are_named_as_given(capsys, run_dir, tmp_path):
+    out = str(tmp_path / "run")
+    line = _refused(capsys, ["train", "--episodes", "0", "--out", out], "--episodes", ">= 1")
+    assert "--set" not in line
+    line = _refused(capsys, ["train", "--seed", "-1", "--out", out], "--seed", ">= 0")
+    assert "--set" not in line
+    before = _digest(run_dir)
+    line = _refused(capsys, ["train", "--resume", str(run_dir), "--episodes", "0"], "--episodes")
+    assert "--set" not in line
+    assert _digest(run_dir) == before
+    assert not Path(out).exists()
+
+
+@pytest.mark.parametrize("option", ["--fps", "--speedup"])
+@pytest.mark.parametrize("value", ["nan", "inf", "-inf"])
+def test_render_refuses_non_finite_rates(capsys, option, value):
+    _refused(capsys, ["render", "open-loop", f"{option}={value}"], option, "finite")
+
+
+def test_plot_of_a_policy_file_says_what_it_is(capsys, run_dir):
+    policy = run_dir / "policy.json"
+    line = _refused(capsys, ["plot", str(policy)], str(policy), "policy file", "proleg render")
+    assert "no such run folder" not in line
+
+
+def test_view_on_a_dead_display_is_one_line(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k not in ("WAYLAND_DISPLAY", "MUJOCO_GL")}
+    env["DISPLAY"] = ":99"
+    done = subprocess.run(
+        [sys.executable, "-m", "proleg", "view", "open-loop", "--steps", "1"],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=tmp_path,
+        timeout=120,
+    )
+    lines = done.stderr.strip().splitlines()
+    assert done.returncode == 2, done.stderr
+    assert len(lines) == 1 and lines[0].startswith("proleg view: error: "), done.stderr
+    assert ":99" in lines[0] and "proleg render" in lines[0]

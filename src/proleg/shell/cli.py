@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -16,6 +17,65 @@ EXIT_FAILURE = 1
 
 class UsageError(ValueError):
     """Bad input from the user: printed as one line, exit status 2."""
+
+
+#: The most simulation threads per core that ``--threads`` accepts.
+THREADS_PER_CORE = 4
+THREADS_HELP = (
+    f"simulation threads, 1 to {THREADS_PER_CORE} per core of this machine (default: one per core)"
+)
+
+
+def check_range(option: str, value: int | None, low: int, high: int) -> None:
+    """Refuse an integer option outside ``low..high`` (None: not given, accepted)."""
+    if value is None:
+        return
+    if value < low:
+        raise UsageError(f"{option} must be >= {low}, got {value}")
+    if value > high:
+        raise UsageError(f"{option} must be <= {high}, got {value}")
+
+
+def max_threads() -> int:
+    """The most ``--threads``: ``THREADS_PER_CORE`` per core of this machine."""
+    return THREADS_PER_CORE * (os.cpu_count() or 1)
+
+
+def check_threads(value: int | None) -> None:
+    """Refuse a ``--threads`` outside 1..``max_threads()`` (None: the default, accepted)."""
+    if value is not None and not 1 <= value <= max_threads():
+        raise UsageError(
+            f"--threads must be in 1..{max_threads()} ({THREADS_PER_CORE} per core of this "
+            f"machine's {os.cpu_count() or 1}), got {value}"
+        )
+
+
+def check_output_file(path: Path, option: str = "-o", make_folder: bool = False) -> None:
+    """Refuse, before any work, an output file that cannot be written.
+
+    Args:
+        path: the file to write.
+        option: how the user gave it (for the message).
+        make_folder: create a missing folder (else a missing folder is refused).
+
+    Raises:
+        UsageError: naming the path and the reason.
+    """
+    folder = path.parent
+    if path.is_dir():
+        raise UsageError(f"{option} {path}: a folder; give a file name")
+    if not make_folder and not folder.is_dir():
+        what = "not a folder" if folder.exists() else "no such folder"
+        raise UsageError(f"{option} {path}: no folder {folder} ({what}; create it first)")
+    existed = path.exists()
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with open(path, "ab"):
+            pass
+        if not existed:
+            path.unlink()
+    except OSError as error:
+        raise UsageError(f"{option} {path}: cannot write it ({error.strerror or error})") from None
 
 
 def _config_arguments(parser: argparse.ArgumentParser, scenario_help: str | None = None) -> None:
@@ -49,12 +109,22 @@ def cmd_run(args: argparse.Namespace) -> int:
     from proleg.shell.report import print_results
     from proleg.world.episode import EpisodeRunner, make_feedback
 
-    config = _load(args)
-    if args.steps is not None and args.steps < 1:
-        raise UsageError(f"--steps must be >= 1, got {args.steps}")
+    controller = args.controller
+    if controller not in ("open-loop", "reflex") and Path(controller).is_dir():
+        from proleg.shell.commands import evaluation_config, resolve_policy
+
+        policy, run_config = resolve_policy(controller)  # a run folder: its policy and config
+        config = evaluation_config(args, run_config)
+        controller = str(policy)
+    else:
+        config = _load(args)
+    from proleg.config import MAX_SEED, MAX_STEPS
+
+    check_range("--steps", args.steps, 1, MAX_STEPS)
+    check_range("--seed", args.seed, 0, MAX_SEED)
     runner = EpisodeRunner(config, seeds=[args.seed])
     rngs = [np.random.default_rng(args.seed)] if args.stochastic else None
-    feedback, trained_with = make_feedback(args.controller, config.robot.n_segments - 1, 1, rngs)
+    feedback, trained_with = make_feedback(controller, config.robot.n_segments - 1, 1, rngs)
     result = runner.run(runner.controller(feedback, trained_with), steps=args.steps)[0][0]
     if args.json:
         print(json.dumps(result.as_dict()))
@@ -68,11 +138,16 @@ def cmd_export_xml(args: argparse.Namespace) -> int:
     from proleg.world.model import to_xml
 
     config = _load(args)
+    if args.output not in (None, "-"):
+        check_output_file(Path(args.output))
     xml = to_xml(config.robot, config.terrain, config.physics, config.episode.head_x_m)
     if args.output in (None, "-"):
         sys.stdout.write(xml)
     else:
-        Path(args.output).write_text(xml)
+        try:
+            Path(args.output).write_text(xml)
+        except OSError as error:
+            raise UsageError(f"-o {args.output}: cannot write it ({error.strerror})") from None
         print(f"wrote {args.output}", file=sys.stderr)
     return 0
 
@@ -103,8 +178,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--controller",
         default="open-loop",
-        metavar="open-loop|reflex|POLICY",
-        help="the high level: open-loop (Ω = 0), reflex (raw-touch reflex) or a policy file",
+        metavar="open-loop|reflex|RUN|POLICY",
+        help="the high level: open-loop (Ω = 0), reflex (raw-touch reflex), a policy file, or "
+        "a run folder (its policy.json, on its own config.toml unless --scenario/--config)",
     )
     run.add_argument("--steps", type=int, help="control steps (default: the scenario's)")
     run.add_argument("--seed", type=int, default=0, help="seed of the exploration noise")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -23,6 +24,44 @@ def parse_seeds(text: str) -> list[int]:
         raise UsageError(f"--{error}") from None
 
 
+def check_train_options(args: argparse.Namespace) -> None:
+    """Refuse a bad ``--episodes``, ``--seed`` or ``--threads`` under its own name.
+
+    (Passed on as ``--set training.episodes=N``, they would be reported as that.)
+    """
+    from proleg.config import MAX_EPISODES, MAX_SEED
+
+    cli.check_range("--episodes", args.episodes, 1, MAX_EPISODES)
+    cli.check_range("--seed", args.seed, 0, MAX_SEED)
+    cli.check_threads(args.threads)
+
+
+def make_run_folders(run_dirs: list[Path]) -> None:
+    """Create the run folders before anything runs, or refuse with one line naming one.
+
+    Raises:
+        UsageError: a folder cannot be created (a file in the way, no permission, a path
+            through a file, ...); the folders made before it are removed again.
+    """
+    made: list[Path] = []
+    for run_dir in run_dirs:
+        missing = [p for p in (run_dir, *run_dir.parents) if not p.exists()]
+        try:
+            if run_dir.exists() and not run_dir.is_dir():
+                raise FileExistsError(17, "a file is in the way")
+            run_dir.mkdir(parents=True, exist_ok=True)
+            probe = run_dir / ".proleg-write-test"
+            probe.touch()
+            probe.unlink()
+        except OSError as error:
+            for path in reversed(made):
+                with contextlib.suppress(OSError):
+                    path.rmdir()
+            reason = error.strerror or str(error)
+            raise UsageError(f"cannot create run folder {run_dir}: {reason}") from None
+        made.extend(reversed(missing))
+
+
 # -- proleg train -------------------------------------------------------------------------------
 def cmd_train(args: argparse.Namespace) -> int:
     """Train the paper's policy (or continue a run with --resume)."""
@@ -31,6 +70,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     from proleg.learning.trainer import Trainer
     from proleg.shell.progress import TrainingProgress
 
+    check_train_options(args)
     if args.resume:
         if args.scenario or args.config or args.overrides or args.seeds or args.seed is not None:
             raise UsageError(
@@ -64,6 +104,7 @@ def cmd_train(args: argparse.Namespace) -> int:
             run_dirs = [root]
         else:
             run_dirs = [default_run_dir(root, config.scenario.name, s) for s in seeds]
+        make_run_folders(run_dirs)
         trainer = Trainer.create(config, seeds, run_dirs, args.threads)
     total = trainer.config.training.episodes
     folders = ", ".join(str(d) for d in trainer.run_dirs)
@@ -117,6 +158,10 @@ def evaluation_config(args: argparse.Namespace, run_config: Path | None):
     return cli._load(args)
 
 
+#: The most ``evaluate --episodes``: each is one world of one batch.
+MAX_EVALUATION_EPISODES = 1000
+
+
 def cmd_evaluate(args: argparse.Namespace) -> int:
     """The deterministic policy beside open-loop and reflex."""
     import numpy as np
@@ -126,10 +171,13 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
     policy, run_config = resolve_policy(args.target)
     config = evaluation_config(args, run_config)
-    if args.episodes < 1:
-        raise UsageError(f"--episodes must be >= 1, got {args.episodes}")
-    if args.steps is not None and args.steps < 1:
-        raise UsageError(f"--steps must be >= 1, got {args.steps}")
+    from proleg.config import MAX_SEED, MAX_STEPS
+
+    cli.check_range("--episodes", args.episodes, 1, MAX_EVALUATION_EPISODES)
+    cli.check_range("--steps", args.steps, 1, MAX_STEPS)
+    cli.check_range("--seed", args.seed, 0, MAX_SEED)
+    if not math.isfinite(args.jitter) or args.jitter < 0:
+        raise UsageError(f"--jitter must be a finite number >= 0 (metres), got {args.jitter}")
     n = args.episodes
     # episode 0 starts where training started; the others up to ±start_jitter_m away
     shifts = np.zeros(n)
@@ -183,7 +231,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="RUN",
         help="continue run folder(s); with --episodes N, extend them to N episodes",
     )
-    train.add_argument("--threads", type=int, help="simulation threads (default: one per core)")
+    train.add_argument("--threads", type=int, help=cli.THREADS_HELP)
     train.add_argument("--quiet", action="store_true", help="no progress display")
     train.set_defaults(func=cmd_train)
 
@@ -196,7 +244,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--episodes",
         type=int,
         default=1,
-        help="episodes per controller, with shifted starts (default 1)",
+        help="episodes per controller, with shifted starts (default 1, at most "
+        f"{MAX_EVALUATION_EPISODES})",
     )
     evaluate.add_argument(
         "--jitter",

@@ -8,6 +8,9 @@ run deterministically, as in the paper's evaluation.
 from __future__ import annotations
 
 import argparse
+import math
+import os
+import re
 import sys
 import time
 from dataclasses import dataclass
@@ -34,6 +37,13 @@ def _is_run_folder(path: Path) -> bool:
 
 
 def _check_run_folder(path: Path) -> Path:
+    if path.is_file():
+        if path.suffix == ".json":
+            raise UsageError(
+                f"{path}: a policy file, but plot needs run folders (their metrics.csv); "
+                f"for a policy file: proleg render {path} or proleg evaluate {path}"
+            )
+        raise UsageError(f"{path}: a file, not a run folder")
     if not path.is_dir():
         raise UsageError(f"{path}: no such run folder")
     if not _is_run_folder(path):
@@ -91,9 +101,39 @@ def resolve_source(text: str, args: argparse.Namespace) -> Source:
     raise UsageError(f"{text}: not a run folder, a policy file, 'open-loop' or 'reflex'")
 
 
-def _positive(name: str, value: float | None) -> None:
-    if value is not None and value <= 0:
+def _positive(name: str, value: float | None, high: float | None = None) -> None:
+    if value is None:
+        return
+    if not math.isfinite(value):
+        raise UsageError(f"{name} must be a finite number > 0, got {value}")
+    if value <= 0:
         raise UsageError(f"{name} must be > 0, got {value}")
+    if high is not None and value > high:
+        raise UsageError(f"{name} must be <= {high}, got {value}")
+
+
+def _steps(value: int | None) -> None:
+    from proleg.config import MAX_STEPS
+
+    _positive("--steps", value, MAX_STEPS)
+
+
+#: The largest ``--width`` and ``--height`` of a rendered image.
+MAX_PIXELS = 4096
+
+
+#: The most stills of a ``render --frames`` strip (a larger PNG is no longer a figure).
+MAX_STRIP_FRAMES = 100
+
+
+def _make_folder(folder: Path, option: str) -> None:
+    try:
+        if folder.exists() and not folder.is_dir():
+            raise FileExistsError(17, "a file is in the way")
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        reason = error.strerror or str(error)
+        raise UsageError(f"{option} {folder}: cannot create the folder ({reason})") from None
 
 
 # -- proleg plot --------------------------------------------------------------------------------
@@ -102,11 +142,12 @@ def cmd_plot(args: argparse.Namespace) -> int:
     from proleg.shell import plots
     from proleg.world.episode import EpisodeRunner, make_feedback
 
-    _positive("--steps", args.steps)
+    _steps(args.steps)
     runs = [_check_run_folder(Path(run)) for run in args.runs]
     first = runs[0]
     policy = first / "policy.json"
     out_dir = Path(args.output) if args.output else first / "figures"
+    _make_folder(out_dir, "-o" if args.output else "figures folder")
     written = [plots.plot_learning_curves(runs, out_dir / "learning_curve.png")]
     sigma = plots.plot_exploration_std(runs, out_dir / "exploration_std.png")
     if sigma is not None:
@@ -165,17 +206,27 @@ def cmd_render(args: argparse.Namespace) -> int:
     """An MP4 of one episode, or with --frames a strip of stills (PNG) instead."""
     from proleg.shell import video
 
-    _positive("--steps", args.steps)
+    _steps(args.steps)
     _positive("--fps", args.fps)
     _positive("--speedup", args.speedup)
-    _positive("--width", args.width)
-    _positive("--height", args.height)
-    _positive("--frames", args.frames)
+    _positive("--width", args.width, MAX_PIXELS)
+    _positive("--height", args.height, MAX_PIXELS)
+    _positive("--frames", args.frames, MAX_STRIP_FRAMES)
+    out = Path(args.output or ("strip.png" if args.frames is not None else "climb.mp4"))
+    if args.frames is not None and out.suffix.lower() != ".png":
+        raise UsageError(f"-o {out}: with --frames the output is a strip of stills, a .png")
+    if args.frames is None and out.suffix.lower() != ".mp4":
+        raise UsageError(f"-o {out}: the video is written as H.264 MP4, give a .mp4 file")
+    cli.check_output_file(out, make_folder=True)
     source = resolve_source(args.source, args)
     if args.frames is not None:
-        out = Path(args.output or "strip.png")
-        if out.suffix.lower() != ".png":
-            raise UsageError(f"-o {out}: with --frames the output is a strip of stills, a .png")
+        total = source.config.episode.steps if args.steps is None else args.steps
+        available = len(video.strip_steps(total, args.frames))
+        if available < args.frames:
+            print(
+                f"proleg render: note: only {available} frames: the episode has {total} steps",
+                file=sys.stderr,
+            )
         rendered = video.render_strip(
             source.config,
             source.controller,
@@ -186,9 +237,6 @@ def cmd_render(args: argparse.Namespace) -> int:
             height=args.height,
         )
     else:
-        out = Path(args.output or "climb.mp4")
-        if out.suffix.lower() != ".mp4":
-            raise UsageError(f"-o {out}: the video is written as H.264 MP4, give a .mp4 file")
         if args.width % 2 or args.height % 2:
             raise UsageError(
                 f"H.264 needs an even width and height, got {args.width}x{args.height}"
@@ -234,14 +282,53 @@ NO_DESKTOP = (
 )
 
 
+def _start_glfw() -> None:
+    """Start GLFW here, so that a display it cannot open is one line, not GLFW's own output.
+
+    MuJoCo's viewer starts GLFW in its own thread, where a failure prints GLFW's warning and
+    ends the process; started once here, GLFW stays up for the viewer.
+
+    Raises:
+        UsageError: GLFW cannot start (no library, a display that does not answer).
+    """
+    try:
+        import glfw
+    except ImportError as error:
+        raise UsageError(f"cannot open the viewer: {error}") from None
+    display = os.environ.get("WAYLAND_DISPLAY") or os.environ.get("DISPLAY") or "?"
+    saved = glfw.ERROR_REPORTING
+    glfw.ERROR_REPORTING = "raise"
+    try:
+        started = glfw.init()
+        reason = "GLFW could not start"
+    except glfw.GLFWError as error:
+        started = False
+        reason = _glfw_reason(error)
+    finally:
+        glfw.ERROR_REPORTING = saved
+    if not started:
+        raise UsageError(
+            f"cannot open the viewer on display {display}: {reason}; on a machine without a "
+            "desktop, write a video instead: proleg render SOURCE -o climb.mp4"
+        )
+
+
+def _glfw_reason(error: Exception) -> str:
+    """GLFW's description out of ``GLFWError("(65550) b'X11: Failed to open display :99'")``."""
+    text = str(error)
+    match = re.search(r"b['\"](.*)['\"]\s*$", text)
+    return match.group(1) if match else text
+
+
 def cmd_view(args: argparse.Namespace) -> int:
     """MuJoCo's viewer, the controller stepping the robot in real time."""
     from proleg.world.rendering import has_display
 
     if not has_display():
         raise UsageError(NO_DESKTOP)
-    _positive("--steps", args.steps)
+    _steps(args.steps)
     source = resolve_source(args.source, args)
+    _start_glfw()
     import mujoco
     import mujoco.viewer
 
@@ -315,7 +402,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     render.add_argument("source", metavar=SOURCE_METAVAR, help="what controls the robot")
     render.add_argument("-o", "--output", metavar="FILE", help="climb.mp4 (or strip.png)")
     render.add_argument(
-        "--frames", type=int, metavar="N", help="write a strip of N stills instead (PNG)"
+        "--frames",
+        type=int,
+        metavar="N",
+        help=f"write a strip of N stills instead (PNG; N <= {MAX_STRIP_FRAMES}, and at most "
+        "one still per step and the start)",
     )
     render.add_argument(
         "--steps", type=int, metavar="N", help="control steps (default: the scenario's)"
@@ -330,8 +421,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="S",
         help="times real time; a frame every round(speedup / (fps · control step)) steps",
     )
-    render.add_argument("--width", type=int, default=640, metavar="W", help="pixels (default 640)")
-    render.add_argument("--height", type=int, default=480, metavar="H", help="pixels (default 480)")
+    render.add_argument(
+        "--width", type=int, default=640, metavar="W", help=f"pixels, <= {MAX_PIXELS} (default 640)"
+    )
+    render.add_argument(
+        "--height",
+        type=int,
+        default=480,
+        metavar="H",
+        help=f"pixels, <= {MAX_PIXELS} (default 480)",
+    )
     cli._config_arguments(render)
     render.set_defaults(func=_cmd_render_checked)
 

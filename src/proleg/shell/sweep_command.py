@@ -170,6 +170,7 @@ def write_learning_curves(result: SweepResult, warn: SweepListener) -> list[Path
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Run or continue a sweep; print its summary."""
+    cli.check_threads(args.threads)
     sweep = load_sweep(args.file)
     backend = choose_backend(sweep, args.backend, args.address).name  # refuses before output
     out = Path(args.out) if args.out else sweep.default_out()
@@ -239,9 +240,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--out", metavar="DIR", help="output folder (default: runs/sweeps/<sweep.name>)"
     )
-    parser.add_argument(
-        "--threads", type=int, help="simulation threads, local backend (default: one per core)"
-    )
+    parser.add_argument("--threads", type=int, help=f"local backend: {cli.THREADS_HELP}")
     parser.add_argument(
         "--no-evaluate",
         action="store_true",
