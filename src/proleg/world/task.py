@@ -129,7 +129,9 @@ class Task:
         self.active = np.ones(b, dtype=bool)
         self.steps = 0
 
-    def after_step(self, sim: Simulation, module_state: np.ndarray) -> StepTerms:
+    def after_step(
+        self, sim: Simulation, module_state: np.ndarray, terms: bool = False
+    ) -> StepTerms | None:
         """Account for one control step that ``sim`` has just taken on ``module_state`` S_t.
 
         The touch of a world counts while it is on the track; a world whose robot leaves
@@ -138,9 +140,11 @@ class Task:
         Args:
             sim: the physics, after its step.
             module_state: S_t, (B, I), the states the controller's step ran on.
+            terms: also return this step's terms of eq. 10 (a Gymnasium agent's reward;
+                the runner sums the episode's eq. 10 once at its end instead).
 
         Returns:
-            This step's terms of eq. 10 and the crossings and falls it saw.
+            With ``terms``, this step's terms of eq. 10 and the crossings and falls it saw.
         """
         self.steps += 1
         touching = module_state.sum(axis=1) * self.active
@@ -152,9 +156,11 @@ class Task:
         if fell_now.any():
             self.fell_at[fell_now] = self.steps
             self.active &= ~fell_now
-        com_x = com[:, 0]
+        if not terms:
+            return None
+        com_x = com[:, 0].copy()
         speed = self._speed_scale * (com_x - self._com_x_m)
-        self._com_x_m = com_x.copy()
+        self._com_x_m = com_x
         touch = self._touch_scale * (touching / self.n_modules)
         return StepTerms(speed, touch, crossed_now, fell_now)
 
@@ -241,12 +247,16 @@ class StepKernel:
         self.controller.reset()
         self.task.reset(self.simulation.com_view)
 
-    def step(self) -> StepTerms:
-        """One closed-loop control step: the controller's own feedback gives λ."""
+    def step(self, terms: bool = False) -> StepTerms | None:
+        """One closed-loop control step: the controller's own feedback gives λ.
+
+        Args:
+            terms: return the step's terms of eq. 10 (``Task.after_step``).
+        """
         sim = self.simulation
         target = self.controller.step(sim.pad_forces_n())
         sim.step(target, self.task.active)
-        return self.task.after_step(sim, self.controller.last.module_state)
+        return self.task.after_step(sim, self.controller.last.module_state, terms)
 
     def sense(self) -> tuple[np.ndarray, np.ndarray]:
         """The sensor filter on the pads now: (s_t, S_t), each (B, I) (for ``act``)."""
@@ -256,7 +266,9 @@ class StepKernel:
         """One control step under an agent's λ, after ``sense`` gave S_t = ``module_state``."""
         _, target = self.controller.act(sensory_input)
         self.simulation.step(target, self.task.active)
-        return self.task.after_step(self.simulation, module_state)
+        terms = self.task.after_step(self.simulation, module_state, terms=True)
+        assert terms is not None
+        return terms
 
     def results(self) -> list[EpisodeResult]:
         """The episode's results so far (``Task.results``)."""
