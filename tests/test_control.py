@@ -22,7 +22,8 @@ from proleg.control import (
     TouchReflex,
     instantaneous_contact,
 )
-from proleg.control.policy import eligibility_increment, log_density, mean_output
+from proleg.control.learner import eligibility_increment
+from proleg.control.policy import log_density, mean_output
 from proleg.control.policy_file import PolicyFile, PolicyFileError, load_policy, save_policy
 
 

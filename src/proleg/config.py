@@ -29,7 +29,8 @@ from typing import Any, Literal
 import tomli_w
 
 from proleg.control.controller import ControllerConfig
-from proleg.control.policy import LearnerConfig, PolicyConfig
+from proleg.control.learner import LearnerConfig
+from proleg.control.policy import PolicyConfig
 from proleg.world.physics import PhysicsConfig
 from proleg.world.robot import RobotConfig
 from proleg.world.terrain import TerrainConfig

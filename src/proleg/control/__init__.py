@@ -3,7 +3,8 @@
 - ``sinusoidal_generator``: eq. 1;
 - ``sensor_filter``: eqs. 2-3;
 - ``behaviour_adapter``: eq. 4;
-- ``policy``: eqs. 5-9 (network, Gaussian units, episodic REINFORCE);
+- ``policy``: eqs. 5-8 (network, Gaussian units);
+- ``learner``: eq. 9 (the ``EpisodicLearner`` interface, episodic REINFORCE);
 - ``feedback``: open loop, touch reflex and the learned policy as sources of λ;
 - ``controller``: all of it, one control step at a time;
 - ``policy_file``: trained weights on disk.
@@ -12,12 +13,8 @@
 from proleg.control.behaviour_adapter import BehaviourAdapter
 from proleg.control.controller import Controller, ControllerConfig, ControlStep
 from proleg.control.feedback import NeuralFeedback, OpenLoop, SensoryFeedback, TouchReflex
-from proleg.control.policy import (
-    EpisodicReinforce,
-    GaussianPolicy,
-    LearnerConfig,
-    PolicyConfig,
-)
+from proleg.control.learner import EpisodicLearner, EpisodicReinforce, LearnerConfig
+from proleg.control.policy import GaussianPolicy, PolicyConfig
 from proleg.control.sensor_filter import SensorFilter, instantaneous_contact
 from proleg.control.sinusoidal_generator import SinusoidalGenerator
 
@@ -26,6 +23,7 @@ __all__ = [
     "ControlStep",
     "Controller",
     "ControllerConfig",
+    "EpisodicLearner",
     "EpisodicReinforce",
     "GaussianPolicy",
     "LearnerConfig",

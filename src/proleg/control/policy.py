@@ -1,4 +1,4 @@
-"""The stochastic policy and its episodic learner, the paper's Section III-D, eqs. 5-9.
+"""The stochastic policy of the paper's Section III-D, eqs. 5-8 (its update: ``learner``).
 
 A two-layer network maps the module states x (I inputs) to J outputs
 
@@ -14,7 +14,8 @@ exact derivative, and eq. 9 is the exact log-likelihood gradient
 
     ∂ ln g / ∂w_ij = (λ_j - y_j)(1 - y_j²) x_i / σ²,
 
-whose constant 1/σ² the learning rate α' of eq. 9 absorbs. We use y = tanh(net).
+whose constant 1/σ² the learning rate α' of eq. 9 absorbs (``proleg.control.learner``).
+We use y = tanh(net).
 
 Every array carries a leading batch axis B: weights are (B, I, J) so that B independent
 learners (one per seed) step together; B = 1 is the same code.
@@ -30,10 +31,8 @@ import numpy as np
 
 from proleg.control._checks import batch_array, positive
 
-BaselineKind = Literal["zero", "moving_average"]
 ExplorationKind = Literal["output", "parameter"]
 InputKind = Literal["module_state", "contact", "loss_of_touch"]
-EligibilityKind = Literal["sum", "mean"]
 
 
 def with_bias(module_state: np.ndarray, use_bias: bool) -> np.ndarray:
@@ -61,25 +60,6 @@ def log_density(sensory_input: np.ndarray, mean: np.ndarray, std: float) -> np.n
     """Eqs. 6 and 8: ln g = Σ_j ln N(λ_j; y_j, σ²), shape (B,)."""
     z = (sensory_input - mean) / std
     return np.sum(-0.5 * z**2 - np.log(np.sqrt(2.0 * np.pi) * std), axis=-1)
-
-
-def eligibility_increment(
-    inputs: np.ndarray, mean: np.ndarray, sensory_input: np.ndarray
-) -> np.ndarray:
-    """Eq. 9's characteristic eligibility of one step: (λ_j - y_j)(1 - y_j²) x_i.
-
-    This is σ² · ∂ ln g / ∂w_ij (tested against finite differences of ``log_density``).
-
-    Args:
-        inputs: x, shape (B, I).
-        mean: y, shape (B, J).
-        sensory_input: λ, shape (B, J).
-
-    Returns:
-        Shape (B, I, J).
-    """
-    delta = (sensory_input - mean) * (1.0 - mean**2)
-    return inputs[:, :, None] * delta[:, None, :]
 
 
 @dataclass(frozen=True)
@@ -250,201 +230,3 @@ class GaussianPolicy:
             self._noise = np.stack([rng.standard_normal(self.n_outputs) for rng in self.rngs])
         self._step += 1
         return x, y, y + self.config.exploration_std * self._noise
-
-
-@dataclass(frozen=True)
-class LearnerConfig:
-    """The episodic update of eq. 9.
-
-    Attributes:
-        learning_rate: α' of eq. 9 (the paper: 0.1).
-        baseline: "zero" for the paper's b = 0, or "moving_average" of past rewards.
-        baseline_decay: weight of the old baseline in the moving average.
-        eligibility: "sum" over the episode's steps (the paper's Σ_t) or their "mean".
-        std_learning_rate: α_σ of the parameter-exploration σ update (Sehnke et al.
-            2010) Δσ = α_σ (r - b)(ε² - σ²)/σ per weight, ε = w̃ - w; 0 keeps σ fixed
-            (the default). Needs ``policy.exploration = "parameter"`` and a
-            moving-average baseline.
-        std_min: the least σ the update may leave.
-    """
-
-    learning_rate: float = 0.1
-    baseline: BaselineKind = "zero"
-    baseline_decay: float = 0.9
-    eligibility: EligibilityKind = "sum"
-    std_learning_rate: float = 0.0
-    std_min: float = 0.01
-
-    def __post_init__(self) -> None:
-        positive("learner.learning_rate", self.learning_rate)
-        if self.baseline not in ("zero", "moving_average"):
-            raise ValueError(
-                f"learner.baseline must be 'zero' or 'moving_average', got {self.baseline!r}"
-            )
-        if not 0.0 <= self.baseline_decay < 1.0:
-            raise ValueError(f"learner.baseline_decay must be in [0, 1), got {self.baseline_decay}")
-        if self.eligibility not in ("sum", "mean"):
-            raise ValueError(
-                f"learner.eligibility must be 'sum' or 'mean', got {self.eligibility!r}"
-            )
-        if not np.isfinite(self.std_learning_rate) or self.std_learning_rate < 0:
-            raise ValueError(
-                f"learner.std_learning_rate must be >= 0, got {self.std_learning_rate}"
-            )
-        positive("learner.std_min", self.std_min)
-        if self.std_learning_rate > 0 and self.baseline != "moving_average":
-            raise ValueError(
-                "learner.std_learning_rate > 0 needs learner.baseline = 'moving_average'"
-            )
-
-
-class EpisodicReinforce:
-    """Episodic REINFORCE (eq. 9): Δw = α'(r - b) Σ_t (λ_t - y_t)(1 - y_t²) x_t.
-
-    Call ``accumulate`` once per control step and ``update`` once per episode.
-
-    Args:
-        config: learning rate, baseline and eligibility normalisation.
-        weight_shape: (B, I, J).
-    """
-
-    def __init__(self, config: LearnerConfig, weight_shape: tuple[int, int, int]) -> None:
-        self.config = config
-        self.eligibility = np.zeros(weight_shape)
-        self.steps = 0
-        self.baseline = np.zeros(weight_shape[0])
-        self.episodes = 0
-        self._std_eligibility: np.ndarray | None = None
-        self._pending: list[tuple[np.ndarray, np.ndarray, np.ndarray | None]] = []
-
-    @property
-    def pending_episodes(self) -> int:
-        """Episodes finished since the last update."""
-        return len(self._pending)
-
-    def accumulate(
-        self,
-        inputs: np.ndarray,
-        mean: np.ndarray,
-        sensory_input: np.ndarray,
-        active: np.ndarray | None = None,
-    ) -> None:
-        """Add one step's eligibility (λ - y)(1 - y²) x.
-
-        Args:
-            inputs: x, (B, I).
-            mean: y, (B, J).
-            sensory_input: λ, (B, J).
-            active: (B,) bool, the rows whose step counts (None: all); a robot that left
-                the track adds nothing.
-        """
-        increment = eligibility_increment(inputs, mean, sensory_input)
-        if active is not None:
-            increment *= active[:, None, None]
-        self.eligibility += increment
-        self.steps += 1
-
-    def add_eligibility(self, eligibility: np.ndarray) -> None:
-        """Add an episode-level eligibility, such as the weight perturbation w̃ - w."""
-        self.eligibility += eligibility
-
-    def add_exploration(self, perturbation: np.ndarray, std: np.ndarray) -> None:
-        """Record this episode's weight perturbation ε = w̃ - w under σ, for ``apply_std``.
-
-        Args:
-            perturbation: ε, shape (B, I, J).
-            std: σ, shape (B, I, J).
-        """
-        self._std_eligibility = (perturbation**2 - std**2) / std
-
-    def end_episode(self, reward: np.ndarray) -> None:
-        """Close the episode: keep its eligibility and reward r (B,) for the next update."""
-        reward = np.asarray(reward, dtype=np.float64).reshape(-1)
-        if reward.shape[0] != self.eligibility.shape[0] or not np.all(np.isfinite(reward)):
-            raise ValueError(
-                f"reward must be {self.eligibility.shape[0]} finite values, got {reward}"
-            )
-        eligibility = self.eligibility
-        if self.config.eligibility == "mean":
-            eligibility = eligibility / max(self.steps, 1)
-        self._pending.append((eligibility, reward, self._std_eligibility))
-        self.eligibility = np.zeros_like(self.eligibility)
-        self._std_eligibility = None
-        self.steps = 0
-
-    def apply_std(self, std: np.ndarray) -> np.ndarray:
-        """The σ update over the episodes closed since the last update; call before ``apply``.
-
-        Δσ = α_σ mean_k (r_k - b)(ε_k² - σ²)/σ with the baseline b of ``apply``; for an
-        antithetic pair (ε, -ε) this is Sehnke et al.'s symmetric ((r⁺ + r⁻)/2 - b) term.
-
-        Args:
-            std: σ, shape (B, I, J); not modified.
-
-        Returns:
-            The new σ, at least ``std_min``; ``std`` itself when α_σ = 0.
-        """
-        rate = self.config.std_learning_rate
-        recorded = [(r, e) for _, r, e in self._pending if e is not None]
-        if rate == 0 or not recorded:
-            return std
-        step = np.zeros_like(std)
-        for reward, std_eligibility in recorded:
-            step += (reward - self.baseline)[:, None, None] * std_eligibility
-        return np.maximum(std + rate * step / len(recorded), self.config.std_min)
-
-    def apply(self, weights: np.ndarray) -> np.ndarray:
-        """Eq. 9 over the episodes closed since the last update, their Δw averaged.
-
-        With one episode per update this is the paper's Δw = α'(r - b) e.
-
-        Args:
-            weights: w, shape (B, I, J); not modified.
-
-        Returns:
-            The new weights, shape (B, I, J).
-        """
-        if not self._pending:
-            raise ValueError("no finished episode to learn from")
-        step = np.zeros_like(weights)
-        for eligibility, reward, _ in self._pending:
-            step += (reward - self.baseline)[:, None, None] * eligibility
-        new_weights = weights + self.config.learning_rate * step / len(self._pending)
-        for _, reward, _ in self._pending:
-            if self.config.baseline == "moving_average":
-                decay = self.config.baseline_decay if self.episodes > 0 else 0.0
-                self.baseline = decay * self.baseline + (1.0 - decay) * reward
-            self.episodes += 1
-        self._pending = []
-        return new_weights
-
-    def update(self, weights: np.ndarray, reward: np.ndarray) -> np.ndarray:
-        """Close the episode and apply eq. 9 at once (one episode per update).
-
-        Args:
-            weights: w, shape (B, I, J); not modified.
-            reward: r per batch row, shape (B,).
-
-        Returns:
-            The new weights, shape (B, I, J).
-        """
-        self.end_episode(reward)
-        return self.apply(weights)
-
-    def state_dict(self) -> dict[str, np.ndarray | int]:
-        """The learner's state, for checkpoints (taken between updates only)."""
-        if self._pending:
-            raise ValueError("the learner's state is taken between updates only")
-        return {
-            "eligibility": self.eligibility.copy(),
-            "steps": self.steps,
-            "baseline": self.baseline.copy(),
-            "episodes": self.episodes,
-        }
-
-    def load_state_dict(self, state: dict[str, np.ndarray | int]) -> None:
-        """Restore a state written by ``state_dict``."""
-        self.eligibility = np.array(state["eligibility"], dtype=np.float64)
-        self.steps = int(state["steps"])
-        self.baseline = np.array(state["baseline"], dtype=np.float64)
-        self.episodes = int(state["episodes"])

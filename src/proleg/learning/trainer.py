@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from proleg.config import Config, dumps, read_config
-from proleg.control import EpisodicReinforce, GaussianPolicy, NeuralFeedback
+from proleg.control import EpisodicLearner, EpisodicReinforce, GaussianPolicy, NeuralFeedback
 from proleg.control.policy_file import PolicyFile, save_policy
 from proleg.learning.checkpoint import (
     Checkpoint,
@@ -160,7 +160,7 @@ class Trainer:
         self.noise_rngs = [noise for _, noise in generators]
         init = GaussianPolicy.random(n_modules, n_joints, config.policy, [g for g, _ in generators])
         self.policy = GaussianPolicy(init.weights, config.policy, self.noise_rngs)
-        self.learner = EpisodicReinforce(config.learner, self.policy.weights.shape)
+        self.learner: EpisodicLearner = EpisodicReinforce(config.learner, self.policy.weights.shape)
         self.controller = self.runner.controller(NeuralFeedback(self.policy))
         self.episode = 0
         self._metrics: list[MetricsLog] = []
@@ -306,12 +306,13 @@ class Trainer:
         trainer = cls(base, seeds, run_dirs, nthread)
         if start:
             trainer.policy.weights = np.stack([c.weights for c in checkpoints])
+            first = checkpoints[0].learner
             trainer.learner.load_state_dict(
                 {
-                    "eligibility": np.concatenate([c.learner["eligibility"] for c in checkpoints]),
-                    "steps": checkpoints[0].learner["steps"],
-                    "baseline": np.concatenate([c.learner["baseline"] for c in checkpoints]),
-                    "episodes": checkpoints[0].learner["episodes"],
+                    key: np.concatenate([c.learner[key] for c in checkpoints])
+                    if isinstance(value, np.ndarray)
+                    else value
+                    for key, value in first.items()
                 }
             )
             for rng, c in zip(trainer.noise_rngs, checkpoints, strict=True):
@@ -339,10 +340,8 @@ class Trainer:
                 episode=self.episode,
                 weights=self.policy.weights[b].copy(),
                 learner={
-                    "eligibility": state["eligibility"][b : b + 1],
-                    "steps": state["steps"],
-                    "baseline": state["baseline"][b : b + 1],
-                    "episodes": state["episodes"],
+                    key: value[b : b + 1].copy() if isinstance(value, np.ndarray) else value
+                    for key, value in state.items()
                 },
                 rng_state=self.noise_rngs[b].bit_generator.state,
                 exploration_std=self.policy.std[b].copy(),
@@ -399,20 +398,12 @@ class Trainer:
             while self.episode < total:
                 tick = time.perf_counter()
                 results, _ = self.runner.run(
-                    self.controller,
-                    flat_speed_m_per_s=self.v0,
-                    on_step=lambda s, active: self.learner.accumulate(
-                        s.inputs, s.mean, s.sensory_input, active
-                    ),
+                    self.controller, flat_speed_m_per_s=self.v0, on_step=self.learner.observe_step
                 )
-                if self.config.policy.exploration == "parameter":
-                    self.learner.add_eligibility(self.policy.perturbation)
-                    self.learner.add_exploration(self.policy.perturbation, self.policy.std)
-                self.learner.end_episode(np.array([r.reward for r in results]))
+                self.learner.finish_episode(self.policy, np.array([r.reward for r in results]))
                 std_used = self.policy.std.mean(axis=(1, 2))
                 if self.learner.pending_episodes == per_update or self.episode + 1 == total:
-                    self.policy.std = self.learner.apply_std(self.policy.std)
-                    self.policy.weights = self.learner.apply(self.policy.weights)
+                    self.learner.update_policy(self.policy)
                 self.episode += 1
                 wall_s = time.perf_counter() - tick
                 for log, result, std in zip(self._metrics, results, std_used, strict=True):
