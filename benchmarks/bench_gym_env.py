@@ -30,7 +30,7 @@ import gymnasium
 import mujoco
 import numpy as np
 
-from proleg.world.gym_env import ENV_ID, register_envs
+from proleg.envs.caterpillar_climb import ENV_ID, register_envs
 
 
 def _per_step_us(run, steps: int) -> float:

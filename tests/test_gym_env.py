@@ -8,11 +8,12 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from proleg import GYM_MAX_EPISODE_STEPS
-from proleg.config import load_config
+from proleg.config import ConfigError, load_config
 from proleg.control import TouchReflex
+from proleg.envs import flat_speed_cache
+from proleg.envs.caterpillar_climb import ENV_ID, CaterpillarClimbEnv, make_env, register_envs
 from proleg.world import task
 from proleg.world.episode import EpisodeRunner, make_feedback
-from proleg.world.gym_env import ENV_ID, CaterpillarClimbEnv, make_env, register_envs
 
 SHORT = ["episode.steps=100"]
 
@@ -49,7 +50,7 @@ def test_gymnasium_make_by_id():
     obs, _ = env.reset(seed=0)
     assert obs.shape == env.observation_space.shape
     env.close()
-    other = gymnasium.make(f"proleg.world.gym_env:{ENV_ID}", overrides=SHORT)
+    other = gymnasium.make(f"proleg.envs.caterpillar_climb:{ENV_ID}", overrides=SHORT)
     assert other.unwrapped.episode_steps == 100
     other.close()
 
@@ -161,3 +162,36 @@ def test_crossing_and_leaving_the_track_are_reported_as_in_the_runner(monkeypatc
     ends = [env.step(np.zeros(env.action_space.shape))[2] for _ in range(5)]
     assert ends == [True] * 5
     env.close()
+
+
+def test_typed_keywords_and_a_config_object():
+    register_envs()
+    env = gymnasium.make(ENV_ID, episode_steps=50, terrain_height_m=0.1, friction=0.7, eta=0.5)
+    config = env.unwrapped.config
+    assert (config.episode.steps, config.terrain.height_m) == (50, 0.1)
+    assert (config.robot.friction, config.reward.eta) == (0.7, 0.5)
+    assert env.action_space.dtype == np.float32
+    env.close()
+    flat = CaterpillarClimbEnv(config=load_config("flat"), episode_steps=30)
+    assert flat.config.terrain.kind == "flat" and flat.episode_steps == 30
+    given = CaterpillarClimbEnv(episode_steps=30, flat_speed_m_per_s=0.5)
+    assert given.flat_speed_m_per_s == 0.5
+    with pytest.raises(ConfigError, match="reward.eta must be in"):
+        CaterpillarClimbEnv(eta=2.0)
+    assert make_env(episode_steps=20).spec.max_episode_steps == 20
+
+
+def test_v0_is_cached_on_disk_for_new_processes(monkeypatch, tmp_path):
+    monkeypatch.setenv("PROLEG_CACHE_DIR", str(tmp_path))
+    config = load_config("climb")
+    args = (config.robot, config.physics, config.controller, 100)
+    measured = flat_speed_cache.cached_flat_speed(*args)
+    assert len(list((tmp_path / "flat_speed").iterdir())) == 1
+
+    def measure(*_):
+        raise AssertionError("measured again instead of read from the cache")
+
+    monkeypatch.setattr(flat_speed_cache, "flat_speed", measure)
+    assert flat_speed_cache.cached_flat_speed(*args) == measured  # bit for bit
+    with pytest.raises(AssertionError, match="measured again"):  # another configuration
+        flat_speed_cache.cached_flat_speed(config.robot, config.physics, config.controller, 99)

@@ -2,13 +2,16 @@
 
 The package follows Fig. 1 of the paper: ``proleg.control`` is the controller stack
 (sinusoidal generator, sensor filter, behaviour adapter, policy; numpy only, no simulator),
-``proleg.world`` the MuJoCo simulation of the robot and its terrains, ``proleg.learning``
-the episodic policy-gradient trainer, and ``proleg.shell`` the command line, plots and video.
+``proleg.world`` the MuJoCo simulation of the robot, its terrains and the task,
+``proleg.config`` the configuration that composes them, ``proleg.learning`` the episodic
+policy-gradient trainer, ``proleg.envs`` the Gymnasium environment, and ``proleg.shell`` the
+command line, plots and video. Each layer imports only those before it in this list (a test
+walks the imports); this root module only registers the Gymnasium id.
 """
 
 __version__ = "0.1.0"
 
-#: The Gymnasium id of the climbing task (``proleg.world.gym_env``).
+#: The Gymnasium id of the climbing task (``proleg.envs.caterpillar_climb``).
 GYM_ENV_ID = "proleg/CaterpillarClimb-v0"
 #: Its time limit: ``episode.steps`` of the default scenario (a test checks they agree).
 GYM_MAX_EPISODE_STEPS = 4000
@@ -28,7 +31,7 @@ def register_gym_env() -> None:
     if GYM_ENV_ID not in gymnasium.registry:
         gymnasium.register(
             id=GYM_ENV_ID,
-            entry_point="proleg.world.gym_env:CaterpillarClimbEnv",
+            entry_point="proleg.envs.caterpillar_climb:CaterpillarClimbEnv",
             max_episode_steps=GYM_MAX_EPISODE_STEPS,
         )
 

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
-import math
 import tomllib
 import types
 import typing
@@ -28,19 +27,18 @@ from typing import Any, Literal
 
 import tomli_w
 
+from proleg.control._checks import in_range
 from proleg.control.controller import ControllerConfig
 from proleg.control.learner import LearnerConfig
 from proleg.control.policy import PolicyConfig
 from proleg.world.physics import PhysicsConfig
 from proleg.world.robot import RobotConfig
+from proleg.world.task import MAX_STEPS as MAX_STEPS  # re-exported: the episode's section
+from proleg.world.task import EpisodeConfig, RewardConfig
 from proleg.world.terrain import TerrainConfig
 
 DEFAULT_SCENARIO = "climb"
 
-#: The most control steps of an episode (and of the v0 run): 1e6 steps are 14 h of simulated
-#: time and several minutes of wall time per episode (the paper's episodes have 4000), so a
-#: larger value is a typing mistake, not an experiment, and would run for days.
-MAX_STEPS = 1_000_000
 #: The most episodes of a training run (the paper: 1000; 1e5 of 4000 steps are days).
 MAX_EPISODES = 100_000
 #: Seeds are 64-bit integers, as TOML (config.toml) stores them: 0 <= seed < 2**63.
@@ -49,59 +47,25 @@ MAX_SEED = 2**63 - 1
 MAX_SEEDS = 1000
 
 
+def one_line(text: str) -> str:
+    r"""``text`` with its control characters escaped (``\n``, ``\r``, ``\x00``): one line.
+
+    A name the user gave can hold a newline; an error message that quotes it stays one line.
+    """
+    return "".join(
+        c if c.isprintable() or c == " " else c.encode("unicode_escape").decode("ascii")
+        for c in str(text)
+    )
+
+
 class ConfigError(ValueError):
-    """A configuration value that cannot be used; the message names the key and source."""
+    """A configuration value that cannot be used; the message names the key and source.
 
-
-def _in_range(key: str, value: int, low: int, high: int) -> None:
-    """Refuse an integer outside ``low..high`` with a ValueError naming ``key``."""
-    if value < low:
-        raise ValueError(f"{key} must be >= {low}, got {value}")
-    if value > high:
-        raise ValueError(f"{key} must be <= {high}, got {value}")
-
-
-@dataclass(frozen=True)
-class EpisodeConfig:
-    """Start pose, length and success rule of an episode.
-
-    Attributes:
-        steps: control steps per episode (fixed, as in the paper), 1 to ``MAX_STEPS``
-            (1 000 000: 14 h of simulated time; anything longer is a typo that would run
-            for days).
-        head_x_m: x of the head segment's centre at the start (finite).
-        success_x_m: the episode is crossed once the tail passes this x; a negative value
-            means the end of the terrain's obstacles (finite).
+    Its text is one line whatever the names it quotes (see ``one_line``).
     """
 
-    steps: int = 4000
-    head_x_m: float = 0.75
-    success_x_m: float = -1.0
-
-    def __post_init__(self) -> None:
-        _in_range("episode.steps", self.steps, 1, MAX_STEPS)
-        for name in ("head_x_m", "success_x_m"):
-            if not math.isfinite(getattr(self, name)):
-                raise ValueError(f"episode.{name} must be finite, got {getattr(self, name)}")
-
-
-@dataclass(frozen=True)
-class RewardConfig:
-    """Eq. 10: reward = η v/v0 + (1 - η) mean(S).
-
-    Attributes:
-        eta: η, the weight of the speed term (the paper: 0.8).
-        flat_steps: control steps of the open-loop run on flat ground that measures v0,
-            20 to ``MAX_STEPS`` (as an episode).
-    """
-
-    eta: float = 0.8
-    flat_steps: int = 800
-
-    def __post_init__(self) -> None:
-        if not 0.0 <= self.eta <= 1.0:
-            raise ValueError(f"reward.eta must be in [0, 1], got {self.eta}")
-        _in_range("reward.flat_steps", self.flat_steps, 20, MAX_STEPS)
+    def __str__(self) -> str:
+        return one_line(super().__str__())
 
 
 @dataclass(frozen=True)
@@ -124,10 +88,10 @@ class TrainingConfig:
     episodes_per_update: int = 1
 
     def __post_init__(self) -> None:
-        _in_range("training.episodes", self.episodes, 1, MAX_EPISODES)
-        _in_range("training.seed", self.seed, 0, MAX_SEED)
-        _in_range("training.checkpoint_every", self.checkpoint_every, 1, MAX_EPISODES)
-        _in_range("training.episodes_per_update", self.episodes_per_update, 1, MAX_EPISODES)
+        in_range("training.episodes", self.episodes, 1, MAX_EPISODES)
+        in_range("training.seed", self.seed, 0, MAX_SEED)
+        in_range("training.checkpoint_every", self.checkpoint_every, 1, MAX_EPISODES)
+        in_range("training.episodes_per_update", self.episodes_per_update, 1, MAX_EPISODES)
 
 
 @dataclass(frozen=True)

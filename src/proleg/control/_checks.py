@@ -1,4 +1,4 @@
-"""Input checks shared by the controller stack: each names the offending parameter."""
+"""Input checks shared by every layer's configuration: each names the offending parameter."""
 
 from __future__ import annotations
 
@@ -10,6 +10,15 @@ def positive(name: str, value: float) -> float:
     value = float(value)
     if not np.isfinite(value) or value <= 0:
         raise ValueError(f"{name} must be > 0, got {value}")
+    return value
+
+
+def in_range(name: str, value: int, low: int, high: int) -> int:
+    """Return ``value`` if ``low <= value <= high``, else raise ``ValueError`` naming ``name``."""
+    if value < low:
+        raise ValueError(f"{name} must be >= {low}, got {value}")
+    if value > high:
+        raise ValueError(f"{name} must be <= {high}, got {value}")
     return value
 
 

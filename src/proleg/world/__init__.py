@@ -7,5 +7,8 @@
 - ``simulation``: B worlds stepped in lockstep on ``mujoco.batch.Batch``;
 - ``episode``: episodes of controller + simulation, recording, v0 of eq. 10;
 - ``reward``: eq. 10 and the episode's result;
-- ``gym_env``: the Gymnasium environment ``proleg/CaterpillarClimb-v0``.
+- ``task``: what an episode means (eq. 10's terms, success line, leaving the track, the
+  observation; the episode and reward sections) and the one step kernel.
+
+The Gymnasium environment, which loads scenarios, is one layer up: ``proleg.envs``.
 """

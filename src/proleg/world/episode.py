@@ -15,7 +15,6 @@ from pathlib import Path
 
 import numpy as np
 
-from proleg.config import Config
 from proleg.control import (
     Controller,
     ControllerConfig,
@@ -32,7 +31,14 @@ from proleg.world.physics import PhysicsConfig
 from proleg.world.reward import EpisodeResult
 from proleg.world.robot import RobotConfig
 from proleg.world.simulation import Simulation
-from proleg.world.task import FALL_DEPTH_M, StepKernel, Task, off_track, success_line_m
+from proleg.world.task import (
+    FALL_DEPTH_M,
+    StepKernel,
+    Task,
+    WorldConfig,
+    off_track,
+    success_line_m,
+)
 from proleg.world.terrain import TerrainConfig
 
 __all__ = ["FALL_DEPTH_M", "EpisodeRunner", "Recording", "flat_speed", "off_track"]
@@ -120,7 +126,7 @@ class EpisodeRunner:
 
     def __init__(
         self,
-        config: Config,
+        config: WorldConfig,
         batch_size: int = 1,
         nthread: int | None = None,
         seeds: list[int] | None = None,
@@ -249,7 +255,7 @@ class _Log:
 
 
 def evaluate_policy_files(
-    config: Config, paths: Sequence[str | Path], steps: int | None = None
+    config: WorldConfig, paths: Sequence[str | Path], steps: int | None = None
 ) -> list[EpisodeResult]:
     """One deterministic episode (Gaussian units removed) of each policy file, in one batch.
 
@@ -264,7 +270,7 @@ def evaluate_policy_files(
 
 
 def evaluate_weights(
-    config: Config,
+    config: WorldConfig,
     weights: np.ndarray,
     policy_config: PolicyConfig,
     controller_config: ControllerConfig,

@@ -14,17 +14,102 @@ interactive viewer, so that what an episode means is written once.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
-from proleg.control import Controller
+from proleg.control import Controller, ControllerConfig
+from proleg.control._checks import in_range
+from proleg.world.physics import PhysicsConfig
 from proleg.world.reward import EpisodeResult, eq10_reward
+from proleg.world.robot import RobotConfig
 from proleg.world.simulation import Simulation
 from proleg.world.terrain import TerrainConfig, obstacle_end_x_m
 
 #: A robot whose centre of mass is this far below the flat ground has fallen off the track.
 FALL_DEPTH_M = 0.2
+
+#: The most control steps of an episode (and of the v0 run): 1e6 steps are 14 h of simulated
+#: time and several minutes of wall time per episode (the paper's episodes have 4000), so a
+#: larger value is a typing mistake, not an experiment, and would run for days.
+MAX_STEPS = 1_000_000
+
+
+@dataclass(frozen=True)
+class EpisodeConfig:
+    """Start pose, length and success rule of an episode.
+
+    Attributes:
+        steps: control steps per episode (fixed, as in the paper), 1 to ``MAX_STEPS``
+            (1 000 000: 14 h of simulated time; anything longer is a typo that would run
+            for days).
+        head_x_m: x of the head segment's centre at the start (finite).
+        success_x_m: the episode is crossed once the tail passes this x; a negative value
+            means the end of the terrain's obstacles (finite).
+    """
+
+    steps: int = 4000
+    head_x_m: float = 0.75
+    success_x_m: float = -1.0
+
+    def __post_init__(self) -> None:
+        in_range("episode.steps", self.steps, 1, MAX_STEPS)
+        for name in ("head_x_m", "success_x_m"):
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f"episode.{name} must be finite, got {getattr(self, name)}")
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Eq. 10: reward = η v/v0 + (1 - η) mean(S).
+
+    Attributes:
+        eta: η, the weight of the speed term (the paper: 0.8).
+        flat_steps: control steps of the open-loop run on flat ground that measures v0,
+            20 to ``MAX_STEPS`` (as an episode).
+    """
+
+    eta: float = 0.8
+    flat_steps: int = 800
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.eta <= 1.0:
+            raise ValueError(f"reward.eta must be in [0, 1], got {self.eta}")
+        in_range("reward.flat_steps", self.flat_steps, 20, MAX_STEPS)
+
+
+class WorldConfig(Protocol):
+    """The sections of a configuration that the world reads (``proleg.config.Config`` has them).
+
+    ``world`` sits below ``config`` in the layers, so it names what it needs instead of
+    importing the whole configuration.
+    """
+
+    @property
+    def robot(self) -> RobotConfig:
+        """Table I and the servo."""
+
+    @property
+    def terrain(self) -> TerrainConfig:
+        """The ground."""
+
+    @property
+    def physics(self) -> PhysicsConfig:
+        """Timestep, control step, solver."""
+
+    @property
+    def episode(self) -> EpisodeConfig:
+        """Start, length and success line of an episode."""
+
+    @property
+    def reward(self) -> RewardConfig:
+        """Eq. 10's η and the v0 run."""
+
+    @property
+    def controller(self) -> ControllerConfig:
+        """Table II."""
 
 
 def success_line_m(success_x_m: float, terrain: TerrainConfig) -> float:

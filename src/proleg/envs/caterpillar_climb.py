@@ -24,9 +24,9 @@ halves ``Controller.sense`` and ``Controller.act`` around the agent:
 After ``reset`` the observation holds S_0, the module states computed from the pad forces of
 the initial pose; after step t it holds S_(t+1), from the forces at the end of that step.
 
-**Action**: λ in [-1, 1]^J (``Box``, float64, the dtype of the controller; float32 actions
-are accepted and cast). Zeros are the open-loop gait. Values outside are clipped by the
-adapter, as the paper requires.
+**Action**: λ in [-1, 1]^J (``Box``, float32, as deep-RL libraries expect; actions of any
+float dtype are accepted and cast to the controller's float64). Zeros are the open-loop
+gait. Values outside are clipped by the adapter, as the paper requires.
 
 **Reward**: the per-step share of eq. 10, so that the sum over an episode of n =
 ``episode.steps`` steps is exactly the ``EpisodeRunner`` reward (up to rounding):
@@ -34,7 +34,7 @@ adapter, as the paper requires.
     r_t = η Δx_t / (n dt v0) + (1 - η) mean_i S_(i,t) / n,
 
 where Δx_t is the forward displacement of the centre of mass during step t, dt the control
-step, v0 the open-loop speed on flat ground (``episode.flat_speed``) and S_t the module
+step, v0 the open-loop speed on flat ground (``proleg.world.episode.flat_speed``) and S_t the module
 states the observation before step t showed (S_0 for the first step, as the runner averages
 S_0..S_(n-1)). ``info`` carries both terms (``reward_speed``, ``reward_touch``) and
 ``distance_m`` (centre of mass, since reset), ``tail_x_m``, ``crossed`` (the tail passed the
@@ -60,10 +60,14 @@ gym 0.26 did (its plugin system, ``load_env_plugins``, was removed in 1.0), so
 ``pyproject.toml``'s entry point alone registers nothing. Importing this module registers the
 environment (``register_envs``, idempotent), so either of these works::
 
-    import proleg.world.gym_env  # noqa: F401
-    env = gymnasium.make("proleg/CaterpillarClimb-v0")
+    import proleg  # noqa: F401
+    env = gymnasium.make("proleg/CaterpillarClimb-v0", scenario="climb", episode_steps=400)
 
-    env = gymnasium.make("proleg.world.gym_env:proleg/CaterpillarClimb-v0")
+    env = gymnasium.make("proleg:proleg/CaterpillarClimb-v0", terrain_height_m=0.2)
+
+The keywords (``scenario``, ``config``, ``episode_steps``, ``terrain_height_m``,
+``friction``, ``eta``, ``flat_speed_m_per_s``, and ``overrides`` for anything else) are
+those of ``CaterpillarClimbEnv``.
 
 A ``SimulationDiverged`` error of the simulation propagates out of ``step``.
 """
@@ -79,19 +83,75 @@ import numpy as np
 from gymnasium import spaces
 
 from proleg import GYM_ENV_ID, register_gym_env
-from proleg.config import Config, load_config
+from proleg.config import (
+    DEFAULT_SCENARIO,
+    Config,
+    from_dict,
+    load_config,
+    parse_override,
+    to_dict,
+)
 from proleg.control import Controller, OpenLoop
-from proleg.world.episode import flat_speed
+from proleg.envs.flat_speed_cache import cached_flat_speed
 from proleg.world.rendering import make_renderer
 from proleg.world.simulation import Simulation
 from proleg.world.task import OBSERVATION, StepKernel, Task
 
 ENV_ID = GYM_ENV_ID
-DEFAULT_SCENARIO = "climb"
 CAMERA = "track"
 
 #: The parts of the observation vector, in order: (name, what it is) (``Task.observation``).
 OBSERVATION_LAYOUT = OBSERVATION
+
+
+def env_config(
+    scenario: str = DEFAULT_SCENARIO,
+    config: Config | None = None,
+    episode_steps: int | None = None,
+    terrain_height_m: float | None = None,
+    friction: float | None = None,
+    eta: float | None = None,
+    overrides: Sequence[str] = (),
+) -> Config:
+    """The configuration an environment runs on: a scenario (or ``config``) and the keywords.
+
+    Args:
+        scenario: a shipped scenario name (``climb``, ``flat``, ``paper``) or a TOML path;
+            ignored when ``config`` is given.
+        config: a resolved ``proleg.config.Config`` to use as it is (then only the
+            keywords below change it).
+        episode_steps: n of eq. 10 (``episode.steps``).
+        terrain_height_m: the hills' height (``terrain.height_m``).
+        friction: the pads' and segments' friction coefficient (``robot.friction``).
+        eta: η of eq. 10 (``reward.eta``).
+        overrides: any other value, as ``section.key=value`` strings (``--set``).
+
+    Raises:
+        proleg.config.ConfigError: a value out of range (the message names the key).
+    """
+    typed = {
+        "episode.steps": episode_steps,
+        "terrain.height_m": terrain_height_m,
+        "robot.friction": friction,
+        "reward.eta": eta,
+    }
+    sets = [f"{key}={value!r}" for key, value in typed.items() if value is not None]
+    sets += list(overrides)
+    if config is None:
+        return load_config(scenario, None, sets)
+    if not sets:
+        return config
+    return from_dict(_with_overrides(to_dict(config), sets), "the environment's config")
+
+
+def _with_overrides(tables: dict[str, Any], sets: Sequence[str]) -> dict[str, Any]:
+    for text in sets:
+        parts, value = parse_override(text)
+        table = tables
+        for part in parts[:-1]:
+            table = table.setdefault(part, {})
+        table[parts[-1]] = value
+    return tables
 
 
 class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
@@ -99,8 +159,16 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
 
     Args:
         scenario: a shipped scenario name (``climb``, ``flat``, ``paper``) or a TOML path.
-        overrides: ``section.key=value`` strings, as ``--set`` on the command line (e.g.
-            ``["episode.steps=100"]``).
+        config: a resolved configuration instead of ``scenario`` (``env_config``).
+        episode_steps: n of eq. 10, ``episode.steps`` (default: the scenario's).
+        terrain_height_m: the hills' height, ``terrain.height_m``.
+        friction: the friction coefficient, ``robot.friction``.
+        eta: η of eq. 10, ``reward.eta``.
+        overrides: any other value as ``section.key=value`` strings, as ``--set`` on the
+            command line (e.g. ``["physics.timestep_s=0.001"]``).
+        flat_speed_m_per_s: v0 of eq. 10, if the caller knows it (vector-env workers can
+            share one); default: measured once per configuration and cached on disk
+            (``proleg.envs.flat_speed_cache``).
         render_mode: None or ``"rgb_array"``.
         width: width of rendered frames in pixels (at most the model's offscreen buffer).
         height: height of rendered frames in pixels.
@@ -108,6 +176,7 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
     Attributes:
         config: the resolved configuration.
         simulation: the world (a batch of one).
+        task: eq. 10, the success line and the track (``proleg.world.task.Task``).
         episode_steps: n of eq. 10, ``config.episode.steps``.
         flat_speed_m_per_s: v0 of eq. 10.
         success_x_m: the tail must pass this x for ``crossed``.
@@ -123,13 +192,22 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         render_mode: str | None = None,
         width: int = 640,
         height: int = 480,
+        *,
+        config: Config | None = None,
+        episode_steps: int | None = None,
+        terrain_height_m: float | None = None,
+        friction: float | None = None,
+        eta: float | None = None,
+        flat_speed_m_per_s: float | None = None,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be None or one of {self.metadata['render_modes']}, "
                 f"got {render_mode!r}"
             )
-        self.config: Config = load_config(scenario, None, list(overrides))
+        self.config: Config = env_config(
+            scenario, config, episode_steps, terrain_height_m, friction, eta, overrides
+        )
         config = self.config
         self.render_mode = render_mode
         self.width = int(width)
@@ -151,8 +229,10 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             control, n_joints, n_modules, OpenLoop(n_joints), batch_size=1
         )
         self.episode_steps = config.episode.steps
-        self.flat_speed_m_per_s = flat_speed(
-            config.robot, config.physics, control, config.reward.flat_steps
+        self.flat_speed_m_per_s = (
+            cached_flat_speed(config.robot, config.physics, control, config.reward.flat_steps)
+            if flat_speed_m_per_s is None
+            else float(flat_speed_m_per_s)
         )
         self.task = Task(
             config.terrain,
@@ -175,7 +255,7 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         low = np.full(start, -1.0)
         low[: 2 * n_modules] = 0.0
         self.observation_space = spaces.Box(low, np.ones(start), dtype=np.float64)
-        self.action_space = spaces.Box(-1.0, 1.0, (n_joints,), dtype=np.float64)
+        self.action_space = spaces.Box(-1.0, 1.0, (n_joints,), dtype=np.float32)
         self.metadata = {**self.metadata, "render_fps": 1.0 / self.simulation.control_step_s}
 
         self._renderer: mujoco.Renderer | None = None
@@ -270,13 +350,16 @@ def make_env(
     Args:
         scenario: as ``CaterpillarClimbEnv``.
         overrides: as ``CaterpillarClimbEnv``.
-        **kwargs: more arguments of ``gymnasium.make`` or the environment (render_mode, ...).
+        **kwargs: the environment's keywords (``config``, ``episode_steps``,
+            ``render_mode``, ...) and ``gymnasium.make``'s.
 
     Returns:
         The wrapped environment, its ``TimeLimit`` at the configuration's n of eq. 10.
     """
     register_envs()
-    steps = load_config(scenario, None, list(overrides)).episode.steps
+    keys = ("config", "episode_steps", "terrain_height_m", "friction", "eta")
+    typed = {key: kwargs.get(key) for key in keys}
+    steps = env_config(scenario, overrides=overrides, **typed).episode.steps
     kwargs.setdefault("max_episode_steps", steps)
     return gymnasium.make(ENV_ID, scenario=scenario, overrides=tuple(overrides), **kwargs)
 

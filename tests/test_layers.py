@@ -1,0 +1,73 @@
+"""The layers of Fig. 1 only point down: each subpackage imports only those below it.
+
+    control < world < config < learning, envs < shell
+
+``control`` is numpy only (it could drive a real robot: no simulator); the package root
+only holds the version and registers the Gymnasium id. Every import statement counts,
+those inside functions too.
+"""
+
+import ast
+from pathlib import Path
+
+import pytest
+
+import proleg
+
+ROOT = Path(proleg.__file__).parent
+ALLOWED = {
+    "control": {"control"},
+    "world": {"control", "world"},
+    "config": {"control", "world", "config", "scenarios"},
+    "learning": {"control", "world", "config", "learning"},
+    "envs": {"control", "world", "config", "envs"},
+    "shell": {"control", "world", "config", "learning", "envs", "shell"},
+}
+SIMULATORS = {"mujoco", "gymnasium", "ray", "matplotlib"}
+
+
+def _layer(path: Path) -> str:
+    relative = path.relative_to(ROOT)
+    return relative.parts[0] if len(relative.parts) > 1 else relative.stem
+
+
+def _imports(path: Path) -> list[tuple[int, str]]:
+    tree = ast.parse(path.read_text(), str(path))
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found += [(node.lineno, alias.name) for alias in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            found.append((node.lineno, node.module))
+        elif isinstance(node, ast.ImportFrom) and node.level > 0:
+            found.append((node.lineno, "<relative>"))
+    return found
+
+
+MODULES = sorted(p for p in ROOT.rglob("*.py") if _layer(p) in ALLOWED)
+
+
+@pytest.mark.parametrize("path", MODULES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_imports_point_down(path):
+    layer = _layer(path)
+    wrong = []
+    for line, module in _imports(path):
+        parts = module.split(".")
+        if module == "<relative>":
+            wrong.append(f"line {line}: a relative import")
+        elif parts[0] == "proleg" and len(parts) > 1 and parts[1] not in ALLOWED[layer]:
+            wrong.append(f"line {line}: {module}")
+        elif layer == "control" and parts[0] in SIMULATORS:
+            wrong.append(f"line {line}: {module} (control imports no simulator)")
+    assert not wrong, f"{path.relative_to(ROOT)} ({layer}) imports above its layer: {wrong}"
+
+
+def test_the_package_root_only_registers():
+    for path in (ROOT / "__init__.py", ROOT / "__main__.py"):
+        modules = {m for _, m in _imports(path)}
+        assert modules <= {"gymnasium", "proleg.shell.cli"}, (path.name, modules)
+
+
+def test_every_module_is_in_a_layer():
+    others = [p for p in ROOT.rglob("*.py") if _layer(p) not in ALLOWED]
+    assert sorted(p.name for p in others) == ["__init__.py", "__main__.py"]
