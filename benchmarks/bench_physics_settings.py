@@ -34,7 +34,7 @@ def main() -> None:
             steps = ["episode.steps=400"] if scenario == "flat" else []
             config = load_config(scenario, overrides=overrides + steps)
             runner = EpisodeRunner(config, 1, 1)
-            feedback, _ = make_feedback(controller, config.robot.n_segments - 1, 1)
+            feedback, _ = make_feedback(controller, config.robot.n_joints, 1)
             start = time.perf_counter()
             (result,), _ = runner.run(runner.controller(feedback))
             wall = time.perf_counter() - start

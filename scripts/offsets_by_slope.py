@@ -34,7 +34,7 @@ def main() -> None:
     else:
         config = load_config(None, run_config)
     runner = EpisodeRunner(config)
-    feedback, trained_with = make_feedback(str(policy), config.robot.n_segments - 1, 1)
+    feedback, trained_with = make_feedback(str(policy), config.robot.n_joints, 1)
     (result,), rec = runner.run(runner.controller(feedback, trained_with), record=True)
     x = rec.com_m[0, :, 0]
     # the slope of the ground under the centre of mass, from the profile around it

@@ -15,7 +15,7 @@ from proleg.world.simulation import Simulation, SimulationDiverged
 
 def _run(config, controller, steps=None, batch=1, record=False, threads=None):
     runner = EpisodeRunner(config, batch, threads)
-    feedback, _ = make_feedback(controller, config.robot.n_segments - 1, batch)
+    feedback, _ = make_feedback(controller, config.robot.n_joints, batch)
     return runner.run(runner.controller(feedback), steps=steps, record=record)
 
 

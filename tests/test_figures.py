@@ -34,7 +34,7 @@ def recordings(config):
     runner = EpisodeRunner(config, 1)
     out = {}
     for name in ("reflex", "open-loop"):
-        feedback, trained_with = make_feedback(name, config.robot.n_segments - 1, 1)
+        feedback, trained_with = make_feedback(name, config.robot.n_joints, 1)
         out[name] = runner.run(runner.controller(feedback, trained_with), record=True)[1]
     return out
 
@@ -228,7 +228,7 @@ def test_view_steps_the_same_physics_as_the_runner(monkeypatch, config):
     assert main(["view", "reflex", "--steps", "5", *overrides]) == 0
     assert seen["viewer"].done == 5
     runner = EpisodeRunner(config, 1)
-    feedback, _ = make_feedback("reflex", config.robot.n_segments - 1, 1)
+    feedback, _ = make_feedback("reflex", config.robot.n_joints, 1)
     recording = runner.run(runner.controller(feedback), steps=5, record=True)[1]
     com = seen["data"].subtree_com[runner.simulation.index.root_body_id]
     np.testing.assert_allclose(com, recording.com_m[0, -1], rtol=0, atol=1e-12)

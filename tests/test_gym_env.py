@@ -28,7 +28,7 @@ def env() -> CaterpillarClimbEnv:
 def _runner_result(controller: str):
     config = load_config("climb", None, SHORT)
     runner = EpisodeRunner(config)
-    feedback, _ = make_feedback(controller, config.robot.n_segments - 1, 1)
+    feedback, _ = make_feedback(controller, config.robot.n_joints, 1)
     results, _ = runner.run(runner.controller(feedback))
     return results[0]
 

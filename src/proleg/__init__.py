@@ -13,8 +13,10 @@ __version__ = "0.1.0"
 
 #: The Gymnasium id of the climbing task (``proleg.envs.caterpillar_climb``).
 GYM_ENV_ID = "proleg/CaterpillarClimb-v0"
-#: Its time limit: ``episode.steps`` of the default scenario (a test checks they agree).
-GYM_MAX_EPISODE_STEPS = 4000
+#: The paper's episode length in control steps: ``EpisodeConfig.steps``'s default, which
+#: every shipped scenario but ``flat`` keeps, and so the Gymnasium id's time limit.
+DEFAULT_EPISODE_STEPS = 4000
+GYM_MAX_EPISODE_STEPS = DEFAULT_EPISODE_STEPS
 
 
 def register_gym_env() -> None:

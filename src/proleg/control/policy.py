@@ -154,6 +154,9 @@ class GaussianPolicy:
         self._noise = np.zeros((weights.shape[0], weights.shape[2]))
         self._step = 0
         self.perturbation = np.zeros_like(weights)
+        # the live σ: one per weight (parameter exploration) or, under output exploration,
+        # one per output unit j (read from row 0 of each (I, J) table); it starts at
+        # ``config.exploration_std`` and only the learner changes it
         self.std = np.full(weights.shape, config.exploration_std)
         self._mirror_next = False
 
@@ -229,4 +232,4 @@ class GaussianPolicy:
         if self._step % self.config.noise_hold_steps == 0:
             self._noise = np.stack([rng.standard_normal(self.n_outputs) for rng in self.rngs])
         self._step += 1
-        return x, y, y + self.config.exploration_std * self._noise
+        return x, y, y + self.std[:, 0, :] * self._noise  # σ_j: the live σ, one per unit

@@ -82,8 +82,8 @@ class SensorFilter:
 
     def update(self, force_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``step`` without the input check, for callers that checked ``force_n`` already."""
-        contact = instantaneous_contact(force_n, self.threshold_n)
+        contact = instantaneous_contact(force_n, self.threshold_n)  # Θ compared once, here
         since = self._steps_since_contact
-        np.multiply(since + 1, force_n <= self.threshold_n, out=since)  # 0 where touching
+        np.multiply(since + 1, contact == 0.0, out=since)  # 0 where touching
         state = (since <= self.window_steps).astype(np.float64)
         return contact, state

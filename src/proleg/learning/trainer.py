@@ -155,7 +155,7 @@ class Trainer:
         self.run_dirs = [Path(p) for p in run_dirs]
         batch = len(self.seeds)
         self.runner = EpisodeRunner(config, batch, nthread, self.seeds)
-        n_joints, n_modules = config.robot.n_segments - 1, config.robot.n_segments
+        n_joints, n_modules = config.robot.n_joints, config.robot.n_segments
         generators = [seed_generators(seed) for seed in self.seeds]
         self.noise_rngs = [noise for _, noise in generators]
         init = GaussianPolicy.random(n_modules, n_joints, config.policy, [g for g, _ in generators])

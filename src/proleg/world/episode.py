@@ -164,7 +164,7 @@ class EpisodeRunner:
         """A controller of this robot around ``feedback`` (Table II from the config)."""
         return Controller(
             controller_config or self.config.controller,
-            self.config.robot.n_segments - 1,
+            self.config.robot.n_joints,
             self.config.robot.n_segments,
             feedback,
             self.batch_size,
@@ -294,7 +294,7 @@ def flat_speed(
     """
     flat = TerrainConfig(kind="flat")
     sim = Simulation(robot, flat, physics, head_x_m=0.75)
-    n_joints = robot.n_segments - 1
+    n_joints = robot.n_joints
     control = Controller(controller, n_joints, robot.n_segments, OpenLoop(n_joints), 1)
     # η = 1 and v0 = 1: the task's speed is all that is read here
     task = Task(flat, 1.0, 1.0, 0.0, steps, robot.n_segments, sim.control_step_s)

@@ -20,6 +20,7 @@ from typing import Protocol
 
 import numpy as np
 
+from proleg import DEFAULT_EPISODE_STEPS
 from proleg.control import Controller, ControllerConfig
 from proleg.control._checks import in_range
 from proleg.world.physics import PhysicsConfig
@@ -50,7 +51,7 @@ class EpisodeConfig:
             means the end of the terrain's obstacles (finite).
     """
 
-    steps: int = 4000
+    steps: int = DEFAULT_EPISODE_STEPS
     head_x_m: float = 0.75
     success_x_m: float = -1.0
 
