@@ -68,6 +68,10 @@ class ConfigError(ValueError):
         return one_line(super().__str__())
 
 
+class TooManySeeds(ConfigError):
+    """More seeds than ``MAX_SEEDS`` at once."""
+
+
 @dataclass(frozen=True)
 class TrainingConfig:
     """The episodic training loop.
@@ -195,10 +199,8 @@ def build(cls: type, table: dict[str, Any], where: str, sources: dict[str, str])
         dotted = f"{where}.{key}" if where else key
         source = sources.get(dotted, "config")
         if key not in names:
-            close = difflib.get_close_matches(key, names, n=1)
-            hint = f" (did you mean '{close[0]}'?)" if close else ""
-            known = "" if hint else f"; known keys: {', '.join(names)}"
-            raise ConfigError(f"{source}: unknown key '{dotted}'{hint}{known}")
+            hint = did_you_mean(key, names, "known keys")
+            raise ConfigError(f"{source}: unknown key '{dotted}'{hint}")
         if dataclasses.is_dataclass(hints[key]):
             if not isinstance(value, dict):
                 raise ConfigError(f"{source}: '{dotted}' must be a table")
@@ -243,19 +245,39 @@ def _flatten(table: dict[str, Any], prefix: str) -> list[str]:
     return keys
 
 
-def _read_toml(path: Path) -> dict[str, Any]:
-    """The tables of a TOML file; every way of failing is a ``ConfigError`` naming it."""
+def did_you_mean(key: str, known: typing.Sequence[str], listing: str = "known") -> str:
+    """The hint after "unknown key": the closest known name, else all of them.
+
+    Args:
+        key: the unknown name.
+        known: the names that exist.
+        listing: how to introduce the list when no name is close (``"; known: a, b"``).
+    """
+    close = difflib.get_close_matches(key, list(known), n=1)
+    if close:
+        return f" (did you mean '{close[0]}'?)"
+    return f"; {listing}: {', '.join(known)}"
+
+
+def read_toml(path: Path, kind: str = "TOML file") -> dict[str, Any]:
+    """The tables of a TOML file; every way of failing is a ``ConfigError`` naming it.
+
+    Args:
+        path: the file.
+        kind: what the file is, for the messages ("TOML file", "sweep file", ...).
+    """
+    path = Path(path)
     try:
         return tomllib.loads(path.read_bytes().decode("utf-8"))
     except FileNotFoundError:
-        raise ConfigError(f"{path}: no such file") from None
+        raise ConfigError(f"{path}: no such {'file' if kind == 'TOML file' else kind}") from None
     except IsADirectoryError:
-        raise ConfigError(f"{path}: a folder, not a TOML file") from None
+        raise ConfigError(f"{path}: a folder, not a {kind}") from None
     except OSError as error:  # permission denied, a path through a file, ...
         raise ConfigError(f"{path}: cannot read it ({error.strerror or error})") from None
     except UnicodeDecodeError as error:
         raise ConfigError(
-            f"{path}: not a TOML file (not UTF-8 text: byte {error.start} is "
+            f"{path}: not a {kind} (not UTF-8 text: byte {error.start} is "
             f"{error.object[error.start]:#04x})"
         ) from None
     except tomllib.TOMLDecodeError as error:
@@ -297,33 +319,47 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     return parts, value
 
 
-def parse_seeds(text: str) -> list[int]:
-    """``"0-9"``, ``"0,3,5"`` or ``"2"`` → a list of at most ``MAX_SEEDS`` distinct seeds >= 0.
+def parse_seeds(value: str | int | typing.Sequence[int]) -> list[int]:
+    """``"0-9"``, ``"0,3,5"``, ``"2"``, ``2`` or ``[0, 3, 5]`` → distinct seeds.
+
+    The one seed-list parser (``--seeds`` and a sweep file's ``sweep.seeds``): at most
+    ``MAX_SEEDS`` seeds, each in 0..``MAX_SEED``.
 
     Raises:
-        ConfigError: for anything else (the message quotes ``text``).
+        TooManySeeds: more than ``MAX_SEEDS``.
+        ConfigError: for anything else (the message quotes ``value``).
     """
-    seeds: list[int] = []
-    too_many = ConfigError(f"seeds {text!r}: at most {MAX_SEEDS} seeds at once")
-    try:
-        for part in str(text).split(","):
-            if "-" in part.strip()[1:]:
-                low, high = part.split("-", 1)
-                if int(high) - int(low) >= MAX_SEEDS:
-                    raise too_many
-                seeds.extend(range(int(low), int(high) + 1))
-            else:
-                seeds.append(int(part))
-    except ConfigError:
-        raise
-    except ValueError:
-        raise ConfigError(f"seeds {text!r}: expected e.g. 0-9 or 0,3,5") from None
+    shape = ConfigError(f"seeds {value!r}: expected distinct integers >= 0, e.g. 0-9 or 0,3,5")
+    too_many = TooManySeeds(f"seeds {value!r}: at most {MAX_SEEDS} seeds at once")
+    if isinstance(value, bool):
+        raise shape
+    if isinstance(value, int):
+        seeds = [value]
+    elif isinstance(value, list | tuple):
+        if not all(isinstance(v, int) and not isinstance(v, bool) for v in value):
+            raise shape
+        seeds = list(value)
+    elif isinstance(value, str):
+        seeds = []
+        try:
+            for part in value.split(","):
+                if "-" in part.strip()[1:]:
+                    low, high = part.split("-", 1)
+                    if int(high) - int(low) >= MAX_SEEDS:
+                        raise too_many
+                    seeds.extend(range(int(low), int(high) + 1))
+                else:
+                    seeds.append(int(part))
+        except ValueError:
+            raise ConfigError(f"seeds {value!r}: expected e.g. 0-9 or 0,3,5") from None
+    else:
+        raise shape
     if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
-        raise ConfigError(f"seeds {text!r}: expected distinct integers >= 0, e.g. 0-9 or 0,3,5")
+        raise shape
     if len(seeds) > MAX_SEEDS:
         raise too_many
     if max(seeds) > MAX_SEED:
-        raise ConfigError(f"seeds {text!r}: a seed must be <= 2**63 - 1, got {max(seeds)}")
+        raise ConfigError(f"seeds {value!r}: a seed must be <= 2**63 - 1, got {max(seeds)}")
     return seeds
 
 
@@ -343,13 +379,13 @@ def load_config(
     Raises:
         ConfigError: naming the key and its source.
     """
-    user: dict[str, Any] = _read_toml(Path(config_file)) if config_file else {}
+    user: dict[str, Any] = read_toml(Path(config_file)) if config_file else {}
     if scenario is None:
         scenario = user.get("scenario", {}).get("name", DEFAULT_SCENARIO)
     path = scenario_path(str(scenario))
     data: dict[str, Any] = {}
     sources: dict[str, str] = {}
-    _merge(data, _read_toml(path), str(path), sources)
+    _merge(data, read_toml(path), str(path), sources)
     data.setdefault("scenario", {}).setdefault("name", path.stem)
     if config_file:
         _merge(data, user, str(config_file), sources)
@@ -381,4 +417,4 @@ def from_dict(data: dict[str, Any], source: str = "config") -> Config:
 
 def read_config(path: str | Path) -> Config:
     """Read a resolved configuration written by ``dumps`` (a run folder's config.toml)."""
-    return from_dict(_read_toml(Path(path)), str(path))
+    return from_dict(read_toml(Path(path)), str(path))

@@ -3,10 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import itertools
 import re
-import tomllib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,14 +14,16 @@ import tomli_w
 
 from proleg.config import (
     DEFAULT_SCENARIO,
-    MAX_SEED,
     MAX_SEEDS,
     Config,
     ConfigError,
+    TooManySeeds,
+    did_you_mean,
     load_config,
+    read_toml,
     scenario_path,
 )
-from proleg.config import parse_seeds as parse_seed_text
+from proleg.config import parse_seeds as parse_seed_list
 
 #: Keys of the ``[sweep]`` table.
 SWEEP_KEYS = ("name", "scenario", "seeds", "backend", "address")
@@ -120,44 +120,31 @@ def parse_seeds(value: Any, source: str) -> tuple[int, ...]:
         SweepError: naming ``source``.
     """
     message = f'{source}: seeds must be distinct integers >= 0 (e.g. "0-9" or [0, 1, 2])'
-    seeds: list[int] = []
-    if isinstance(value, bool):
-        raise SweepError(f"{message}, got {value!r}")
-    if isinstance(value, int):
-        seeds = [value]
-    elif isinstance(value, list):
-        if not all(isinstance(v, int) and not isinstance(v, bool) for v in value):
-            raise SweepError(f"{message}, got {value!r}")
-        seeds = list(value)
-    elif isinstance(value, str):
-        try:
-            seeds = parse_seed_text(value)
-        except ConfigError:
-            raise SweepError(f"{message}, got {value!r}") from None
-    else:
-        raise SweepError(f"{message}, got {value!r}")
-    if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds) or max(seeds) > MAX_SEED:
-        raise SweepError(f"{message}, got {value!r}")
-    if len(seeds) > MAX_SEEDS:
-        raise SweepError(f"{source}: at most {MAX_SEEDS} seeds, got {len(seeds)}")
+    try:
+        seeds = parse_seed_list(value)
+    except TooManySeeds:
+        raise SweepError(f"{source}: at most {MAX_SEEDS} seeds, got {_count(value)}") from None
+    except ConfigError:
+        raise SweepError(f"{message}, got {value!r}") from None
     return tuple(seeds)
+
+
+def _count(value: Any) -> str:
+    """How many seeds ``value`` names, for the message (a range's length is its width)."""
+    if isinstance(value, list):
+        return str(len(value))
+    return "more" if isinstance(value, str) else "1"
 
 
 def _read_file(path: Path) -> dict[str, Any]:
     try:
-        return tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise SweepError(f"{path}: no such sweep file") from None
-    except IsADirectoryError:
-        raise SweepError(f"{path}: a folder, not a sweep file") from None
-    except tomllib.TOMLDecodeError as error:
-        raise SweepError(f"{path}: not valid TOML ({error})") from None
+        return read_toml(path, "sweep file")
+    except ConfigError as error:
+        raise SweepError(str(error)) from None
 
 
 def _unknown(key: str, known: Sequence[str], what: str, source: str) -> SweepError:
-    close = difflib.get_close_matches(key, known, n=1)
-    hint = f" (did you mean '{close[0]}'?)" if close else f"; known: {', '.join(known)}"
-    return SweepError(f"{source}: unknown {what} '{key}'{hint}")
+    return SweepError(f"{source}: unknown {what} '{key}'{did_you_mean(key, known)}")
 
 
 def _flatten(table: dict[str, Any], prefix: str = "") -> dict[str, Any]:
