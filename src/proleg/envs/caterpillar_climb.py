@@ -246,6 +246,16 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         self.success_x_m = self.task.success_x_m
         self._kernel = StepKernel(self.simulation, self._controller, self.task)
 
+        self._make_spaces(n_modules, n_joints)
+        self.metadata = {**self.metadata, "render_fps": 1.0 / self.simulation.control_step_s}
+
+        self._renderer: mujoco.Renderer | None = None
+        self._contact = np.zeros((1, n_modules))
+        self._module_state = np.ones((1, n_modules))
+        self._reset_world()
+
+    def _make_spaces(self, n_modules: int, n_joints: int) -> None:
+        """The observation space (``OBSERVATION_LAYOUT``) and the action space (λ, float32)."""
         sizes = {"module_state": n_modules, "contact": n_modules, "offset": n_joints, "phase": 2}
         self.observation_slices: dict[str, slice] = {}
         start = 0
@@ -256,12 +266,6 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         low[: 2 * n_modules] = 0.0
         self.observation_space = spaces.Box(low, np.ones(start), dtype=np.float64)
         self.action_space = spaces.Box(-1.0, 1.0, (n_joints,), dtype=np.float32)
-        self.metadata = {**self.metadata, "render_fps": 1.0 / self.simulation.control_step_s}
-
-        self._renderer: mujoco.Renderer | None = None
-        self._contact = np.zeros((1, n_modules))
-        self._module_state = np.ones((1, n_modules))
-        self._reset_world()
 
     # -- the MDP -----------------------------------------------------------------------------
     def reset(

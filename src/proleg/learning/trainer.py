@@ -166,6 +166,7 @@ class Trainer:
         self._metrics: list[MetricsLog] = []
         self._locks: list[RunLock] = []
         self.boundary: list[Checkpoint] | None = None
+        self._saved = 0
         self.v0 = flat_speed(
             config.robot, config.physics, config.controller, config.reward.flat_steps
         )
@@ -305,20 +306,7 @@ class Trainer:
                 (d / "config.toml").write_text(dumps(c))
         trainer = cls(base, seeds, run_dirs, nthread)
         if start:
-            trainer.policy.weights = np.stack([c.weights for c in checkpoints])
-            first = checkpoints[0].learner
-            trainer.learner.load_state_dict(
-                {
-                    key: np.concatenate([c.learner[key] for c in checkpoints])
-                    if isinstance(value, np.ndarray)
-                    else value
-                    for key, value in first.items()
-                }
-            )
-            for rng, c in zip(trainer.noise_rngs, checkpoints, strict=True):
-                rng.bit_generator.state = c.rng_state
-            if all(c.exploration_std is not None for c in checkpoints):
-                trainer.policy.std = np.stack([c.exploration_std for c in checkpoints])
+            trainer._restore(checkpoints)
         trainer.episode = start
         trainer._metrics = [MetricsLog(d / "metrics.csv", keep_episodes=start) for d in run_dirs]
         if note is not None:
@@ -330,6 +318,22 @@ class Trainer:
             else:
                 note(f"no checkpoint yet: training starts from episode 0 of {total}")
         return trainer
+
+    def _restore(self, checkpoints: Sequence[Checkpoint]) -> None:
+        """Weights, learner, generators and σ of every seed from its checkpoint."""
+        self.policy.weights = np.stack([c.weights for c in checkpoints])
+        self.learner.load_state_dict(
+            {
+                key: np.concatenate([c.learner[key] for c in checkpoints])
+                if isinstance(value, np.ndarray)
+                else value
+                for key, value in checkpoints[0].learner.items()
+            }
+        )
+        for rng, c in zip(self.noise_rngs, checkpoints, strict=True):
+            rng.bit_generator.state = c.rng_state
+        if all(c.exploration_std is not None for c in checkpoints):
+            self.policy.std = np.stack([c.exploration_std for c in checkpoints])
 
     # -- training ------------------------------------------------------------------------------
     def _snapshot(self) -> list[Checkpoint]:
@@ -389,64 +393,64 @@ class Trainer:
                 and run.json says "interrupted" with the episodes saved.
         """
         total = self.config.training.episodes
-        per_update = self.config.training.episodes_per_update
         every = self.config.training.checkpoint_every
         started, start_episode = time.perf_counter(), self.episode
-        saved = self.episode
+        self._saved = self.episode
         self.boundary = self._snapshot()
         try:
             while self.episode < total:
-                tick = time.perf_counter()
-                results, _ = self.runner.run(
-                    self.controller, flat_speed_m_per_s=self.v0, on_step=self.learner.observe_step
-                )
-                self.learner.finish_episode(self.policy, np.array([r.reward for r in results]))
-                std_used = self.policy.std.mean(axis=(1, 2))
-                if self.learner.pending_episodes == per_update or self.episode + 1 == total:
-                    self.learner.update_policy(self.policy)
-                self.episode += 1
-                wall_s = time.perf_counter() - tick
-                for log, result, std in zip(self._metrics, results, std_used, strict=True):
-                    log.append(
-                        {
-                            "episode": self.episode,
-                            "wall_s": f"{wall_s:.3f}",
-                            "steps_to_fall": result.steps_to_fall,
-                            "exploration_std": f"{std:.6g}",
-                            **{k: v for k, v in result.as_dict().items() if k != "speed_m_per_s"},
-                        }
-                    )
-                if self.learner.pending_episodes == 0:
+                results = self._episode()
+                if self.learner.pending_episodes == 0:  # an update: a state to resume from
                     self.boundary = self._snapshot()
                     if self.episode % every == 0 or self.episode == total:
                         self._save(self.boundary)
-                        saved = self.episode
+                        self._saved = self.episode
                 if progress is not None:
-                    progress(
-                        EpisodeReport(
-                            self.episode,
-                            total,
-                            results,
-                            time.perf_counter() - started,
-                            self.episode - start_episode,
-                        )
-                    )
+                    elapsed_s = time.perf_counter() - started
+                    done_here = self.episode - start_episode
+                    progress(EpisodeReport(self.episode, total, results, elapsed_s, done_here))
         except KeyboardInterrupt:
             with _signals_deferred():
                 boundary = self.boundary
-                if boundary[0].episode not in (saved, 0):
+                if boundary[0].episode not in (self._saved, 0):
                     self._save(boundary)
                 self._status("interrupted", boundary[0].episode)
                 self.close()
             raise
         except Exception:
-            self._status("failed", saved)  # what a resume starts from
+            self._status("failed", self._saved)  # what a resume starts from
             self.close()
             raise
         self._save_policies()
         self._status("finished")
         self.close()
         return self.episode
+
+    def _episode(self) -> list[EpisodeResult]:
+        """One episode of every seed, the learner's update if one is due, its metrics row."""
+        total = self.config.training.episodes
+        tick = time.perf_counter()
+        results, _ = self.runner.run(
+            self.controller, flat_speed_m_per_s=self.v0, on_step=self.learner.observe_step
+        )
+        self.learner.finish_episode(self.policy, np.array([r.reward for r in results]))
+        std_used = self.policy.std.mean(axis=(1, 2))
+        per_update = self.config.training.episodes_per_update
+        if self.learner.pending_episodes == per_update or self.episode + 1 == total:
+            self.learner.update_policy(self.policy)
+        self.episode += 1
+        wall_s = time.perf_counter() - tick
+        for log, result, std in zip(self._metrics, results, std_used, strict=True):
+            log.append(
+                {
+                    "episode": self.episode,
+                    "wall_s": f"{wall_s:.3f}",
+                    "steps_to_fall": result.steps_to_fall,
+                    "exploration_std": f"{std:.6g}",
+                    **{k: v for k, v in result.as_dict().items() if k != "speed_m_per_s"},
+                }
+            )
+        return results
 
     @property
     def episodes_saved(self) -> int:

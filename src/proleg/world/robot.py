@@ -185,74 +185,87 @@ def add_robot(spec: mujoco.MjSpec, config: RobotConfig, head_x_m: float, ground_
         head_x_m: x of the head segment's centre.
         ground_z_m: Height of the bottom face of the pads.
     """
-    half_l = config.segment_length_m / 2
-    seg_size = [half_l, config.segment_width_m / 2, config.segment_height_m / 2]
+    range_rad = config.joint_range_rad
+    joint_range = math.degrees(range_rad) if spec.compiler.degree else range_rad
+    centre_z = ground_z_m + config.pad_height_m + config.segment_height_m / 2
+    parent = spec.worldbody
+    for i in range(1, config.n_segments + 1):
+        pos = [head_x_m, 0.0, centre_z] if i == 1 else [-config.pitch_m, 0.0, 0.0]
+        body = parent.add_body(name=f"segment_{i}", pos=pos)
+        if i == 1:
+            _add_head_joint_and_camera(body, config)
+        else:
+            body.add_joint(
+                name=f"joint_{i - 1}",
+                type=mujoco.mjtJoint.mjJNT_HINGE,
+                pos=[config.segment_length_m / 2 + config.gap_m / 2, 0.0, 0.0],
+                axis=[0.0, 1.0, 0.0],
+                limited=mujoco.mjtLimited.mjLIMITED_TRUE,
+                range=[-joint_range, joint_range],
+            )
+        _add_segment_geoms(body, i, config)
+        parent = body
+    _add_touch_sensors(spec, config)
+    _add_servos(spec, config)
+
+
+def _add_head_joint_and_camera(body: mujoco.MjsBody, config: RobotConfig) -> None:
+    """The free joint of the head, and the camera that tracks the robot's centre of mass."""
+    body.add_freejoint(name="root")
+    com_offset = -config.pitch_m * (config.n_segments - 1) / 2
+    cam_pos = np.asarray(CAMERA_OFFSET_M) + [com_offset, 0.0, 0.0]
+    body.add_camera(
+        name="track",
+        mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM,
+        pos=cam_pos,
+        quat=_camera_quat(CAMERA_OFFSET_M),
+    )
+
+
+def _add_segment_geoms(body: mujoco.MjsBody, i: int, config: RobotConfig) -> None:
+    """Segment i's box, its pad below, and the touch site around the pad."""
+    seg_size = [
+        config.segment_length_m / 2,
+        config.segment_width_m / 2,
+        config.segment_height_m / 2,
+    ]
     pad_size = [config.pad_length_m / 2, config.pad_width_m / 2, config.pad_height_m / 2]
     margin = TOUCH_SITE_MARGIN_M
     # The site covers the pad's sides and bottom with a margin; its top is flush with the pad's.
     site_size = [pad_size[0] + margin, pad_size[1] + margin, pad_size[2] + margin / 2]
     pad_z = -(config.segment_height_m + config.pad_height_m) / 2
-    site_z = pad_z - margin / 2
     friction = [config.friction, 0.005, 0.0001]
-    range_rad = config.joint_range_rad
-    joint_range = math.degrees(range_rad) if spec.compiler.degree else range_rad
-    centre_z = ground_z_m + config.pad_height_m + config.segment_height_m / 2
+    body.add_geom(
+        name=f"segment_geom_{i}",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=seg_size,
+        mass=config.segment_mass_kg,
+        friction=friction,
+        condim=3,
+        rgba=_SEGMENT_RGBA,
+    )
+    body.add_geom(
+        name=f"pad_{i}",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=pad_size,
+        pos=[0.0, 0.0, pad_z],
+        mass=config.pad_mass_kg,
+        friction=friction,
+        condim=3,
+        rgba=_PAD_RGBA,
+    )
+    body.add_site(
+        name=f"pad_site_{i}",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=site_size,
+        pos=[0.0, 0.0, pad_z - margin / 2],
+        rgba=_SITE_RGBA,
+        group=4,
+    )
 
-    parent = spec.worldbody
-    for i in range(1, config.n_segments + 1):
-        if i == 1:
-            pos = [head_x_m, 0.0, centre_z]
-        else:
-            pos = [-config.pitch_m, 0.0, 0.0]
-        body = parent.add_body(name=f"segment_{i}", pos=pos)
-        if i == 1:
-            body.add_freejoint(name="root")
-            com_offset = -config.pitch_m * (config.n_segments - 1) / 2
-            cam_pos = np.asarray(CAMERA_OFFSET_M) + [com_offset, 0.0, 0.0]
-            body.add_camera(
-                name="track",
-                mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM,
-                pos=cam_pos,
-                quat=_camera_quat(CAMERA_OFFSET_M),
-            )
-        else:
-            body.add_joint(
-                name=f"joint_{i - 1}",
-                type=mujoco.mjtJoint.mjJNT_HINGE,
-                pos=[half_l + config.gap_m / 2, 0.0, 0.0],
-                axis=[0.0, 1.0, 0.0],
-                limited=mujoco.mjtLimited.mjLIMITED_TRUE,
-                range=[-joint_range, joint_range],
-            )
-        body.add_geom(
-            name=f"segment_geom_{i}",
-            type=mujoco.mjtGeom.mjGEOM_BOX,
-            size=seg_size,
-            mass=config.segment_mass_kg,
-            friction=friction,
-            condim=3,
-            rgba=_SEGMENT_RGBA,
-        )
-        body.add_geom(
-            name=f"pad_{i}",
-            type=mujoco.mjtGeom.mjGEOM_BOX,
-            size=pad_size,
-            pos=[0.0, 0.0, pad_z],
-            mass=config.pad_mass_kg,
-            friction=friction,
-            condim=3,
-            rgba=_PAD_RGBA,
-        )
-        body.add_site(
-            name=f"pad_site_{i}",
-            type=mujoco.mjtGeom.mjGEOM_BOX,
-            size=site_size,
-            pos=[0.0, 0.0, site_z],
-            rgba=_SITE_RGBA,
-            group=4,
-        )
-        parent = body
 
+def _add_touch_sensors(spec: mujoco.MjSpec, config: RobotConfig) -> None:
+    """One touch sensor per pad site, head first."""
     for i in range(1, config.n_pads + 1):
         spec.add_sensor(
             name=f"touch_{i}",
@@ -260,6 +273,11 @@ def add_robot(spec: mujoco.MjSpec, config: RobotConfig, head_x_m: float, ground_
             objtype=mujoco.mjtObj.mjOBJ_SITE,
             objname=f"pad_site_{i}",
         )
+
+
+def _add_servos(spec: mujoco.MjSpec, config: RobotConfig) -> None:
+    """One position servo per joint: kp, kv, time constant, control and force limits."""
+    range_rad = config.joint_range_rad
     for i in range(1, config.n_joints + 1):
         servo = spec.add_actuator(
             name=f"servo_{i}",
