@@ -191,7 +191,7 @@ def test_bias_unit():
 def test_reflex_fires_on_bridged_dip():
     reflex = TouchReflex(6)
     contact = np.array([[1, 1, 0, 0, 0, 1, 1], [1, 1, 1, 1, 1, 1, 1]], dtype=float)
-    _, _, lam = reflex.sensory_input(contact, contact)
+    _, _, lam = reflex.respond(contact, contact)
     # joint i between pads i and i+1: joints 3 and 4 have both neighbours free, pads on each side
     assert lam[0].tolist() == [0, 0, 1, 1, 0, 0]
     assert lam[1].tolist() == [0] * 6
@@ -341,10 +341,10 @@ def test_noise_hold_and_contact_inputs():
     feedback = NeuralFeedback(policy)
     feedback.reset()
     contact, state = np.zeros((1, 7)), np.ones((1, 7))
-    lams = [feedback.sensory_input(contact, state)[2] for _ in range(6)]
+    lams = [feedback.respond(contact, state)[2] for _ in range(6)]
     np.testing.assert_array_equal(lams[0], lams[2])  # one draw held for 3 steps
     assert not np.array_equal(lams[2], lams[3])
-    x, _, _ = feedback.sensory_input(contact, state)
+    x, _, _ = feedback.respond(contact, state)
     np.testing.assert_array_equal(x, contact)  # the raw contacts s are the inputs
 
 
@@ -355,11 +355,11 @@ def test_loss_of_touch_inputs_keep_the_linear_gait_on_flat_ground():
     feedback = NeuralFeedback(policy)
     feedback.reset()
     contact, state = np.ones((2, 7)), np.ones((2, 7))  # flat ground: "periodic touch" all over
-    x, y, lam = feedback.sensory_input(contact, state)
+    x, y, lam = feedback.respond(contact, state)
     np.testing.assert_array_equal(x, 0.0)
     np.testing.assert_array_equal(lam, 0.0)  # whatever the (perturbed) weights
     state[:, 3] = 0.0  # module 4 loses touch: its row of weights drives λ
-    x, y, lam = feedback.sensory_input(contact, state)
+    x, y, lam = feedback.respond(contact, state)
     np.testing.assert_array_equal(x[:, 3], 1.0)
     np.testing.assert_allclose(lam, np.tanh(policy.weights[:, 3] + policy.perturbation[:, 3]))
 
@@ -374,7 +374,7 @@ def test_controller_sense_then_act_equals_step():
     for force in forces:
         target = whole.step(force)
         contact, state = halves.sense(force)
-        _, _, lam = reflex.sensory_input(contact, state)
+        _, _, lam = reflex.respond(contact, state)
         _, split_target = halves.act(lam)
         np.testing.assert_array_equal(target, split_target)
     assert whole.t == halves.t == 60

@@ -97,7 +97,7 @@ def test_observed_contacts_drive_the_reflex_as_in_the_runner(env):
     total = 0.0
     for _ in range(env.episode_steps):
         contact, state = obs[None, parts["contact"]], obs[None, parts["module_state"]]
-        _, _, lam = reflex.sensory_input(contact, state)
+        _, _, lam = reflex.respond(contact, state)
         obs, reward, *_ = env.step(lam[0])
         total += reward
     assert total == pytest.approx(expected.reward, abs=1e-12)

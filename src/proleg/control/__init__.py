@@ -12,7 +12,13 @@
 
 from proleg.control.behaviour_adapter import BehaviourAdapter
 from proleg.control.controller import Controller, ControllerConfig, ControlStep
-from proleg.control.feedback import NeuralFeedback, OpenLoop, SensoryFeedback, TouchReflex
+from proleg.control.feedback import (
+    FeedbackOutput,
+    NeuralFeedback,
+    OpenLoop,
+    SensoryFeedback,
+    TouchReflex,
+)
 from proleg.control.learner import EpisodicLearner, EpisodicReinforce, LearnerConfig
 from proleg.control.policy import GaussianPolicy, PolicyConfig
 from proleg.control.sensor_filter import SensorFilter, instantaneous_contact
@@ -24,6 +30,7 @@ __all__ = [
     "Controller",
     "ControllerConfig",
     "EpisodicLearner",
+    "FeedbackOutput",
     "EpisodicReinforce",
     "GaussianPolicy",
     "LearnerConfig",

@@ -66,7 +66,8 @@ class ControlStep:
         force_n: raw pad forces R (B, I).
         contact: s of eq. 2 (B, I).
         module_state: S of eq. 3 (B, I).
-        inputs: x, what the high level read (B, I').
+        network_input: x, the input units the high level read (B, I'): S, s or 1 - S, with
+            the bias unit if any.
         mean: y of eq. 5 (B, J).
         sensory_input: λ of eq. 7 (B, J).
         offset_rad: Ω of eq. 4 (B, J).
@@ -77,7 +78,7 @@ class ControlStep:
     force_n: np.ndarray
     contact: np.ndarray
     module_state: np.ndarray
-    inputs: np.ndarray
+    network_input: np.ndarray
     mean: np.ndarray
     sensory_input: np.ndarray
     offset_rad: np.ndarray
@@ -181,8 +182,8 @@ class Controller:
         """
         force = batch_array("force_n", force_n, self.n_modules, self.batch_size)
         contact, state = self.sensor_filter.update(force)
-        inputs, mean, lam = self.feedback.sensory_input(contact, state)
+        network_input, mean, lam = self.feedback.respond(contact, state)
         t = self.t
         offset, target = self.act(lam)
-        self.last = ControlStep(t, force, contact, state, inputs, mean, lam, offset, target)
+        self.last = ControlStep(t, force, contact, state, network_input, mean, lam, offset, target)
         return target

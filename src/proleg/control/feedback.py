@@ -1,7 +1,7 @@
 """Sources of the sensory input λ of the behaviour adapter (Fig. 1's high level).
 
-Each maps what the sensor filter computed this step (s and S, shape (B, I)) to
-(y, λ) of shape (B, J):
+Each maps what the sensor filter computed this step (s and S, shape (B, I)) to a
+``FeedbackOutput``: the network input x it read, y and λ of shape (B, J):
 
 - ``OpenLoop``: λ = 0, the plain linear gait (Ω stays 0);
 - ``TouchReflex``: a hand-made reflex on the raw contacts s, the reference of NOTES.md;
@@ -10,11 +10,25 @@ Each maps what the sensor filter computed this step (s and S, shape (B, I)) to
 
 from __future__ import annotations
 
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
 from proleg.control.policy import GaussianPolicy
+
+
+class FeedbackOutput(NamedTuple):
+    """What a high level gives for one control step (unpacks as (x, y, λ)).
+
+    Attributes:
+        network_input: x, what it read, (B, I'): S, s, 1 - S (and the bias unit).
+        mean: y, its deterministic output, (B, J).
+        sensory_input: λ, what goes to the behaviour adapter (eq. 4), (B, J).
+    """
+
+    network_input: np.ndarray
+    mean: np.ndarray
+    sensory_input: np.ndarray
 
 
 class SensoryFeedback(Protocol):
@@ -26,10 +40,8 @@ class SensoryFeedback(Protocol):
         """Start a new episode."""
         ...
 
-    def sensory_input(
-        self, contact: np.ndarray, module_state: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Return (x, y, λ) for one control step; x is what the high level read."""
+    def respond(self, contact: np.ndarray, module_state: np.ndarray) -> FeedbackOutput:
+        """(x, y, λ) for one control step's s and S."""
         ...
 
 
@@ -42,12 +54,10 @@ class OpenLoop:
     def reset(self) -> None:
         """Nothing to reset: it has no state."""
 
-    def sensory_input(
-        self, contact: np.ndarray, module_state: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def respond(self, contact: np.ndarray, module_state: np.ndarray) -> FeedbackOutput:
         """λ = 0 for every joint."""
         zeros = np.zeros((module_state.shape[0], self.n_outputs))
-        return module_state, zeros, zeros.copy()
+        return FeedbackOutput(module_state, zeros, zeros.copy())
 
 
 class TouchReflex:
@@ -64,9 +74,7 @@ class TouchReflex:
     def reset(self) -> None:
         """Nothing to reset: it has no state."""
 
-    def sensory_input(
-        self, contact: np.ndarray, module_state: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def respond(self, contact: np.ndarray, module_state: np.ndarray) -> FeedbackOutput:
         """λ from the raw contacts s of this step."""
         touching = contact > 0
         n = self.n_outputs
@@ -77,7 +85,7 @@ class TouchReflex:
         behind[:, : n - 1] = behind_counts[:, 2 : n + 1] > 0  # any of pads i+2..I
         free = ~touching[:, :n] & ~touching[:, 1 : n + 1]
         lam = (free & ahead & behind).astype(np.float64)
-        return contact, lam, lam.copy()
+        return FeedbackOutput(contact, lam, lam.copy())
 
 
 class NeuralFeedback:
@@ -91,13 +99,11 @@ class NeuralFeedback:
         """Start an episode (the held exploration noise is drawn anew)."""
         self.policy.reset()
 
-    def sensory_input(
-        self, contact: np.ndarray, module_state: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def respond(self, contact: np.ndarray, module_state: np.ndarray) -> FeedbackOutput:
         """(x, y, λ) of the network for S (or s, or 1 - S: ``policy.inputs``)."""
         kind = self.policy.config.inputs
         if kind == "contact":
-            return self.policy.act(contact)
+            return FeedbackOutput(*self.policy.act(contact))
         if kind == "loss_of_touch":
-            return self.policy.act(1.0 - module_state)
-        return self.policy.act(module_state)
+            return FeedbackOutput(*self.policy.act(1.0 - module_state))
+        return FeedbackOutput(*self.policy.act(module_state))

@@ -26,14 +26,14 @@ EligibilityKind = Literal["sum", "mean"]
 
 
 def eligibility_increment(
-    inputs: np.ndarray, mean: np.ndarray, sensory_input: np.ndarray
+    network_input: np.ndarray, mean: np.ndarray, sensory_input: np.ndarray
 ) -> np.ndarray:
     """Eq. 9's characteristic eligibility of one step: (λ_j - y_j)(1 - y_j²) x_i.
 
     This is σ² · ∂ ln g / ∂w_ij (tested against finite differences of ``log_density``).
 
     Args:
-        inputs: x, shape (B, I).
+        network_input: x, shape (B, I).
         mean: y, shape (B, J).
         sensory_input: λ, shape (B, J).
 
@@ -41,7 +41,7 @@ def eligibility_increment(
         Shape (B, I, J).
     """
     delta = (sensory_input - mean) * (1.0 - mean**2)
-    return inputs[:, :, None] * delta[:, None, :]
+    return network_input[:, :, None] * delta[:, None, :]
 
 
 @dataclass(frozen=True)
@@ -154,7 +154,7 @@ class EpisodicReinforce(EpisodicLearner):
 
     def accumulate(
         self,
-        inputs: np.ndarray,
+        network_input: np.ndarray,
         mean: np.ndarray,
         sensory_input: np.ndarray,
         active: np.ndarray | None = None,
@@ -162,13 +162,13 @@ class EpisodicReinforce(EpisodicLearner):
         """Add one step's eligibility (λ - y)(1 - y²) x.
 
         Args:
-            inputs: x, (B, I).
+            network_input: x, (B, I).
             mean: y, (B, J).
             sensory_input: λ, (B, J).
             active: (B,) bool, the rows whose step counts (None: all); a robot that left
                 the track adds nothing.
         """
-        increment = eligibility_increment(inputs, mean, sensory_input)
+        increment = eligibility_increment(network_input, mean, sensory_input)
         if active is not None:
             increment *= active[:, None, None]
         self.eligibility += increment
@@ -177,7 +177,7 @@ class EpisodicReinforce(EpisodicLearner):
     # -- the EpisodicLearner interface --------------------------------------------------------
     def observe_step(self, step: ControlStep, active: np.ndarray) -> None:
         """Accumulate the step's eligibility (``accumulate``)."""
-        self.accumulate(step.inputs, step.mean, step.sensory_input, active)
+        self.accumulate(step.network_input, step.mean, step.sensory_input, active)
 
     def finish_episode(self, policy: GaussianPolicy, reward: np.ndarray) -> None:
         """Close the episode; under parameter exploration its eligibility is ε = w̃ - w."""

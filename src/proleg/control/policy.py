@@ -208,8 +208,8 @@ class GaussianPolicy:
         """Number of outputs J."""
         return int(self.weights.shape[2])
 
-    def inputs(self, module_state: np.ndarray) -> np.ndarray:
-        """The input units x for module states S of shape (B, I)."""
+    def network_input(self, module_state: np.ndarray) -> np.ndarray:
+        """The input units x for module states S of shape (B, I) (plus the bias unit)."""
         state = batch_array("module_state", module_state, self.n_inputs, self.batch_size)
         return with_bias(state, self.config.use_bias)
 
@@ -222,7 +222,7 @@ class GaussianPolicy:
         Returns:
             (x, y, λ), shapes (B, I'), (B, J), (B, J); λ = y when deterministic.
         """
-        x = self.inputs(module_state)
+        x = self.network_input(module_state)
         if self.config.exploration == "parameter" and not self.deterministic:
             y = mean_output(self.weights + self.perturbation, x)
             return x, y, y.copy()
