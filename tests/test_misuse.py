@@ -258,3 +258,69 @@ def test_view_on_a_dead_display_is_one_line(tmp_path):
     assert done.returncode == 2, done.stderr
     assert len(lines) == 1 and lines[0].startswith("proleg view: error: "), done.stderr
     assert ":99" in lines[0] and "proleg render" in lines[0]
+
+
+# -- E: figures of tiny runs, the sweep summary -------------------------------------------------
+def _figures(monkeypatch) -> list:
+    """Make ``plots`` hand over each figure instead of writing it."""
+    from proleg.shell import plots
+
+    drawn = []
+
+    def keep(figure, out_png):
+        figure.canvas.draw()
+        drawn.append(figure)
+        return Path(out_png)
+
+    monkeypatch.setattr(plots, "_save", keep)
+    return drawn
+
+
+def test_fig6_of_a_short_run_has_whole_episodes_and_the_real_window(monkeypatch, run_dir):
+    from proleg.shell import plots
+
+    drawn = _figures(monkeypatch)
+    plots.plot_learning_curves([run_dir], "one.png")
+    plots.plot_learning_curves([run_dir, run_dir], "two.png")
+    for figure in drawn:
+        (axes,) = figure.axes
+        low, high = axes.get_xlim()
+        ticks = [t for t in axes.get_xticks() if low <= t <= high]
+        assert ticks and all(float(t).is_integer() for t in ticks), ticks
+        texts = [t.get_text() for t in axes.get_legend().get_texts()] + [axes.get_title()]
+        assert any("moving average (2 episodes)" in t for t in texts), texts
+        assert not any("20 episodes" in t for t in texts), texts
+
+
+def test_fig8_legend_leaves_the_curves_alone(monkeypatch):
+    from proleg.shell import plots
+    from proleg.world.episode import EpisodeRunner, make_feedback
+
+    config = load_config(overrides=["episode.steps=60", "reward.flat_steps=20"])
+    runner = EpisodeRunner(config, 1)
+    feedback, trained_with = make_feedback("reflex", config.robot.n_segments - 1, 1)
+    recording = runner.run(runner.controller(feedback, trained_with), record=True)[1]
+    drawn = _figures(monkeypatch)
+    plots.plot_module_signals(recording, "module4.png")
+    (figure,) = drawn
+    legends = [ax.get_legend() for ax in figure.axes if ax.get_legend()] + figure.legends
+    assert legends
+    renderer = figure.canvas.get_renderer()
+    for legend in legends:
+        box = legend.get_window_extent(renderer)
+        for axes in figure.axes:
+            assert not box.overlaps(axes.get_window_extent(renderer)), "legend over the curves"
+
+
+def test_summary_csv_writes_string_grid_values_plainly(tmp_path):
+    import csv
+
+    from proleg.learning.sweep.summary import CellSummary, write_summary
+
+    values = {"learner.baseline": "zero", "policy.noise_hold_steps": 20, "policy.antithetic": True}
+    write_summary(tmp_path, [CellSummary("baseline=zero", values, [])])
+    text = (tmp_path / "summary.csv").read_text()
+    assert '"' not in text, text
+    (row,) = csv.DictReader(text.splitlines())
+    assert row["learner.baseline"] == "zero"
+    assert row["policy.noise_hold_steps"] == "20" and row["policy.antithetic"] == "true"

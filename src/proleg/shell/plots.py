@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from proleg.learning.run_folder import read_metrics
 from proleg.world.episode import Recording
@@ -188,6 +189,7 @@ def plot_exploration_std(run_dirs: Sequence[PathLike], out_png: PathLike) -> Pat
                 ms=3,
             )
     axes.set_xlabel("episode")
+    axes.xaxis.set_major_locator(MaxNLocator(integer=True))
     axes.set_ylabel("mean σ of the weight perturbations")
     axes.set_title("exploration adapted by the reward (triangles: crossing episodes)")
     axes.grid(alpha=0.3)
@@ -199,9 +201,9 @@ def plot_learning_curves(run_dirs: Sequence[PathLike], out_png: PathLike) -> Pat
     """Fig. 6: the reward of the episodic learning, for one run or several seeds.
 
     One run: the reward of every episode, its trailing moving average over
-    ``MOVING_AVERAGE_EPISODES`` episodes, a marker on each episode that crossed the terrain
-    and, if any did, a dashed line at the least reward of a crossing episode (the paper's
-    dashed line).
+    ``MOVING_AVERAGE_EPISODES`` episodes (over all of them in a shorter run; the legend or
+    title says which), a marker on each episode that crossed the terrain and, if any did, a
+    dashed line at the least reward of a crossing episode (the paper's dashed line).
 
     Several runs: a thin moving-average line per seed (crossing episodes marked on it), their
     mean and a 95 % confidence band of that mean over seeds (Student's t interval,
@@ -229,7 +231,7 @@ def plot_learning_curves(run_dirs: Sequence[PathLike], out_png: PathLike) -> Pat
         ]
     figure = _figure(9.0, 5.0)
     axes = figure.add_subplot()
-    window = MOVING_AVERAGE_EPISODES
+    window = min(MOVING_AVERAGE_EPISODES, max(len(curve.episode) for curve in curves))
     if len(curves) == 1:
         curve = curves[0]
         axes.plot(curve.episode, curve.reward, color="0.6", lw=0.8, label="reward per episode")
@@ -299,6 +301,7 @@ def plot_learning_curves(run_dirs: Sequence[PathLike], out_png: PathLike) -> Pat
         title += f", scenario {', '.join(scenarios)}"
     axes.set_title(f"Fig. 6: {title}")
     axes.set_xlabel("episode")
+    axes.xaxis.set_major_locator(MaxNLocator(integer=True))
     axes.set_ylabel("reward (eq. 10)")
     axes.grid(alpha=0.3)
     axes.legend(loc="best", fontsize="small")
@@ -348,7 +351,10 @@ def plot_module_signals(
     bottom.set_xlabel(f"control step ({recording.time_s[0]:.3g} s each)")
     bottom.set_title(f"(b) output of joint {module}")
     bottom.grid(alpha=0.3)
-    bottom.legend(loc="upper right", fontsize="small")
+    # below the panels: inside, any corner covers the oscillating curves somewhere
+    figure.legend(
+        *bottom.get_legend_handles_labels(), loc="outside lower center", ncol=3, fontsize="small"
+    )
     figure.suptitle(f"Fig. 8: tracked data of module {module}")
     return _save(figure, out_png)
 

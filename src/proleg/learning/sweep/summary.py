@@ -101,10 +101,15 @@ class CellSummary:
         return _median(s.policy_reward for s in self.finished)
 
     def row(self) -> dict[str, Any]:
-        """The cell's line of summary.csv (grid values under their dotted keys)."""
+        """The cell's line of summary.csv (grid values under their dotted keys).
+
+        A string value is written as it is (``zero``, not the TOML literal ``"zero"``,
+        which the CSV would quote once more); other values as TOML literals (``20``,
+        ``true``, ``[1, 2]``).
+        """
         return {
             "cell": self.name,
-            **{key: toml_literal(value) for key, value in self.values.items()},
+            **{key: _csv_value(value) for key, value in self.values.items()},
             "seeds": len(self.seeds),
             "finished": len(self.finished),
             "failed": len(self.failed),
@@ -124,6 +129,10 @@ class CellSummary:
         row["errors"] = {str(s.seed): s.error for s in self.failed}
         row["seed_results"] = [dataclasses.asdict(s) for s in self.seeds]
         return row
+
+
+def _csv_value(value: Any) -> str:
+    return value if isinstance(value, str) else toml_literal(value)
 
 
 def training_numbers(run_dir: Path) -> dict[str, Any]:
