@@ -324,3 +324,18 @@ def test_summary_csv_writes_string_grid_values_plainly(tmp_path):
     (row,) = csv.DictReader(text.splitlines())
     assert row["learner.baseline"] == "zero"
     assert row["policy.noise_hold_steps"] == "20" and row["policy.antithetic"] == "true"
+
+
+# -- the other unbounded sizes of a world ----------------------------------------------------
+@pytest.mark.parametrize(
+    "override",
+    [
+        "physics.timestep_s=1e-300",  # 5e298 physics steps per control step
+        "robot.n_segments=1000000",
+        "terrain.periods=1000000000",
+        "terrain.piece_length_m=1e-9",
+        "terrain.run_out_m=1e12",
+    ],
+)
+def test_worlds_that_would_never_be_built_or_stepped_are_refused(capsys, override):
+    _refused(capsys, ["config", "--show", "--set", override], override.split("=")[0])

@@ -7,6 +7,9 @@ from dataclasses import dataclass
 
 import mujoco
 
+#: The most physics steps per control step (``control_step_s / timestep_s``).
+MAX_SUBSTEPS = 1000
+
 INTEGRATORS = {
     "euler": mujoco.mjtIntegrator.mjINT_EULER,
     "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
@@ -28,7 +31,8 @@ class PhysicsConfig:
     Attributes:
         timestep_s: Physics timestep.
         control_step_s: Duration of one control step (one CPG time step t of the paper);
-            a positive integer multiple of ``timestep_s``.
+            a positive integer multiple of ``timestep_s``, at most ``MAX_SUBSTEPS`` (1000)
+            times it (the default is 25: finer physics makes an episode take hours).
         integrator: One of ``"euler"``, ``"implicit"``, ``"implicitfast"``, ``"rk4"``.
         solver: Constraint solver, one of ``"cg"``, ``"newton"``, ``"pgs"``.
         gravity_m_per_s2: Vertical gravity (negative pulls down).
@@ -56,6 +60,12 @@ class PhysicsConfig:
             raise ValueError(
                 f"physics.control_step_s must be a positive integer multiple of timestep_s "
                 f"({self.timestep_s}), got {self.control_step_s}"
+            )
+        if round(ratio) > MAX_SUBSTEPS:
+            raise ValueError(
+                f"physics.timestep_s must be >= control_step_s / {MAX_SUBSTEPS} "
+                f"({self.control_step_s / MAX_SUBSTEPS:g}): at most {MAX_SUBSTEPS} physics steps "
+                f"per control step, got {self.timestep_s} ({round(ratio)} steps)"
             )
         if self.contact_timeconst_s < 2 * self.timestep_s:
             raise ValueError(

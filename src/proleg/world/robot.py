@@ -24,6 +24,9 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+#: The most segments of a robot (the model, the network and the filters grow with them).
+MAX_SEGMENTS = 100
+
 #: How far each pad's touch site reaches beyond the pad's sides and bottom (m).
 TOUCH_SITE_MARGIN_M = 0.002
 
@@ -41,6 +44,7 @@ class RobotConfig:
 
     Attributes:
         n_segments: Number of rigid segments (modules); the robot has one joint fewer.
+            2 to ``MAX_SEGMENTS`` (100; the paper's has 7).
         segment_length_m: Segment box length along the body (x).
         segment_width_m: Segment box width across the body (y).
         segment_height_m: Segment box height (z).
@@ -78,8 +82,10 @@ class RobotConfig:
     def __post_init__(self) -> None:
         if isinstance(self.n_segments, bool) or not isinstance(self.n_segments, int):
             raise ValueError(f"robot.n_segments must be an int, got {self.n_segments!r}")
-        if self.n_segments < 2:
-            raise ValueError(f"robot.n_segments must be >= 2, got {self.n_segments}")
+        if not 2 <= self.n_segments <= MAX_SEGMENTS:
+            raise ValueError(
+                f"robot.n_segments must be in 2..{MAX_SEGMENTS}, got {self.n_segments}"
+            )
         positive = (
             "segment_length_m",
             "segment_width_m",

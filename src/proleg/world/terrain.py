@@ -51,6 +51,16 @@ RANDOM_COMPONENTS = 4
 #: Range of wavelengths of the ``random`` profile's sinusoids (m).
 RANDOM_WAVELENGTH_RANGE_M = (0.75, 3.0)
 
+#: The longest track (x = 0 to its far end): a longer one is a typo, and the random
+#: profile is sampled every millimetre of it.
+MAX_TRACK_LENGTH_M = 200.0
+
+#: The most terrain boxes (track length / ``piece_length_m``) of a model.
+MAX_PIECES = 20_000
+
+#: The most sine periods or steps of a track.
+MAX_REPEATS = 1000
+
 _GROUND_RGBA = (0.45, 0.5, 0.45, 1.0)
 
 
@@ -76,6 +86,11 @@ class TerrainConfig:
         random_seed: ``random``: seed of ``np.random.default_rng``.
         piece_length_m: Length of the profile covered by one terrain box.
         lead_back_m: Flat ground also reaches this far behind x = 0.
+
+    The whole track (``lead_in_m``, the obstacles and ``run_out_m``), and each length, is at
+    most ``MAX_TRACK_LENGTH_M`` (200 m; the default is 5.5 m), ``periods`` and ``n_steps``
+    at most ``MAX_REPEATS`` (1000), and the track at most ``MAX_PIECES`` (20 000) boxes:
+    longer tracks or finer pieces build models that take minutes (or all the memory).
     """
 
     kind: str = "sine"
@@ -136,6 +151,38 @@ class TerrainConfig:
             raise ValueError(
                 f"terrain.step_length_m must exceed the riser's run {riser_m:.4f} m, "
                 f"got {self.step_length_m}"
+            )
+        lengths = (
+            "lead_in_m",
+            "run_out_m",
+            "lead_back_m",
+            "wavelength_m",
+            "ramp_length_m",
+            "step_length_m",
+            "random_length_m",
+        )
+        for name in lengths:
+            if getattr(self, name) > MAX_TRACK_LENGTH_M:
+                raise ValueError(
+                    f"terrain.{name} must be <= {MAX_TRACK_LENGTH_M:g} m (the longest track), "
+                    f"got {getattr(self, name)}"
+                )
+        for name in ("periods", "n_steps"):
+            if getattr(self, name) > MAX_REPEATS:
+                raise ValueError(
+                    f"terrain.{name} must be <= {MAX_REPEATS}, got {getattr(self, name)}"
+                )
+        length = total_length_m(self)
+        if length > MAX_TRACK_LENGTH_M:
+            raise ValueError(
+                f"terrain: the track (terrain.lead_in_m, the {self.kind} obstacles, "
+                f"terrain.run_out_m) must be at most {MAX_TRACK_LENGTH_M:g} m long, "
+                f"got {length:g} m"
+            )
+        if length / self.piece_length_m > MAX_PIECES:
+            raise ValueError(
+                f"terrain.piece_length_m must leave at most {MAX_PIECES} boxes on the "
+                f"{length:g} m track (>= {length / MAX_PIECES:.3g} m), got {self.piece_length_m}"
             )
 
 
