@@ -326,7 +326,7 @@ def test_summary_csv_writes_string_grid_values_plainly(tmp_path):
     assert row["policy.noise_hold_steps"] == "20" and row["policy.antithetic"] == "true"
 
 
-# -- the other unbounded sizes of a world ----------------------------------------------------
+# -- found by tests/test_fuzz_cli.py, and the other unbounded sizes of a world ------------------
 @pytest.mark.parametrize(
     "override",
     [
@@ -339,3 +339,36 @@ def test_summary_csv_writes_string_grid_values_plainly(tmp_path):
 )
 def test_worlds_that_would_never_be_built_or_stepped_are_refused(capsys, override):
     _refused(capsys, ["config", "--show", "--set", override], override.split("=")[0])
+
+
+def test_a_refused_plot_writes_nothing_into_the_run(capsys, run_dir):
+    before = _digest(run_dir)
+    _refused(capsys, ["plot", str(run_dir), "--module", "99"], "--module")
+    _refused(capsys, ["plot", str(run_dir), "--set", "terrain.height_m=-1"], "terrain.height_m")
+    assert _digest(run_dir) == before and not (run_dir / "figures").exists()
+
+
+def test_evaluate_refuses_a_jitter_that_is_no_shift(capsys, run_dir):
+    for jitter in ("1e308", "nan", "-0.1", "inf"):
+        _refused(capsys, ["evaluate", str(run_dir), f"--jitter={jitter}"], "--jitter")
+
+
+def test_names_with_control_characters_stay_on_one_line(capsys, tmp_path):
+    _refused(capsys, ["config", "--show", "--config", "a\rb\nc"], "a\\rb\\nc")
+    _refused(capsys, ["export-xml", "-o", str(tmp_path / "x\ny" / "m.xml")], "x\\ny")
+    line = _refused(capsys, ["config", "--show", "--config", "a\x00b"], "NUL")
+    assert "\x00" not in line
+
+
+def test_argparse_refusals_are_one_line_too(capsys):
+    for argv, needle in (
+        (["run", "--steps", "x"], "argument --steps: invalid int value: 'x'"),
+        (["train", "--seed"], "argument --seed: expected one argument"),
+        (["render"], "the following arguments are required"),
+    ):
+        with pytest.raises(SystemExit) as stop:
+            main(argv)
+        assert stop.value.code == 2
+        lines = capsys.readouterr().err.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith(f"proleg {argv[0]}: error: "), lines
+        assert needle in lines[0] and f"proleg {argv[0]} -h" in lines[0]

@@ -282,6 +282,8 @@ def read_toml(path: Path, kind: str = "TOML file") -> dict[str, Any]:
         ) from None
     except tomllib.TOMLDecodeError as error:
         raise ConfigError(f"{path}: not valid TOML ({error})") from None
+    except ValueError:  # "embedded null byte"
+        raise ConfigError(f"{str(path)!r}: not a file name (it holds a NUL character)") from None
 
 
 def scenario_names() -> list[str]:

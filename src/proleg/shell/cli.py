@@ -6,6 +6,7 @@ import argparse
 import json
 import os
 import sys
+import typing
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -17,6 +18,11 @@ EXIT_FAILURE = 1
 
 class UsageError(ValueError):
     """Bad input from the user: printed as one line, exit status 2."""
+
+    def __str__(self) -> str:
+        from proleg.config import one_line
+
+        return one_line(super().__str__())
 
 
 #: The most simulation threads per core that ``--threads`` accepts.
@@ -76,6 +82,8 @@ def check_output_file(path: Path, option: str = "-o", make_folder: bool = False)
             path.unlink()
     except OSError as error:
         raise UsageError(f"{option} {path}: cannot write it ({error.strerror or error})") from None
+    except ValueError as error:  # a NUL in the name
+        raise UsageError(f"{option} {path}: cannot write it ({error})") from None
 
 
 def _config_arguments(parser: argparse.ArgumentParser, scenario_help: str | None = None) -> None:
@@ -163,9 +171,19 @@ def cmd_config(args: argparse.Namespace) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse's parser, with its refusals in one line (usage is one ``--help`` away)."""
+
+    def error(self, message: str) -> typing.NoReturn:
+        """Print ``proleg <command>: error: ...`` and exit with status 2."""
+        from proleg.config import one_line
+
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {one_line(message)} (see {self.prog} -h)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every sub-command."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="proleg",
         description="CPG locomotion with sensory feedback for a caterpillar-like robot "
         "(MuJoCo): train, evaluate, plot and render the paper's experiment.",

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
-import math
 import sys
 from pathlib import Path
 
@@ -53,11 +52,11 @@ def make_run_folders(run_dirs: list[Path]) -> None:
             probe = run_dir / ".proleg-write-test"
             probe.touch()
             probe.unlink()
-        except OSError as error:
+        except (OSError, ValueError) as error:  # ValueError: a NUL in the name
             for path in reversed(made):
                 with contextlib.suppress(OSError):
                     path.rmdir()
-            reason = error.strerror or str(error)
+            reason = getattr(error, "strerror", None) or str(error)
             raise UsageError(f"cannot create run folder {run_dir}: {reason}") from None
         made.extend(reversed(missing))
 
@@ -160,6 +159,9 @@ def evaluation_config(args: argparse.Namespace, run_config: Path | None):
 
 #: The most ``evaluate --episodes``: each is one world of one batch.
 MAX_EVALUATION_EPISODES = 1000
+#: The largest ``evaluate --jitter``: a shift of the start by more than a metre moves it
+#: off the track's run-up (or onto the hills).
+MAX_JITTER_M = 1.0
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
@@ -176,8 +178,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     cli.check_range("--episodes", args.episodes, 1, MAX_EVALUATION_EPISODES)
     cli.check_range("--steps", args.steps, 1, MAX_STEPS)
     cli.check_range("--seed", args.seed, 0, MAX_SEED)
-    if not math.isfinite(args.jitter) or args.jitter < 0:
-        raise UsageError(f"--jitter must be a finite number >= 0 (metres), got {args.jitter}")
+    if not 0 <= args.jitter <= MAX_JITTER_M:  # (NaN fails this too)
+        raise UsageError(f"--jitter must be in 0..{MAX_JITTER_M} (metres), got {args.jitter}")
     n = args.episodes
     # episode 0 starts where training started; the others up to ±start_jitter_m away
     shifts = np.zeros(n)
@@ -252,7 +254,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=float,
         default=0.1,
         metavar="M",
-        help="start shift range for episodes after the first (m, default 0.1)",
+        help=f"start shift range for episodes after the first (m, 0..{MAX_JITTER_M}, default 0.1)",
     )
     evaluate.add_argument("--seed", type=int, default=0, help="seed of the start shifts")
     evaluate.add_argument("--steps", type=int, help="control steps (default: the scenario's)")

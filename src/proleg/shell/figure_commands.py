@@ -131,8 +131,8 @@ def _make_folder(folder: Path, option: str) -> None:
         if folder.exists() and not folder.is_dir():
             raise FileExistsError(17, "a file is in the way")
         folder.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        reason = error.strerror or str(error)
+    except (OSError, ValueError) as error:  # ValueError: a NUL in the name
+        reason = getattr(error, "strerror", None) or str(error)
         raise UsageError(f"{option} {folder}: cannot create the folder ({reason})") from None
 
 
@@ -142,30 +142,35 @@ def cmd_plot(args: argparse.Namespace) -> int:
     from proleg.shell import plots
     from proleg.world.episode import EpisodeRunner, make_feedback
 
+    # every input is checked before the first file is written (into the run folder, by
+    # default): a refused plot leaves it as it was
     _steps(args.steps)
     runs = [_check_run_folder(Path(run)) for run in args.runs]
     first = runs[0]
     policy = first / "policy.json"
+    config = run_config(args, first)
+    n_joints = config.robot.n_segments - 1
+    module = args.module
+    if not 1 <= module <= n_joints:
+        raise UsageError(f"--module must be a joint number 1..{n_joints}, got {module}")
+    loaded = make_feedback(str(policy), n_joints, 1) if policy.is_file() else None
+    for run in runs:
+        plots.LearningCurve.read(run)  # refuses an unreadable metrics.csv
     out_dir = Path(args.output) if args.output else first / "figures"
     _make_folder(out_dir, "-o" if args.output else "figures folder")
     written = [plots.plot_learning_curves(runs, out_dir / "learning_curve.png")]
     sigma = plots.plot_exploration_std(runs, out_dir / "exploration_std.png")
     if sigma is not None:
         written.append(sigma)
-    if not policy.is_file():  # a run still training: its training curves only
+    if loaded is None:  # a run still training: its training curves only
         print(
             f"{first}: no policy.json yet (the run is not finished): training curves only",
             file=sys.stderr,
         )
         print("\n".join(str(path) for path in written))
         return 0
-    config = run_config(args, first)
-    n_joints = config.robot.n_segments - 1
-    module = args.module
-    if not 1 <= module <= n_joints:
-        raise UsageError(f"--module must be a joint number 1..{n_joints}, got {module}")
     runner = EpisodeRunner(config, 1)
-    feedback, trained_with = make_feedback(str(policy), n_joints, 1)
+    feedback, trained_with = loaded
     control = runner.controller(feedback, trained_with)
     results, evaluation = runner.run(control, steps=args.steps, record=True)
     print(f"policy: {_summary(results[0])}", file=sys.stderr)
