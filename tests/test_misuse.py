@@ -366,9 +366,7 @@ def test_argparse_refusals_are_one_line_too(capsys):
         (["train", "--seed"], "argument --seed: expected one argument"),
         (["render"], "the following arguments are required"),
     ):
-        with pytest.raises(SystemExit) as stop:
-            main(argv)
-        assert stop.value.code == 2
+        assert main(argv) == 2  # argparse's SystemExit becomes the return value
         lines = capsys.readouterr().err.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith(f"proleg {argv[0]}: error: "), lines
         assert needle in lines[0] and f"proleg {argv[0]} -h" in lines[0]

@@ -233,15 +233,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     from proleg.shell import commands  # noqa: F401  (registers the other sub-commands)
 
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as done:  # --help, --version, or argparse's refusal (printed already)
+        return done.code if isinstance(done.code, int) else EXIT_USAGE
     if not getattr(args, "func", None):
         parser.print_help()
         return 0
     from proleg.config import ConfigError
+    from proleg.shell.interrupts import EXIT_TERMINATED, Terminated, terminate_as_interrupt
     from proleg.world.simulation import SimulationDiverged
 
     try:
-        return int(args.func(args) or 0)
+        with terminate_as_interrupt():
+            return int(args.func(args) or 0)
     except (ConfigError, UsageError) as error:
         print(f"proleg {args.command}: error: {error}", file=sys.stderr)
         return EXIT_USAGE
@@ -251,6 +256,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as error:  # bad input found deeper (policy files, arrays)
         print(f"proleg {args.command}: error: {error}", file=sys.stderr)
         return EXIT_USAGE
+    except Terminated:
+        print(f"proleg {args.command}: terminated (SIGTERM)", file=sys.stderr)
+        return EXIT_TERMINATED
     except KeyboardInterrupt:
         print(f"proleg {args.command}: interrupted", file=sys.stderr)
         return 130
+    except OSError as error:  # the filesystem failed under a running command
+        where = f" {error.filename}" if error.filename else ""
+        print(
+            f"proleg {args.command}: error: cannot write or read{where}: {error.strerror or error}",
+            file=sys.stderr,
+        )
+        return EXIT_FAILURE

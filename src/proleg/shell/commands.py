@@ -85,6 +85,7 @@ def cmd_train(args: argparse.Namespace) -> int:
                 args.threads,
                 warn=lambda m: print(f"proleg train: warning: {m}", file=sys.stderr),
                 episodes=args.episodes,
+                note=lambda m: print(f"proleg train: {m}", file=sys.stderr),
             )
         except CheckpointError as error:
             raise UsageError(str(error)) from None
@@ -117,14 +118,19 @@ def cmd_train(args: argparse.Namespace) -> int:
     try:
         with progress if progress else contextlib.nullcontext():
             trainer.train(progress.update if progress else None)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as interrupt:
+        from proleg.shell.interrupts import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated
+
         resume = " ".join(str(d) for d in trainer.run_dirs)
+        saved, reached = trainer.episodes_saved, trainer.episode
+        rerun = f" (episode {saved + 1}-{reached} will run again)" if reached > saved else ""
+        how = "terminated (SIGTERM)" if isinstance(interrupt, Terminated) else "interrupted"
         print(
-            f"proleg train: stopped after episode {trainer.episode}; continue with: "
+            f"proleg train: {how}; {saved} episodes saved{rerun}; continue with: "
             f"proleg train --resume {resume}",
             file=sys.stderr,
         )
-        return 130
+        return EXIT_TERMINATED if isinstance(interrupt, Terminated) else EXIT_INTERRUPTED
     if not args.quiet:
         print(f"finished {trainer.episode} episodes; policies in {folders}", file=sys.stderr)
     return 0

@@ -194,12 +194,16 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                 nthread=args.threads,
                 ray_init={"logging_level": logging.WARNING} if args.quiet else None,
             )
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as interrupt:
+        from proleg.shell.interrupts import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated
+
+        terminated = isinstance(interrupt, Terminated)
         print(
-            f"proleg sweep: interrupted; continue with: proleg sweep {args.file} --out {out}",
+            f"proleg sweep: {'terminated (SIGTERM)' if terminated else 'interrupted'}; "
+            f"continue with: proleg sweep {args.file} --out {out}",
             file=sys.stderr,
         )
-        return 130
+        return EXIT_TERMINATED if terminated else EXIT_INTERRUPTED
     write_learning_curves(result, listener)
     Console().print(summary_table(result.cells))
     if not args.quiet:
