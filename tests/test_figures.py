@@ -8,10 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import proleg.shell.figure_commands  # noqa: F401  (registers plot, render, view)
 from proleg.config import load_config
 from proleg.learning.run_folder import METRIC_FIELDS
-from proleg.shell import plots, video
+from proleg.shell import figure_commands, plots, video
 from proleg.shell.cli import main
 from proleg.world.episode import EpisodeRunner, make_feedback
 from proleg.world.rendering import RenderingUnavailable
@@ -223,7 +222,7 @@ def test_view_steps_the_same_physics_as_the_runner(monkeypatch, config):
     monkeypatch.setenv("DISPLAY", ":99")
     monkeypatch.setattr(mujoco.viewer, "launch_passive", launch_passive)
     # no X server on :99: skip the GLFW start that would refuse it (tests/test_misuse.py)
-    monkeypatch.setattr(proleg.shell.figure_commands, "_start_glfw", lambda: None)
+    monkeypatch.setattr(figure_commands, "_start_glfw", lambda: None)
     overrides = [arg for override in FAST for arg in ("--set", override)]
     assert main(["view", "reflex", "--steps", "5", *overrides]) == 0
     assert seen["viewer"].done == 5

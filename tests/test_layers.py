@@ -71,3 +71,48 @@ def test_the_package_root_only_registers():
 def test_every_module_is_in_a_layer():
     others = [p for p in ROOT.rglob("*.py") if _layer(p) not in ALLOWED]
     assert sorted(p.name for p in others) == ["__init__.py", "__main__.py"]
+
+
+def test_shell_modules_form_no_circle_and_only_cli_lists_the_commands():
+    shell = {p.stem: p for p in (ROOT / "shell").glob("*.py") if p.stem != "__init__"}
+    graph = {
+        name: {
+            module.split(".")[2]
+            for _, module in _imports(path)
+            if module.startswith("proleg.shell.") and module.split(".")[2] in shell
+        }
+        | {
+            alias
+            for _, module in _imports(path)
+            if module == "proleg.shell"
+            for alias in _from_names(path)
+            if alias in shell
+        }
+        for name, path in shell.items()
+    }
+    assert all("cli" not in deps for name, deps in graph.items() if name != "cli"), graph
+    visiting, done = set(), set()
+
+    def visit(name, trail):
+        assert name not in visiting, f"import circle: {' -> '.join([*trail, name])}"
+        if name in done:
+            return
+        visiting.add(name)
+        for dep in graph[name]:
+            visit(dep, [*trail, name])
+        visiting.discard(name)
+        done.add(name)
+
+    for name in graph:
+        visit(name, [])
+
+
+def _from_names(path: Path) -> set[str]:
+    """The names of ``from proleg.shell import a, b``."""
+    tree = ast.parse(path.read_text(), str(path))
+    return {
+        alias.name
+        for node in ast.walk(tree)
+        if isinstance(node, ast.ImportFrom) and node.module == "proleg.shell"
+        for alias in node.names
+    }

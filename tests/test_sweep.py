@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 
 import proleg
-import proleg.shell.sweep_command  # noqa: F401  (registers ``proleg sweep``)
 from proleg.control.policy_file import load_policy
 from proleg.learning.checkpoint import list_checkpoints
 from proleg.learning.sweep import SweepListener, backends, cell_names, load_sweep, run_sweep

@@ -1,4 +1,4 @@
-"""The ``train`` and ``evaluate`` sub-commands, registered into ``proleg.shell.cli``."""
+"""The ``train`` and ``evaluate`` sub-commands (listed by ``proleg.shell.cli``)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import json
 import sys
 from pathlib import Path
 
-from proleg.shell import cli, figure_commands  # noqa: F401  (registers plot, render, view)
-from proleg.shell.cli import UsageError
+from proleg.shell import arguments
+from proleg.shell.arguments import UsageError
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -30,9 +30,9 @@ def check_train_options(args: argparse.Namespace) -> None:
     """
     from proleg.config import MAX_EPISODES, MAX_SEED
 
-    cli.check_range("--episodes", args.episodes, 1, MAX_EPISODES)
-    cli.check_range("--seed", args.seed, 0, MAX_SEED)
-    cli.check_threads(args.threads)
+    arguments.check_range("--episodes", args.episodes, 1, MAX_EPISODES)
+    arguments.check_range("--seed", args.seed, 0, MAX_SEED)
+    arguments.check_threads(args.threads)
 
 
 def make_run_folders(run_dirs: list[Path]) -> None:
@@ -95,7 +95,7 @@ def cmd_train(args: argparse.Namespace) -> int:
             overrides.append(f"training.episodes={args.episodes}")
         if args.seed is not None:
             overrides.append(f"training.seed={args.seed}")
-        config = cli._load(
+        config = arguments.load_config_from(
             argparse.Namespace(scenario=args.scenario, config=args.config, overrides=overrides)
         )
         seeds = parse_seeds(args.seeds) if args.seeds else [config.training.seed]
@@ -160,7 +160,7 @@ def evaluation_config(args: argparse.Namespace, run_config: Path | None):
 
     if run_config is not None and not (args.scenario or args.config):
         return load_config(None, run_config, args.overrides)
-    return cli._load(args)
+    return arguments.load_config_from(args)
 
 
 #: The most ``evaluate --episodes``: each is one world of one batch.
@@ -181,9 +181,9 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     config = evaluation_config(args, run_config)
     from proleg.config import MAX_SEED, MAX_STEPS
 
-    cli.check_range("--episodes", args.episodes, 1, MAX_EVALUATION_EPISODES)
-    cli.check_range("--steps", args.steps, 1, MAX_STEPS)
-    cli.check_range("--seed", args.seed, 0, MAX_SEED)
+    arguments.check_range("--episodes", args.episodes, 1, MAX_EVALUATION_EPISODES)
+    arguments.check_range("--steps", args.steps, 1, MAX_STEPS)
+    arguments.check_range("--seed", args.seed, 0, MAX_SEED)
     if not 0 <= args.jitter <= MAX_JITTER_M:  # (NaN fails this too)
         raise UsageError(f"--jitter must be in 0..{MAX_JITTER_M} (metres), got {args.jitter}")
     n = args.episodes
@@ -194,7 +194,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     results = {}
     for name in ("policy", "open-loop", "reflex"):
         feedback, trained_with = make_feedback(
-            str(policy) if name == "policy" else name, config.robot.n_segments - 1, n
+            str(policy) if name == "policy" else name, config.robot.n_joints, n
         )
         controller = runner.controller(feedback, trained_with)
         results[name] = runner.run(controller, steps=args.steps, start_shift_m=shifts)[0]
@@ -221,7 +221,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="With no arguments: the paper's experiment on the default scenario "
         "(Table II, sigma 0.1, alpha 0.1, b 0, eta 0.8, 1000 episodes).",
     )
-    cli._config_arguments(train)
+    arguments.config_arguments(train)
     train.add_argument("--seed", type=int, help="seed (default: training.seed, 0)")
     train.add_argument(
         "--seeds", metavar="LIST", help="train several seeds in lockstep, e.g. 0-9 or 0,3,5"
@@ -239,7 +239,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="RUN",
         help="continue run folder(s); with --episodes N, extend them to N episodes",
     )
-    train.add_argument("--threads", type=int, help=cli.THREADS_HELP)
+    train.add_argument("--threads", type=int, help=arguments.THREADS_HELP)
     train.add_argument("--quiet", action="store_true", help="no progress display")
     train.set_defaults(func=cmd_train)
 
@@ -247,7 +247,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "evaluate", help="the deterministic policy beside open-loop and reflex"
     )
     evaluate.add_argument("target", metavar="RUN|POLICY", help="a run folder or a policy file")
-    cli._config_arguments(evaluate, "evaluate on another scenario (default: the run's own)")
+    arguments.config_arguments(evaluate, "evaluate on another scenario (default: the run's own)")
     evaluate.add_argument(
         "--episodes",
         type=int,
@@ -266,8 +266,3 @@ def register(sub: argparse._SubParsersAction) -> None:
     evaluate.add_argument("--steps", type=int, help="control steps (default: the scenario's)")
     evaluate.add_argument("--json", action="store_true", help="print one JSON object")
     evaluate.set_defaults(func=cmd_evaluate)
-
-
-cli.EXTRA_COMMANDS.append(register)
-
-from proleg.shell import sweep_command  # noqa: E402,F401  (registers ``proleg sweep``)

@@ -1,6 +1,6 @@
 """``proleg plot``, ``proleg render`` and ``proleg view``: the paper's figures, videos, viewer.
 
-Registered into ``proleg.shell.cli`` on import. A controller SOURCE is a run folder (its
+Listed by ``proleg.shell.cli`` (``register``). A controller SOURCE is a run folder (its
 ``policy.json`` on its ``config.toml``), a policy file, ``open-loop`` or ``reflex``; policies
 run deterministically, as in the paper's evaluation.
 """
@@ -17,8 +17,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from proleg.shell import cli
-from proleg.shell.cli import UsageError
+from proleg.shell import arguments
+from proleg.shell.arguments import UsageError
 
 if TYPE_CHECKING:
     from proleg.config import Config
@@ -56,7 +56,7 @@ def run_config(args: argparse.Namespace, run_dir: Path) -> Config:
     from proleg.config import load_config, read_config
 
     if args.scenario or args.config:
-        return cli._load(args)
+        return arguments.load_config_from(args)
     if not args.overrides:
         return read_config(run_dir / "config.toml")
     return load_config(None, run_dir / "config.toml", args.overrides)
@@ -88,7 +88,7 @@ def resolve_source(text: str, args: argparse.Namespace) -> Source:
         UsageError: the SOURCE is none of the four kinds, or a run folder lacks its policy.
     """
     if text in ("open-loop", "reflex"):
-        return Source(text, cli._load(args), text)
+        return Source(text, arguments.load_config_from(args), text)
     path = Path(text)
     if path.is_dir():
         _check_run_folder(path)
@@ -97,7 +97,7 @@ def resolve_source(text: str, args: argparse.Namespace) -> Source:
             raise UsageError(_NO_POLICY.format(path=path))
         return Source(str(policy), run_config(args, path), path.name)
     if path.is_file():
-        return Source(str(path), cli._load(args), path.stem)
+        return Source(str(path), arguments.load_config_from(args), path.stem)
     raise UsageError(f"{text}: not a run folder, a policy file, 'open-loop' or 'reflex'")
 
 
@@ -149,7 +149,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
     first = runs[0]
     policy = first / "policy.json"
     config = run_config(args, first)
-    n_joints = config.robot.n_segments - 1
+    n_joints = config.robot.n_joints
     module = args.module
     if not 1 <= module <= n_joints:
         raise UsageError(f"--module must be a joint number 1..{n_joints}, got {module}")
@@ -222,7 +222,7 @@ def cmd_render(args: argparse.Namespace) -> int:
         raise UsageError(f"-o {out}: with --frames the output is a strip of stills, a .png")
     if args.frames is None and out.suffix.lower() != ".mp4":
         raise UsageError(f"-o {out}: the video is written as H.264 MP4, give a .mp4 file")
-    cli.check_output_file(out, make_folder=True)
+    arguments.check_output_file(out, make_folder=True)
     source = resolve_source(args.source, args)
     if args.frames is not None:
         total = source.config.episode.steps if args.steps is None else args.steps
@@ -268,7 +268,7 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 def _render_failed(error: Exception) -> int:
     print(f"proleg render: error: {error}", file=sys.stderr)
-    return cli.EXIT_FAILURE
+    return arguments.EXIT_FAILURE
 
 
 def _cmd_render_checked(args: argparse.Namespace) -> int:
@@ -342,7 +342,7 @@ def cmd_view(args: argparse.Namespace) -> int:
     config = source.config
     runner = EpisodeRunner(config, 1)
     sim = runner.simulation
-    feedback, trained_with = make_feedback(source.controller, config.robot.n_segments - 1, 1)
+    feedback, trained_with = make_feedback(source.controller, config.robot.n_joints, 1)
     control = runner.controller(feedback, trained_with)
     control.reset()
     model, data = sim.model, sim.get_data(0)
@@ -394,7 +394,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="J",
         help="joint/pad tracked in Figs. 8 and 3 (default 4)",
     )
-    cli._config_arguments(plot, "evaluate on this scenario instead of the run's own")
+    arguments.config_arguments(plot, "evaluate on this scenario instead of the run's own")
     plot.set_defaults(func=cmd_plot)
 
     render = sub.add_parser(
@@ -436,7 +436,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="H",
         help=f"pixels, <= {MAX_PIXELS} (default 480)",
     )
-    cli._config_arguments(render)
+    arguments.config_arguments(render)
     render.set_defaults(func=_cmd_render_checked)
 
     view = sub.add_parser(
@@ -447,8 +447,5 @@ def register(sub: argparse._SubParsersAction) -> None:
     view.add_argument(
         "--steps", type=int, metavar="N", help="control steps (default: the scenario's)"
     )
-    cli._config_arguments(view)
+    arguments.config_arguments(view)
     view.set_defaults(func=cmd_view)
-
-
-cli.EXTRA_COMMANDS.append(register)

@@ -1,6 +1,6 @@
 """The ``sweep`` sub-command: a grid of configurations × seeds, resumable (see docs/sweeps.md).
 
-Importing this module registers the command into ``proleg.shell.cli``.
+``proleg.shell.cli`` lists it (``register``).
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ from proleg.learning.sweep import (
     run_sweep,
 )
 from proleg.learning.trainer import EpisodeReport
-from proleg.shell import cli
+from proleg.shell import arguments
 
 
 class SweepProgress(SweepListener):
@@ -170,7 +170,7 @@ def write_learning_curves(result: SweepResult, warn: SweepListener) -> list[Path
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Run or continue a sweep; print its summary."""
-    cli.check_threads(args.threads)
+    arguments.check_threads(args.threads)
     sweep = load_sweep(args.file)
     backend = choose_backend(sweep, args.backend, args.address).name  # refuses before output
     out = Path(args.out) if args.out else sweep.default_out()
@@ -215,7 +215,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             f"rerun the same command to retry them",
             file=sys.stderr,
         )
-        return cli.EXIT_FAILURE
+        return arguments.EXIT_FAILURE
     return 0
 
 
@@ -244,7 +244,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--out", metavar="DIR", help="output folder (default: runs/sweeps/<sweep.name>)"
     )
-    parser.add_argument("--threads", type=int, help=f"local backend: {cli.THREADS_HELP}")
+    parser.add_argument("--threads", type=int, help=f"local backend: {arguments.THREADS_HELP}")
     parser.add_argument(
         "--no-evaluate",
         action="store_true",
@@ -252,6 +252,3 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--quiet", action="store_true", help="no progress display")
     parser.set_defaults(func=cmd_sweep)
-
-
-cli.EXTRA_COMMANDS.append(register)

@@ -1,0 +1,123 @@
+"""What every sub-command shares: its exit statuses, its refusals and its common options.
+
+Each sub-command module (``run_commands``, ``commands``, ``figure_commands``,
+``sweep_command``) imports this module and nothing of ``cli``, which lists them all.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from proleg.control._checks import in_range
+
+if TYPE_CHECKING:
+    from proleg.config import Config
+
+EXIT_USAGE = 2
+EXIT_FAILURE = 1
+
+
+class UsageError(ValueError):
+    """Bad input from the user: printed as one line, exit status 2."""
+
+    def __str__(self) -> str:
+        from proleg.config import one_line
+
+        return one_line(super().__str__())
+
+
+#: The most simulation threads per core that ``--threads`` accepts.
+THREADS_PER_CORE = 4
+THREADS_HELP = (
+    f"simulation threads, 1 to {THREADS_PER_CORE} per core of this machine (default: one per core)"
+)
+
+
+def check_range(option: str, value: int | None, low: int, high: int) -> None:
+    """Refuse an integer option outside ``low..high`` (None: not given, accepted).
+
+    The same rule and message as every configuration key's (``in_range``), naming the option.
+    """
+    if value is None:
+        return
+    try:
+        in_range(option, value, low, high)
+    except ValueError as error:
+        raise UsageError(str(error)) from None
+
+
+def max_threads() -> int:
+    """The most ``--threads``: ``THREADS_PER_CORE`` per core of this machine."""
+    return THREADS_PER_CORE * (os.cpu_count() or 1)
+
+
+def check_threads(value: int | None) -> None:
+    """Refuse a ``--threads`` outside 1..``max_threads()`` (None: the default, accepted)."""
+    if value is not None and not 1 <= value <= max_threads():
+        raise UsageError(
+            f"--threads must be in 1..{max_threads()} ({THREADS_PER_CORE} per core of this "
+            f"machine's {os.cpu_count() or 1}), got {value}"
+        )
+
+
+def check_output_file(path: Path, option: str = "-o", make_folder: bool = False) -> None:
+    """Refuse, before any work, an output file that cannot be written.
+
+    Args:
+        path: the file to write.
+        option: how the user gave it (for the message).
+        make_folder: create a missing folder (else a missing folder is refused).
+
+    Raises:
+        UsageError: naming the path and the reason.
+    """
+    folder = path.parent
+    if path.is_dir():
+        raise UsageError(f"{option} {path}: a folder; give a file name")
+    if not make_folder and not folder.is_dir():
+        what = "not a folder" if folder.exists() else "no such folder"
+        raise UsageError(f"{option} {path}: no folder {folder} ({what}; create it first)")
+    existed = path.exists()
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with open(path, "ab"):
+            pass
+        if not existed:
+            path.unlink()
+    except OSError as error:
+        raise UsageError(f"{option} {path}: cannot write it ({error.strerror or error})") from None
+    except ValueError as error:  # a NUL in the name
+        raise UsageError(f"{option} {path}: cannot write it ({error})") from None
+
+
+def config_arguments(parser: argparse.ArgumentParser, scenario_help: str | None = None) -> None:
+    """Add ``--scenario``, ``--config`` and ``--set`` to a sub-command."""
+    parser.add_argument(
+        "--scenario",
+        metavar="NAME|FILE",
+        help=scenario_help or config_arguments_help(),
+    )
+    parser.add_argument("--config", metavar="FILE", help="a TOML configuration file")
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="SECTION.KEY=VALUE",
+        help="override one configuration value (repeatable), e.g. --set terrain.height_m=0.2",
+    )
+
+
+def config_arguments_help() -> str:
+    """What ``--scenario`` takes, for help texts."""
+    return "a shipped scenario (climb, paper, flat) or a scenario TOML file"
+
+
+def load_config_from(args: argparse.Namespace) -> Config:
+    """The configuration that ``--scenario``, ``--config`` and ``--set`` name."""
+    from proleg.config import load_config
+
+    return load_config(args.scenario, args.config, args.overrides)
