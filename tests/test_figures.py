@@ -228,6 +228,7 @@ def test_view_steps_the_same_physics_as_the_runner(monkeypatch, config):
     assert seen["viewer"].done == 5
     runner = EpisodeRunner(config, 1)
     feedback, _ = make_feedback("reflex", config.robot.n_joints, 1)
-    recording = runner.run(runner.controller(feedback), steps=5, record=True)[1]
-    com = seen["data"].subtree_com[runner.simulation.index.root_body_id]
-    np.testing.assert_allclose(com, recording.com_m[0, -1], rtol=0, atol=1e-12)
+    runner.run(runner.controller(feedback), steps=5)
+    # the state itself, bit for bit (the viewer shows it with its derived quantities computed)
+    np.testing.assert_array_equal(seen["data"].qpos, runner.simulation.get_data(0).qpos)
+    np.testing.assert_array_equal(seen["data"].qvel, runner.simulation.get_data(0).qvel)

@@ -337,16 +337,19 @@ def cmd_view(args: argparse.Namespace) -> int:
     import mujoco
     import mujoco.viewer
 
-    from proleg.world.episode import EpisodeRunner, make_feedback
+    from proleg.world.episode import EpisodeRunner, flat_speed, make_feedback
+    from proleg.world.task import StepKernel
 
     config = source.config
     runner = EpisodeRunner(config, 1)
     sim = runner.simulation
     feedback, trained_with = make_feedback(source.controller, config.robot.n_joints, 1)
     control = runner.controller(feedback, trained_with)
-    control.reset()
-    model, data = sim.model, sim.get_data(0)
+    v0 = flat_speed(config.robot, config.physics, control.config, config.reward.flat_steps)
     total = config.episode.steps if args.steps is None else args.steps
+    kernel = StepKernel(sim, control, runner.task(v0, total))  # the runner's own step
+    kernel.reset()
+    model, data = sim.model, sim.get_data(0)
     try:
         handle = mujoco.viewer.launch_passive(model, data)
     except RuntimeError as error:  # e.g. macOS outside ``mjpython``, or no usable display
@@ -354,19 +357,18 @@ def cmd_view(args: argparse.Namespace) -> int:
     with handle as viewer:
         viewer.cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
         viewer.cam.fixedcamid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "track")
-        step = 0
-        next_s = time.perf_counter()
+        step, next_s = 0, time.perf_counter()
         while viewer.is_running() and step < total:
-            with viewer.lock():
-                target = control.step(sim.index.pad_forces_n(data)[None])
-                data.ctrl[sim.index.actuator_ids] = target[0]
-                mujoco.mj_step(model, data, nstep=sim.substeps)
+            kernel.step()
+            with viewer.lock():  # show the world the kernel stepped
+                mujoco.mj_copyData(data, model, sim.get_data(0))
             viewer.sync()
             step += 1
             next_s += sim.control_step_s
             time.sleep(max(0.0, next_s - time.perf_counter()))
         if viewer.is_running():
-            print(f"{source.name}: episode done ({step} steps); close the window to quit")
+            result = kernel.results()[0]
+            print(f"{source.name}: {_summary(result)} ({step} steps); close the window to quit")
         while viewer.is_running():
             time.sleep(0.05)
     return 0
