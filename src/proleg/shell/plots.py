@@ -29,7 +29,8 @@ from matplotlib.ticker import MaxNLocator
 
 from proleg.learning.run_folder import read_metrics
 from proleg.world.episode import Recording
-from proleg.world.terrain import TerrainConfig, height_m, obstacle_end_x_m, total_length_m
+from proleg.world.task import success_line_m
+from proleg.world.terrain import TerrainConfig, height_m, total_length_m
 
 #: Window of the moving average of Fig. 6, in episodes.
 MOVING_AVERAGE_EPISODES = 20
@@ -436,7 +437,7 @@ def plot_path(
     Returns:
         The path written.
     """
-    success = obstacle_end_x_m(terrain_config) if success_x_m is None else success_x_m
+    success = success_line_m(-1.0 if success_x_m is None else success_x_m, terrain_config)
     episodes = [(recording, label, "C0")]
     if compare is not None:
         episodes.append((compare, compare_label, "C3"))
@@ -455,8 +456,8 @@ def plot_path(
         top.plot(com[:, 0], com[:, 2], color=color, lw=1.4, label=f"centre of mass, {name}")
         top.plot(com[-1, 0], com[-1, 2], "o", color=color, ms=5)
         tail_x = rec.segment_pos_m[world, :, -1, 0]
-        crossed = np.flatnonzero(tail_x > success)
-        when = f", crossed at {rec.time_s[crossed[0]]:.1f} s" if crossed.size else ", not crossed"
+        step = int(rec.crossed_at[world])  # the Task's crossing rule, not a copy of it
+        when = f", crossed at {rec.time_s[step - 1]:.1f} s" if step > 0 else ", not crossed"
         bottom.plot(rec.time_s, tail_x, color=color, lw=1.4, label=f"tail, {name}{when}")
     top.axvline(success, color="C2", ls="--", lw=1.0, label=f"success line x = {success:.2f} m")
     top.set_xlabel("x (m)")

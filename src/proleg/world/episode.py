@@ -62,6 +62,8 @@ class Recording:
         joint_angle_rad: measured hinge angles, (B, steps, J).
         force_n, contact, module_state: R, s, S of eqs. 2-3, (B, steps, I).
         mean, sensory_input, offset_rad, target_rad: y, λ, Ω, φ, (B, steps, J).
+        crossed_at: (B,) the control step count at which the tail passed the success line
+            (``Task.crossed_at``), or -1.
     """
 
     time_s: np.ndarray
@@ -76,6 +78,7 @@ class Recording:
     sensory_input: np.ndarray
     offset_rad: np.ndarray
     target_rad: np.ndarray
+    crossed_at: np.ndarray
 
     def world(self, b: int) -> dict[str, np.ndarray]:
         """World b's arrays (time first), for saving with ``numpy.savez``."""
@@ -216,7 +219,8 @@ class EpisodeRunner:
                 log.add(t, sim, controller.last)
             if on_step is not None:
                 on_step(controller.last, kernel.task.active)
-        return kernel.results(), (log.finish(sim) if log is not None else None)
+        recording = log.finish(sim, kernel.task.crossed_at.copy()) if log is not None else None
+        return kernel.results(), recording
 
 
 class _Log:
@@ -249,9 +253,9 @@ class _Log:
         a["offset_rad"][:, t] = last.offset_rad
         a["target_rad"][:, t] = last.target_rad
 
-    def finish(self, sim: Simulation) -> Recording:
+    def finish(self, sim: Simulation, crossed_at: np.ndarray) -> Recording:
         time_s = (np.arange(self.steps) + 1) * sim.control_step_s
-        return Recording(time_s=time_s, **self.arrays)
+        return Recording(time_s=time_s, crossed_at=crossed_at, **self.arrays)
 
 
 def evaluate_policy_files(
