@@ -370,3 +370,25 @@ def test_argparse_refusals_are_one_line_too(capsys):
         lines = capsys.readouterr().err.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith(f"proleg {argv[0]}: error: "), lines
         assert needle in lines[0] and f"proleg {argv[0]} -h" in lines[0]
+
+
+def test_set_controller_with_a_policy_says_it_is_not_applied(tmp_path, capsys):
+    run = tmp_path / "run"
+    tiny = ["--set", "episode.steps=20", "--set", "reward.flat_steps=40"]
+    assert main(["train", "--quiet", "--episodes", "1", "--out", str(run), *tiny]) == 0
+    capsys.readouterr()
+    assert main(["run", "--controller", str(run), "--steps", "5", *tiny]) == 0
+    assert "note" not in capsys.readouterr().err  # nothing to say without controller.*
+    changed = [*tiny, "--set", "controller.tau_steps=3"]
+    for argv in (
+        ["run", "--controller", str(run), "--steps", "5", *changed],
+        ["evaluate", str(run), "--steps", "5", *changed],
+    ):
+        assert main(argv) == 0
+        err = capsys.readouterr().err.strip().splitlines()
+        assert err == [
+            f"proleg {argv[0]}: note: controller.tau_steps not applied to the policy: it runs "
+            "with the controller settings it was trained with (in its policy file)"
+        ]
+    assert main(["run", "--controller", "reflex", "--steps", "5", *changed]) == 0
+    assert "note" not in capsys.readouterr().err  # reflex does use them

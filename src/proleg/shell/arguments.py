@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -121,3 +122,19 @@ def load_config_from(args: argparse.Namespace) -> Config:
     from proleg.config import load_config
 
     return load_config(args.scenario, args.config, args.overrides)
+
+
+def note_policy_controller(command: str, overrides: list[str], is_policy: bool) -> None:
+    """Say that ``--set controller.*`` does not reach a policy (one line, standard error).
+
+    A policy file carries the controller settings (Table II) it was trained with, and runs
+    with them; the ``controller`` section of the configuration applies to ``open-loop`` and
+    ``reflex`` only.
+    """
+    keys = [o.split("=", 1)[0].strip() for o in overrides if o.strip().startswith("controller.")]
+    if is_policy and keys:
+        print(
+            f"proleg {command}: note: {', '.join(keys)} not applied to the policy: it runs "
+            "with the controller settings it was trained with (in its policy file)",
+            file=sys.stderr,
+        )

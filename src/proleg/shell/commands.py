@@ -191,9 +191,12 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     shifts = np.zeros(n)
     shifts[1:] = np.random.default_rng(args.seed).uniform(-args.jitter, args.jitter, n - 1)
     runner = EpisodeRunner(config, batch_size=n)
+    arguments.note_policy_controller("evaluate", args.overrides, True)
+    # all three with the policy's own controller settings: one gait, three high levels
+    trained_with = make_feedback(str(policy), config.robot.n_joints, 1)[1]
     results = {}
     for name in ("policy", "open-loop", "reflex"):
-        feedback, trained_with = make_feedback(
+        feedback, _ = make_feedback(
             str(policy) if name == "policy" else name, config.robot.n_joints, n
         )
         controller = runner.controller(feedback, trained_with)

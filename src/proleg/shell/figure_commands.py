@@ -154,6 +154,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
     if not 1 <= module <= n_joints:
         raise UsageError(f"--module must be a joint number 1..{n_joints}, got {module}")
     loaded = make_feedback(str(policy), n_joints, 1) if policy.is_file() else None
+    arguments.note_policy_controller("plot", args.overrides, loaded is not None)
     for run in runs:
         plots.LearningCurve.read(run)  # refuses an unreadable metrics.csv
     out_dir = Path(args.output) if args.output else first / "figures"
@@ -224,6 +225,8 @@ def cmd_render(args: argparse.Namespace) -> int:
         raise UsageError(f"-o {out}: the video is written as H.264 MP4, give a .mp4 file")
     arguments.check_output_file(out, make_folder=True)
     source = resolve_source(args.source, args)
+    is_policy = source.controller not in ("open-loop", "reflex")
+    arguments.note_policy_controller("render", args.overrides, is_policy)
     if args.frames is not None:
         total = source.config.episode.steps if args.steps is None else args.steps
         available = len(video.strip_steps(total, args.frames))
@@ -344,6 +347,7 @@ def cmd_view(args: argparse.Namespace) -> int:
     runner = EpisodeRunner(config, 1)
     sim = runner.simulation
     feedback, trained_with = make_feedback(source.controller, config.robot.n_joints, 1)
+    arguments.note_policy_controller("view", args.overrides, trained_with is not None)
     control = runner.controller(feedback, trained_with)
     v0 = flat_speed(config.robot, config.physics, control.config, config.reward.flat_steps)
     total = config.episode.steps if args.steps is None else args.steps

@@ -13,6 +13,7 @@ from proleg.shell.arguments import (
     check_range,
     config_arguments,
     load_config_from,
+    note_policy_controller,
 )
 
 
@@ -40,6 +41,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     runner = EpisodeRunner(config, seeds=[args.seed])
     rngs = [np.random.default_rng(args.seed)] if args.stochastic else None
     feedback, trained_with = make_feedback(controller, config.robot.n_joints, 1, rngs)
+    note_policy_controller("run", args.overrides, trained_with is not None)
     result = runner.run(runner.controller(feedback, trained_with), steps=args.steps)[0][0]
     if args.json:
         print(json.dumps(result.as_dict()))
