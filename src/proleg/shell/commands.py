@@ -7,9 +7,13 @@ import contextlib
 import json
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from proleg.shell import arguments
 from proleg.shell.arguments import UsageError
+
+if TYPE_CHECKING:
+    from proleg.learning.trainer import Trainer
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -64,48 +68,10 @@ def make_run_folders(run_dirs: list[Path]) -> None:
 # -- proleg train -------------------------------------------------------------------------------
 def cmd_train(args: argparse.Namespace) -> int:
     """Train the paper's policy (or continue a run with --resume)."""
-    from proleg.learning.checkpoint import CheckpointError
-    from proleg.learning.run_folder import default_run_dir
-    from proleg.learning.trainer import Trainer
     from proleg.shell.progress import TrainingProgress
 
     check_train_options(args)
-    if args.resume:
-        if args.scenario or args.config or args.overrides or args.seeds or args.seed is not None:
-            raise UsageError(
-                "--resume continues a run with its own configuration; "
-                "give no other configuration options"
-            )
-        for run in args.resume:
-            if not (Path(run) / "config.toml").is_file():
-                raise UsageError(f"{run}: not a proleg run folder (no config.toml)")
-        try:
-            trainer = Trainer.resume(
-                [Path(r) for r in args.resume],
-                args.threads,
-                warn=lambda m: print(f"proleg train: warning: {m}", file=sys.stderr),
-                episodes=args.episodes,
-                note=lambda m: print(f"proleg train: {m}", file=sys.stderr),
-            )
-        except CheckpointError as error:
-            raise UsageError(str(error)) from None
-    else:
-        overrides = list(args.overrides)
-        if args.episodes is not None:
-            overrides.append(f"training.episodes={args.episodes}")
-        if args.seed is not None:
-            overrides.append(f"training.seed={args.seed}")
-        config = arguments.load_config_from(
-            argparse.Namespace(scenario=args.scenario, config=args.config, overrides=overrides)
-        )
-        seeds = parse_seeds(args.seeds) if args.seeds else [config.training.seed]
-        root = Path(args.out) if args.out else Path("runs")
-        if args.out and len(seeds) == 1:
-            run_dirs = [root]
-        else:
-            run_dirs = [default_run_dir(root, config.scenario.name, s) for s in seeds]
-        make_run_folders(run_dirs)
-        trainer = Trainer.create(config, seeds, run_dirs, args.threads)
+    trainer = _resumed_trainer(args) if args.resume else _new_trainer(args)
     total = trainer.config.training.episodes
     folders = ", ".join(str(d) for d in trainer.run_dirs)
     if not args.quiet:
@@ -119,21 +85,74 @@ def cmd_train(args: argparse.Namespace) -> int:
         with progress if progress else contextlib.nullcontext():
             trainer.train(progress.update if progress else None)
     except KeyboardInterrupt as interrupt:
-        from proleg.shell.interrupts import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated
-
-        resume = " ".join(str(d) for d in trainer.run_dirs)
-        saved, reached = trainer.episodes_saved, trainer.episode
-        rerun = f" (episode {saved + 1}-{reached} will run again)" if reached > saved else ""
-        how = "terminated (SIGTERM)" if isinstance(interrupt, Terminated) else "interrupted"
-        print(
-            f"proleg train: {how}; {saved} episodes saved{rerun}; continue with: "
-            f"proleg train --resume {resume}",
-            file=sys.stderr,
-        )
-        return EXIT_TERMINATED if isinstance(interrupt, Terminated) else EXIT_INTERRUPTED
+        return _stopped(trainer, interrupt)
     if not args.quiet:
         print(f"finished {trainer.episode} episodes; policies in {folders}", file=sys.stderr)
     return 0
+
+
+def _resumed_trainer(args: argparse.Namespace) -> Trainer:
+    """``--resume RUN...``: the runs' own configuration, from their last checkpoints."""
+    from proleg.learning.checkpoint import CheckpointError
+    from proleg.learning.trainer import Trainer
+
+    if args.scenario or args.config or args.overrides or args.seeds or args.seed is not None:
+        raise UsageError(
+            "--resume continues a run with its own configuration; "
+            "give no other configuration options"
+        )
+    for run in args.resume:
+        if not (Path(run) / "config.toml").is_file():
+            raise UsageError(f"{run}: not a proleg run folder (no config.toml)")
+    try:
+        return Trainer.resume(
+            [Path(r) for r in args.resume],
+            args.threads,
+            warn=lambda m: print(f"proleg train: warning: {m}", file=sys.stderr),
+            episodes=args.episodes,
+            note=lambda m: print(f"proleg train: {m}", file=sys.stderr),
+        )
+    except CheckpointError as error:
+        raise UsageError(str(error)) from None
+
+
+def _new_trainer(args: argparse.Namespace) -> Trainer:
+    """New run folders for the configuration and seeds the options name."""
+    from proleg.learning.run_folder import default_run_dir
+    from proleg.learning.trainer import Trainer
+
+    overrides = list(args.overrides)
+    if args.episodes is not None:
+        overrides.append(f"training.episodes={args.episodes}")
+    if args.seed is not None:
+        overrides.append(f"training.seed={args.seed}")
+    config = arguments.load_config_from(
+        argparse.Namespace(scenario=args.scenario, config=args.config, overrides=overrides)
+    )
+    seeds = parse_seeds(args.seeds) if args.seeds else [config.training.seed]
+    root = Path(args.out) if args.out else Path("runs")
+    if args.out and len(seeds) == 1:
+        run_dirs = [root]
+    else:
+        run_dirs = [default_run_dir(root, config.scenario.name, s) for s in seeds]
+    make_run_folders(run_dirs)
+    return Trainer.create(config, seeds, run_dirs, args.threads)
+
+
+def _stopped(trainer: Trainer, interrupt: KeyboardInterrupt) -> int:
+    """Say what Ctrl-C or SIGTERM saved and how to go on; the exit status (130 or 143)."""
+    from proleg.shell.interrupts import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated
+
+    resume = " ".join(str(d) for d in trainer.run_dirs)
+    saved, reached = trainer.episodes_saved, trainer.episode
+    rerun = f" (episode {saved + 1}-{reached} will run again)" if reached > saved else ""
+    how = "terminated (SIGTERM)" if isinstance(interrupt, Terminated) else "interrupted"
+    print(
+        f"proleg train: {how}; {saved} episodes saved{rerun}; continue with: "
+        f"proleg train --resume {resume}",
+        file=sys.stderr,
+    )
+    return EXIT_TERMINATED if isinstance(interrupt, Terminated) else EXIT_INTERRUPTED
 
 
 # -- proleg evaluate ----------------------------------------------------------------------------
