@@ -234,59 +234,9 @@ def plot_learning_curves(run_dirs: Sequence[PathLike], out_png: PathLike) -> Pat
     axes = figure.add_subplot()
     window = min(MOVING_AVERAGE_EPISODES, max(len(curve.episode) for curve in curves))
     if len(curves) == 1:
-        curve = curves[0]
-        axes.plot(curve.episode, curve.reward, color="0.6", lw=0.8, label="reward per episode")
-        axes.plot(
-            curve.episode,
-            moving_average(curve.reward, window),
-            color="C0",
-            lw=2.0,
-            label=f"moving average ({window} episodes)",
-        )
-        if curve.crossed.any():
-            axes.plot(
-                curve.episode[curve.crossed],
-                curve.reward[curve.crossed],
-                "^",
-                color="C2",
-                ms=4,
-                label=f"crossed the terrain ({int(curve.crossed.sum())} episodes)",
-            )
-        title = f"reward of the episodic learning ({curve.label})"
+        title = _draw_one_run(axes, curves[0], window)
     else:
-        n_common = min(len(curve.episode) for curve in curves)
-        averages = []
-        for i, curve in enumerate(curves):
-            average = moving_average(curve.reward, window)
-            averages.append(average[:n_common])
-            color = f"C{(i + 1) % 10}"
-            axes.plot(curve.episode, average, color=color, lw=0.8, alpha=0.7, label=curve.label)
-            if curve.crossed.any():
-                axes.plot(
-                    curve.episode[curve.crossed],
-                    average[curve.crossed],
-                    "^",
-                    color=color,
-                    ms=3,
-                )
-        stacked = np.stack(averages)
-        n = stacked.shape[0]
-        mean = stacked.mean(axis=0)
-        half = t_quantile_975(n - 1) * stacked.std(axis=0, ddof=1) / math.sqrt(n)
-        episodes = curves[0].episode[:n_common]
-        axes.fill_between(
-            episodes,
-            mean - half,
-            mean + half,
-            color="C0",
-            alpha=0.25,
-            lw=0,
-            label="95 % CI of the mean (t)",
-        )
-        axes.plot(episodes, mean, color="C0", lw=2.2, label=f"mean of {n} seeds")
-        if any(curve.crossed.any() for curve in curves):
-            axes.plot([], [], "^", color="0.3", ms=3, label="crossing episodes")
-        title = f"reward of the episodic learning: {n} seeds, moving average ({window} episodes)"
+        title = _draw_seeds(axes, curves, window)
     crossing = [curve.reward[curve.crossed] for curve in curves if curve.crossed.any()]
     if crossing:
         least = float(min(r.min() for r in crossing))
@@ -307,6 +257,59 @@ def plot_learning_curves(run_dirs: Sequence[PathLike], out_png: PathLike) -> Pat
     axes.grid(alpha=0.3)
     axes.legend(loc="best", fontsize="small")
     return _save(figure, out_png)
+
+
+def _draw_one_run(axes, curve: LearningCurve, window: int) -> str:
+    """Fig. 6 of one run: every episode, the moving average, the crossings; the title."""
+    axes.plot(curve.episode, curve.reward, color="0.6", lw=0.8, label="reward per episode")
+    axes.plot(
+        curve.episode,
+        moving_average(curve.reward, window),
+        color="C0",
+        lw=2.0,
+        label=f"moving average ({window} episodes)",
+    )
+    if curve.crossed.any():
+        axes.plot(
+            curve.episode[curve.crossed],
+            curve.reward[curve.crossed],
+            "^",
+            color="C2",
+            ms=4,
+            label=f"crossed the terrain ({int(curve.crossed.sum())} episodes)",
+        )
+    return f"reward of the episodic learning ({curve.label})"
+
+
+def _draw_seeds(axes, curves: Sequence[LearningCurve], window: int) -> str:
+    """Fig. 6 of several seeds: each one's moving average, their mean and 95 % band."""
+    n_common = min(len(curve.episode) for curve in curves)
+    averages = []
+    for i, curve in enumerate(curves):
+        average = moving_average(curve.reward, window)
+        averages.append(average[:n_common])
+        color = f"C{(i + 1) % 10}"
+        axes.plot(curve.episode, average, color=color, lw=0.8, alpha=0.7, label=curve.label)
+        if curve.crossed.any():
+            axes.plot(curve.episode[curve.crossed], average[curve.crossed], "^", color=color, ms=3)
+    stacked = np.stack(averages)
+    n = stacked.shape[0]
+    mean = stacked.mean(axis=0)
+    half = t_quantile_975(n - 1) * stacked.std(axis=0, ddof=1) / math.sqrt(n)
+    episodes = curves[0].episode[:n_common]
+    axes.fill_between(
+        episodes,
+        mean - half,
+        mean + half,
+        color="C0",
+        alpha=0.25,
+        lw=0,
+        label="95 % CI of the mean (t)",
+    )
+    axes.plot(episodes, mean, color="C0", lw=2.2, label=f"mean of {n} seeds")
+    if any(curve.crossed.any() for curve in curves):
+        axes.plot([], [], "^", color="0.3", ms=3, label="crossing episodes")
+    return f"reward of the episodic learning: {n} seeds, moving average ({window} episodes)"
 
 
 # -- Fig. 8 -------------------------------------------------------------------------------------
