@@ -112,6 +112,11 @@ class TerrainConfig:
     lead_back_m: float = 0.5
 
     def __post_init__(self) -> None:
+        self._check_values()
+        self._check_size()
+
+    def _check_values(self) -> None:
+        """Each value on its own: kinds, signs, integers, angles, the riser."""
         if self.kind not in KINDS:
             raise ValueError(f"terrain.kind must be one of {KINDS}, got {self.kind!r}")
         positive = (
@@ -152,6 +157,9 @@ class TerrainConfig:
                 f"terrain.step_length_m must exceed the riser's run {riser_m:.4f} m, "
                 f"got {self.step_length_m}"
             )
+
+    def _check_size(self) -> None:
+        """The track's size: one that could never be built (or stepped) is refused."""
         lengths = (
             "lead_in_m",
             "run_out_m",
