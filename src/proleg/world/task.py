@@ -291,7 +291,8 @@ class Task:
             module_state: S_t of eq. 3, (B, I).
         """
         amplitude = controller.generator.amplitude_rad
-        inverse = np.divide(1.0, amplitude, out=np.zeros_like(amplitude), where=amplitude > 0)
+        moving = amplitude > 0  # a joint with A = 0 never moves: its Ω / A reads 0
+        inverse = np.where(moving, 1.0 / np.where(moving, amplitude, 1.0), 0.0)
         angle = 2.0 * np.pi * controller.t / float(controller.config.period_steps)
         phase = np.broadcast_to([np.sin(angle), np.cos(angle)], (controller.batch_size, 2))
         offset = controller.adapter.offset_rad * inverse
