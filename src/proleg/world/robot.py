@@ -60,6 +60,17 @@ class RobotConfig:
         servo_timeconst_s: Time constant of the first-order filter on the servo command.
         servo_force_limit_nm: Servo torque limit (+-).
         friction: Sliding friction coefficient of every robot geom (condim 3).
+        pad_adhesion_per_contact_n: Passive adhesion of the touch pads, MuJoCo's geom
+            ``adhesion``: the pull each *contact point* of a pad can hold before it breaks
+            (the friction budget becomes μ(f_N + adhesion)). A pad face on flat ground
+            makes about four contact points, so a pad's pull-off force is about four times
+            this (measured in ``docs/physics.md``). 0 (the default) is the friction-only
+            robot; the segment boxes never stick. A deviation from the paper's ODE world,
+            after its robot's passive suction cups (BICCA).
+        joint_armature_kgm2: Reflected rotor inertia of each servo, MuJoCo's joint
+            ``armature`` (0: none, the default).
+        joint_damping_nms_per_rad: Passive viscous damping of each joint (0: none).
+        joint_frictionloss_nm: Dry friction of each joint's gear train (0: none).
     """
 
     n_segments: int = 7
@@ -78,6 +89,10 @@ class RobotConfig:
     servo_timeconst_s: float = 0.05
     servo_force_limit_nm: float = 1.5
     friction: float = 0.6
+    pad_adhesion_per_contact_n: float = 0.0
+    joint_armature_kgm2: float = 0.0
+    joint_damping_nms_per_rad: float = 0.0
+    joint_frictionloss_nm: float = 0.0
 
     def __post_init__(self) -> None:
         if isinstance(self.n_segments, bool) or not isinstance(self.n_segments, int):
@@ -103,7 +118,16 @@ class RobotConfig:
             value = getattr(self, name)
             if not math.isfinite(value) or value <= 0:
                 raise ValueError(f"robot.{name} must be > 0, got {value}")
-        for name in ("gap_m", "servo_kv_nms_per_rad", "servo_timeconst_s"):
+        non_negative = (
+            "gap_m",
+            "servo_kv_nms_per_rad",
+            "servo_timeconst_s",
+            "pad_adhesion_per_contact_n",
+            "joint_armature_kgm2",
+            "joint_damping_nms_per_rad",
+            "joint_frictionloss_nm",
+        )
+        for name in non_negative:
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0:
                 raise ValueError(f"robot.{name} must be >= 0, got {value}")
@@ -201,7 +225,7 @@ def add_robot(spec: mujoco.MjSpec, config: RobotConfig, head_x_m: float, ground_
         if i == 1:
             _add_head_joint_and_camera(body, config)
         else:
-            body.add_joint(
+            joint = body.add_joint(
                 name=f"joint_{i - 1}",
                 type=mujoco.mjtJoint.mjJNT_HINGE,
                 pos=[config.segment_length_m / 2 + config.gap_m / 2, 0.0, 0.0],
@@ -209,6 +233,7 @@ def add_robot(spec: mujoco.MjSpec, config: RobotConfig, head_x_m: float, ground_
                 limited=mujoco.mjtLimited.mjLIMITED_TRUE,
                 range=[-joint_range, joint_range],
             )
+            _add_servo_inertia(joint, config)
         _add_segment_geoms(body, i, config)
         parent = body
     _add_touch_sensors(spec, config)
@@ -226,6 +251,16 @@ def _add_head_joint_and_camera(body: mujoco.MjsBody, config: RobotConfig) -> Non
         pos=cam_pos,
         quat=_camera_quat(CAMERA_OFFSET_M),
     )
+
+
+def _add_servo_inertia(joint: mujoco.MjsJoint, config: RobotConfig) -> None:
+    """The servo's reflected rotor inertia, damping and gear friction on its joint."""
+    if config.joint_armature_kgm2 > 0:
+        joint.armature = config.joint_armature_kgm2
+    if config.joint_damping_nms_per_rad > 0:
+        joint.damping = [config.joint_damping_nms_per_rad, 0.0, 0.0]  # linear term only
+    if config.joint_frictionloss_nm > 0:
+        joint.frictionloss = config.joint_frictionloss_nm
 
 
 def _add_segment_geoms(body: mujoco.MjsBody, i: int, config: RobotConfig) -> None:
@@ -250,7 +285,7 @@ def _add_segment_geoms(body: mujoco.MjsBody, i: int, config: RobotConfig) -> Non
         condim=3,
         rgba=_SEGMENT_RGBA,
     )
-    body.add_geom(
+    pad = body.add_geom(
         name=f"pad_{i}",
         type=mujoco.mjtGeom.mjGEOM_BOX,
         size=pad_size,
@@ -260,6 +295,8 @@ def _add_segment_geoms(body: mujoco.MjsBody, i: int, config: RobotConfig) -> Non
         condim=3,
         rgba=_PAD_RGBA,
     )
+    if config.pad_adhesion_per_contact_n > 0:  # only then: the friction-only model is unchanged
+        pad.adhesion = config.pad_adhesion_per_contact_n
     body.add_site(
         name=f"pad_site_{i}",
         type=mujoco.mjtGeom.mjGEOM_BOX,

@@ -1,0 +1,68 @@
+"""Open loop and the touch reflex on a scenario, over perturbed starts, for several settings.
+
+Run:  python scripts/reference_controllers.py --scenario paper \
+          --set robot.pad_adhesion_per_contact_n=0,0.5,1,2 --episodes 20 --csv OUT.csv
+
+Each setting runs N episodes of each controller in one lockstep batch: the first from the
+training start, the others shifted along x by up to ±0.1 m (seed 0), as ``proleg evaluate
+--episodes N`` does. Prints and writes one row per (setting, controller): the crossing
+rate, the median steps to cross of the episodes that crossed, the median distance, and the
+falls.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import statistics
+import sys
+
+import numpy as np
+
+from proleg.config import load_config
+from proleg.world.episode import EpisodeRunner, make_feedback
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default="paper")
+    parser.add_argument("--set", dest="setting", required=True, metavar="KEY=V1,V2,...")
+    parser.add_argument("--episodes", type=int, default=20)
+    parser.add_argument("--jitter", type=float, default=0.1)
+    parser.add_argument("--csv", help="also write the rows here")
+    args = parser.parse_args()
+    key, values = args.setting.split("=", 1)
+    n = args.episodes
+    shifts = np.zeros(n)
+    shifts[1:] = np.random.default_rng(0).uniform(-args.jitter, args.jitter, n - 1)
+    rows = []
+    for value in values.split(","):
+        config = load_config(args.scenario, overrides=[f"{key}={value}"])
+        runner = EpisodeRunner(config, batch_size=n)
+        for name in ("open-loop", "reflex"):
+            controller = runner.controller(make_feedback(name, config.robot.n_joints, n)[0])
+            results = runner.run(controller, start_shift_m=shifts)[0]
+            crossed = [r.steps_to_cross for r in results if r.crossed]
+            rows.append(
+                {
+                    "scenario": args.scenario,
+                    key: value,
+                    "controller": name,
+                    "episodes": n,
+                    "crossing_rate": f"{len(crossed) / n:.2f}",
+                    "median_steps_to_cross": statistics.median(crossed) if crossed else "",
+                    "median_distance_m": f"{statistics.median(r.distance_m for r in results):.3f}",
+                    "falls": sum(r.fell for r in results),
+                }
+            )
+            print(rows[-1], flush=True)
+    if args.csv:
+        with open(args.csv, "w", newline="") as handle:
+            writer = csv.DictWriter(handle, list(rows[0]), lineterminator="\n")
+            writer.writeheader()
+            writer.writerows(rows)
+        print(f"wrote {args.csv}", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()
