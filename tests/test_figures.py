@@ -222,7 +222,7 @@ def test_view_steps_the_same_physics_as_the_runner(monkeypatch, config):
     monkeypatch.setenv("DISPLAY", ":99")
     monkeypatch.setattr(mujoco.viewer, "launch_passive", launch_passive)
     # no X server on :99: skip the GLFW start that would refuse it (tests/test_misuse.py)
-    monkeypatch.setattr(figure_commands, "_start_glfw", lambda: None)
+    monkeypatch.setattr(figure_commands, "_start_glfw", lambda source: None)
     overrides = [arg for override in FAST for arg in ("--set", override)]
     assert main(["view", "reflex", "--steps", "5", *overrides]) == 0
     assert seen["viewer"].done == 5

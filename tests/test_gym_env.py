@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from proleg import GYM_MAX_EPISODE_STEPS
+from proleg import DEFAULT_EPISODE_STEPS
 from proleg.config import ConfigError, load_config
 from proleg.control import TouchReflex
 from proleg.envs import flat_speed_cache
@@ -46,7 +46,7 @@ def test_gymnasium_make_by_id():
     register_envs()  # importing the module registered it already; this must be a no-op
     register_envs()
     env = gymnasium.make(ENV_ID)
-    assert env.spec.max_episode_steps == 4000
+    assert env.unwrapped.episode_steps == 4000
     obs, _ = env.reset(seed=0)
     assert obs.shape == env.observation_space.shape
     env.close()
@@ -55,16 +55,21 @@ def test_gymnasium_make_by_id():
     other.close()
 
 
-def test_import_proleg_registers_the_id_with_the_default_time_limit():
+def test_import_proleg_registers_the_id_and_the_env_truncates_at_its_own_length():
     code = (
         "import gymnasium, proleg; spec = gymnasium.spec('proleg/CaterpillarClimb-v0'); "
         "print(spec.max_episode_steps)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert int(out.stdout) == load_config("climb").episode.steps == GYM_MAX_EPISODE_STEPS
+    assert out.stdout.strip() == "None"  # no time limit of the registry's: the env's n rules
     env = gymnasium.make(f"proleg:{ENV_ID}", overrides=SHORT)  # gymnasium imports proleg
     assert env.unwrapped.episode_steps == 100
     env.close()
+    env = gymnasium.make(ENV_ID, episode_steps=7)
+    env.reset()
+    assert [env.step(np.zeros(6))[3] for _ in range(7)] == [False] * 6 + [True]
+    env.close()
+    assert CaterpillarClimbEnv().episode_steps == DEFAULT_EPISODE_STEPS
 
 
 def test_make_env_truncates_at_the_configured_episode_length():
@@ -79,11 +84,13 @@ def test_reward_sum_is_eq10_of_the_episode_runner(env):
     expected = _runner_result("open-loop")
     env.reset(seed=0)
     total = 0.0
+    ends = []
     for _ in range(env.episode_steps):
         _, reward, terminated, truncated, info = env.step(np.zeros(env.action_space.shape))
         assert reward == pytest.approx(info["reward_speed"] + info["reward_touch"], abs=1e-15)
-        assert not terminated and not truncated
+        ends.append((terminated, truncated))
         total += reward
+    assert ends == [(False, False)] * (env.episode_steps - 1) + [(False, True)]
     assert total == pytest.approx(expected.reward, abs=1e-12)
     assert info["distance_m"] == pytest.approx(expected.distance_m, abs=1e-12)
     assert info["crossed"] == expected.crossed

@@ -9,6 +9,7 @@ Python then never raises KeyboardInterrupt in it.
 import csv
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -90,7 +91,7 @@ def _interrupt_at_random(
         time.sleep(rng.uniform(0.0, 0.5))  # a random moment, usually inside an episode
         child.send_signal(sig)
         _, err = child.communicate(timeout=60)
-        expected = 130 if sig == signal.SIGINT else 143
+        expected = 128 + sig
         assert child.returncode == expected, err
         assert "Traceback" not in err
         assert f"proleg train --resume {run}" in err
@@ -145,7 +146,7 @@ def test_sigint_at_random_moments_then_resume_equals_uninterrupted(tmp_path, ext
 def test_sigterm_saves_like_ctrl_c(tmp_path, capsys):
     run = tmp_path / "run"
     (err,) = _interrupt_at_random(run, [], np.random.default_rng(7), 1, signal.SIGTERM)
-    assert "terminated (SIGTERM)" in err and "episodes saved" in err
+    assert "terminated (SIGTERM)" in err and re.search(r"\d+ episodes? saved", err)
     capsys.readouterr()
     _finish_and_compare(tmp_path, run, [])
     assert "resuming from the checkpoint after episode" in capsys.readouterr().err
@@ -299,3 +300,30 @@ def test_a_checkpoint_folder_that_cannot_be_written_fails_in_one_line(tmp_path, 
     assert f"cannot write or read {run / 'checkpoints'}" in err
     info = json.loads((run / "run.json").read_text())
     assert info["status"] == "failed" and info["episodes_done"] == 0  # none saved
+
+
+def test_sighup_saves_like_ctrl_c_and_resume_says_what_runs_again(tmp_path, capsys):
+    run = tmp_path / "run"
+    (err,) = _interrupt_at_random(run, [], np.random.default_rng(5), 1, signal.SIGHUP)
+    assert "terminated (SIGHUP)" in err
+    info = json.loads((run / "run.json").read_text())
+    logged = len(_rows(run))
+    capsys.readouterr()
+    _finish_and_compare(tmp_path, run, [])
+    note = capsys.readouterr().err
+    saved = info["episodes_done"]
+    if logged > saved:
+        assert f"(episodes {saved + 1}-{logged} logged after it run again)" in note
+
+
+def test_train_option_conflicts_are_refused(tmp_path, capsys):
+    run = tmp_path / "run"
+    assert main(["train", "--quiet", "--out", str(run), *TINY]) == 0
+    for argv, needle in (
+        (["train", "--seed", "1", "--seeds", "0-1"], "give --seed N or --seeds LIST, not both"),
+        (["train", "--resume", str(run), "--out", str(tmp_path / "x")], "give no --out"),
+        (["train", "--resume", str(run), str(run)], "given more than once"),
+        (["train", "--resume", str(tmp_path / "nothing")], "no such folder"),
+    ):
+        assert main(argv) == 2
+        assert needle in capsys.readouterr().err

@@ -392,3 +392,42 @@ def test_set_controller_with_a_policy_says_it_is_not_applied(tmp_path, capsys):
         ]
     assert main(["run", "--controller", "reflex", "--steps", "5", *changed]) == 0
     assert "note" not in capsys.readouterr().err  # reflex does use them
+
+
+def test_plot_warns_when_the_runs_are_not_one_experiment(tmp_path, capsys):
+    tiny = ["--episodes", "2", "--set", "reward.flat_steps=40"]
+    a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
+    assert main(["train", "--quiet", "--out", str(a), *tiny, "--set", "episode.steps=30"]) == 0
+    assert main(["train", "--quiet", "--out", str(b), *tiny, "--set", "episode.steps=40"]) == 0
+    assert (
+        main(
+            ["train", "--quiet", "--out", str(c), "--seed", "1", *tiny, "--set", "episode.steps=30"]
+        )
+        == 0
+    )
+    capsys.readouterr()
+    assert main(["plot", str(a), str(c), "-o", str(tmp_path / "ok"), "--steps", "5"]) == 0
+    assert "warning" not in capsys.readouterr().err  # two seeds of one experiment
+    assert main(["plot", str(a), str(b), str(a), "-o", str(tmp_path / "f"), "--steps", "5"]) == 0
+    err = capsys.readouterr().err
+    assert "a run folder is given twice" in err
+    assert f"{b} differs from {a} in episode.steps 40 (not 30)" in err
+
+
+def test_a_mujoco_gl_that_cannot_load_is_one_line():
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "MUJOCO_GL": "bogus"}
+    out = subprocess.run(
+        [sys.executable, "-m", "proleg", "config", "--show"],
+        capture_output=True,
+        text=True,
+        env=env,
+    )
+    assert out.returncode == 2 and out.stdout == ""
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(
+        "proleg: error: cannot load MuJoCo with MUJOCO_GL=bogus"
+    ), lines

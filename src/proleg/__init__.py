@@ -14,9 +14,8 @@ __version__ = "0.1.0"
 #: The Gymnasium id of the climbing task (``proleg.envs.caterpillar_climb``).
 GYM_ENV_ID = "proleg/CaterpillarClimb-v0"
 #: The paper's episode length in control steps: ``EpisodeConfig.steps``'s default, which
-#: every shipped scenario but ``flat`` keeps, and so the Gymnasium id's time limit.
+#: every shipped scenario but ``flat`` keeps.
 DEFAULT_EPISODE_STEPS = 4000
-GYM_MAX_EPISODE_STEPS = DEFAULT_EPISODE_STEPS
 
 
 def register_gym_env() -> None:
@@ -34,7 +33,6 @@ def register_gym_env() -> None:
         gymnasium.register(
             id=GYM_ENV_ID,
             entry_point="proleg.envs.caterpillar_climb:CaterpillarClimbEnv",
-            max_episode_steps=GYM_MAX_EPISODE_STEPS,
         )
 
 

@@ -44,11 +44,11 @@ success line, as in the runner) and ``steps_to_cross`` (-1 until it does).
 terrain's width or 0.2 m below the ground, ``proleg.world.task.off_track``): the runner
 freezes such a world and adds nothing more to eq. 10, and so does this environment.
 Otherwise episodes have a fixed length as in the paper (crossing is reported in ``info``,
-not as termination). Truncation is the registration's ``max_episode_steps`` =
-``episode.steps`` of the default scenario (4000). For another scenario or an
-``episode.steps`` override, use ``make_env`` (it passes the configuration's ``episode.steps``
-as ``max_episode_steps``), or pass ``max_episode_steps=n`` to ``gymnasium.make`` yourself: the
-reward is normalised by the configuration's n, so only an n-step episode sums to eq. 10.
+not as termination). **Truncation** is the environment's own: ``truncated`` is True at
+step n = ``episode.steps`` (the keyword ``episode_steps``, or the scenario's: 4000), the
+length whose per-step rewards sum to eq. 10, whether the environment comes from
+``gymnasium.make`` (the id registers no time limit of its own, so that n is the only one)
+or from ``make_env`` (which also sets ``max_episode_steps = n`` on the spec).
 Stepping past n is allowed and keeps adding the same per-step terms.
 
 **Seeding**: the world and the controller are deterministic; ``reset(seed=...)`` only seeds
@@ -291,18 +291,20 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             action: λ, shape (J,), in [-1, 1] (clipped).
 
         Returns:
-            (observation, reward, terminated, truncated, info). ``terminated`` is True only
-            when the robot left the track (``proleg.world.task.off_track``: beside the
+            (observation, reward, terminated, truncated, info). ``truncated`` is True at
+            step n (``episode_steps``); ``terminated`` is True only when the robot left the
+            track (``proleg.world.task.off_track``: beside the
             terrain or fallen below the ground), after which ``EpisodeRunner`` would add
-            nothing more to eq. 10 either; truncation is the ``TimeLimit`` wrapper's.
+            nothing more to eq. 10 either.
         """
         lam = np.asarray(action, dtype=np.float64).reshape(1, -1)
         terms = self._kernel.act(lam, self._module_state)
         self._contact, self._module_state = self._kernel.sense()
         reward_speed, reward_touch = float(terms.speed[0]), float(terms.touch[0])
         fell = not bool(self.task.active[0])  # left the track, now or before
+        ended = self.task.steps == self.episode_steps  # n of eq. 10: the episode's length
         info = self._info(reward_speed, reward_touch)
-        return self._observation(), reward_speed + reward_touch, fell, False, info
+        return self._observation(), reward_speed + reward_touch, fell, ended, info
 
     # -- rendering ---------------------------------------------------------------------------
     def render(self) -> np.ndarray | None:

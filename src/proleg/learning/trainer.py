@@ -121,6 +121,30 @@ def resume_point(run_dir: Path, warn: Callable[[str], None] = print) -> Checkpoi
     return None
 
 
+def _resume_note(
+    run_dirs: Sequence[Path], checkpoints: Sequence[Checkpoint | None], start: int, total: int
+) -> str:
+    """Where resumed runs continue from, and how many logged episodes run again."""
+    if start == total:
+        return f"all {total} episodes are done: nothing to train"
+    logged = max((_logged_episodes(d) for d in run_dirs), default=0)
+    again = f" (episodes {start + 1}-{logged} logged after it run again)" if logged > start else ""
+    if start:
+        return f"resuming from the checkpoint after episode {start} of {total}{again}"
+    if any(list_checkpoints(d) for d in run_dirs):
+        return f"training starts over from episode 0 of {total}{again}"
+    return f"no checkpoint yet: training starts from episode 0 of {total}{again}"
+
+
+def _logged_episodes(run_dir: Path) -> int:
+    """The last episode metrics.csv holds (0 if it is missing or unreadable)."""
+    try:
+        rows = read_metrics(Path(run_dir) / "metrics.csv")
+        return max((int(row["episode"]) for row in rows), default=0)
+    except (OSError, ValueError, KeyError):
+        return 0
+
+
 def seed_generators(seed: int) -> tuple[np.random.Generator, np.random.Generator]:
     """The (initial weights, exploration noise) generators of one seed."""
     init, noise = np.random.SeedSequence(seed).spawn(2)
@@ -310,13 +334,7 @@ class Trainer:
         trainer.episode = start
         trainer._metrics = [MetricsLog(d / "metrics.csv", keep_episodes=start) for d in run_dirs]
         if note is not None:
-            total = base.training.episodes
-            if start == total:
-                note(f"all {total} episodes are done: nothing to train")
-            elif start:
-                note(f"resuming from the checkpoint after episode {start} of {total}")
-            else:
-                note(f"no checkpoint yet: training starts from episode 0 of {total}")
+            note(_resume_note(run_dirs, checkpoints, start, base.training.episodes))
         return trainer
 
     def _restore(self, checkpoints: Sequence[Checkpoint]) -> None:
@@ -397,6 +415,7 @@ class Trainer:
         started, start_episode = time.perf_counter(), self.episode
         self._saved = self.episode
         self.boundary = self._snapshot()
+        self._status("running")  # a resumed run too: run.json says what happens now
         try:
             while self.episode < total:
                 results = self._episode()

@@ -7,16 +7,17 @@ The sub-commands are listed here, in ``COMMANDS``; each module adds its own to t
 from __future__ import annotations
 
 import argparse
+import importlib
+import os
 import sys
 import typing
 from collections.abc import Sequence
 
 from proleg import __version__
-from proleg.shell import commands, figure_commands, run_commands, sweep_command
 from proleg.shell.arguments import EXIT_FAILURE, EXIT_USAGE, UsageError
 
-#: The modules of the sub-commands, in the order ``proleg --help`` lists them.
-COMMANDS = (run_commands, commands, figure_commands, sweep_command)
+#: The modules of the sub-commands (in ``proleg.shell``), in the order ``--help`` lists them.
+COMMANDS = ("run_commands", "commands", "figure_commands", "sweep_command")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -38,13 +39,33 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"proleg {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for module in COMMANDS:
-        module.register(sub)
+    for name in COMMANDS:  # imported here: MuJoCo loads with them (``_check_mujoco`` first)
+        importlib.import_module(f"proleg.shell.{name}").register(sub)
     return parser
+
+
+def _check_mujoco() -> str | None:
+    """Why MuJoCo cannot be imported here (one line), or None.
+
+    ``import mujoco`` loads the OpenGL backend that ``MUJOCO_GL`` names and raises when it
+    is missing (``osmesa`` without libOSMesa) or unknown; every command imports MuJoCo.
+    """
+    try:
+        import mujoco  # noqa: F401
+    except Exception as error:  # noqa: BLE001  (any failure of the import is reported)
+        backend = os.environ.get("MUJOCO_GL")
+        where = f" with MUJOCO_GL={backend}" if backend else ""
+        hint = " (unset MUJOCO_GL, or use egl or glfw where installed)" if backend else ""
+        return f"cannot load MuJoCo{where}: {type(error).__name__}: {error}{hint}"
+    return None
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``proleg`` console script."""
+    problem = _check_mujoco()
+    if problem is not None:
+        print(f"proleg: error: {problem}", file=sys.stderr)
+        return EXIT_USAGE
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
@@ -54,7 +75,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 0
     from proleg.config import ConfigError
-    from proleg.shell.interrupts import EXIT_TERMINATED, Terminated, terminate_as_interrupt
+    from proleg.shell.interrupts import Terminated, terminate_as_interrupt
     from proleg.world.simulation import SimulationDiverged
 
     try:
@@ -69,9 +90,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as error:  # bad input found deeper (policy files, arrays)
         print(f"proleg {args.command}: error: {error}", file=sys.stderr)
         return EXIT_USAGE
-    except Terminated:
-        print(f"proleg {args.command}: terminated (SIGTERM)", file=sys.stderr)
-        return EXIT_TERMINATED
+    except Terminated as stop:
+        print(f"proleg {args.command}: terminated ({stop.signal_name})", file=sys.stderr)
+        return stop.exit_status
     except KeyboardInterrupt:
         print(f"proleg {args.command}: interrupted", file=sys.stderr)
         return 130

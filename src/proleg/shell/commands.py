@@ -37,6 +37,18 @@ def check_train_options(args: argparse.Namespace) -> None:
     arguments.check_range("--episodes", args.episodes, 1, MAX_EPISODES)
     arguments.check_range("--seed", args.seed, 0, MAX_SEED)
     arguments.check_threads(args.threads)
+    if args.seed is not None and args.seeds:
+        raise UsageError("give --seed N or --seeds LIST, not both")
+    if args.resume and args.out:
+        raise UsageError("--resume continues runs in their own folders; give no --out")
+    if args.resume:
+        given = [Path(run).resolve() for run in args.resume]
+        twice = sorted({str(run) for run in args.resume if given.count(Path(run).resolve()) > 1})
+        if twice:
+            raise UsageError(f"--resume: {', '.join(twice)} given more than once")
+        for run in args.resume:
+            if not Path(run).exists():
+                raise UsageError(f"--resume {run}: no such folder")
 
 
 def make_run_folders(run_dirs: list[Path]) -> None:
@@ -74,7 +86,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     trainer = _resumed_trainer(args) if args.resume else _new_trainer(args)
     total = trainer.config.training.episodes
     folders = ", ".join(str(d) for d in trainer.run_dirs)
-    if not args.quiet:
+    if not args.quiet and trainer.episode < total:
         print(
             f"training {len(trainer.seeds)} seed(s) on '{trainer.config.scenario.name}' for "
             f"{total} episodes of {trainer.config.episode.steps} steps -> {folders}",
@@ -141,18 +153,19 @@ def _new_trainer(args: argparse.Namespace) -> Trainer:
 
 def _stopped(trainer: Trainer, interrupt: KeyboardInterrupt) -> int:
     """Say what Ctrl-C or SIGTERM saved and how to go on; the exit status (130 or 143)."""
-    from proleg.shell.interrupts import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated
+    from proleg.shell.interrupts import how_stopped
 
     resume = " ".join(str(d) for d in trainer.run_dirs)
     saved, reached = trainer.episodes_saved, trainer.episode
     rerun = f" (episode {saved + 1}-{reached} will run again)" if reached > saved else ""
-    how = "terminated (SIGTERM)" if isinstance(interrupt, Terminated) else "interrupted"
+    how, status = how_stopped(interrupt)
+    episodes = "1 episode" if saved == 1 else f"{saved} episodes"
     print(
-        f"proleg train: {how}; {saved} episodes saved{rerun}; continue with: "
+        f"proleg train: {how}; {episodes} saved{rerun}; continue with: "
         f"proleg train --resume {resume}",
         file=sys.stderr,
     )
-    return EXIT_TERMINATED if isinstance(interrupt, Terminated) else EXIT_INTERRUPTED
+    return status
 
 
 # -- proleg evaluate ----------------------------------------------------------------------------

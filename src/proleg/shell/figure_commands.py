@@ -157,6 +157,8 @@ def cmd_plot(args: argparse.Namespace) -> int:
     arguments.note_policy_controller("plot", args.overrides, loaded is not None)
     for run in runs:
         plots.LearningCurve.read(run)  # refuses an unreadable metrics.csv
+    for message in _incomparable(runs):
+        print(f"proleg plot: warning: {message}", file=sys.stderr)
     out_dir = Path(args.output) if args.output else first / "figures"
     _make_folder(out_dir, "-o" if args.output else "figures folder")
     written = [plots.plot_learning_curves(runs, out_dir / "learning_curve.png")]
@@ -200,6 +202,45 @@ def cmd_plot(args: argparse.Namespace) -> int:
     for path in written:
         print(path)
     return 0
+
+
+def _incomparable(runs: list[Path]) -> list[str]:
+    """Why Fig. 6's mean over ``runs`` may mix things, one message each.
+
+    A folder given twice, a seed in several folders, or configurations that differ in more
+    than their seed and number of episodes.
+    """
+    from proleg.config import read_config, to_dict
+
+    messages = []
+    if len({run.resolve() for run in runs}) < len(runs):
+        messages.append("a run folder is given twice: it counts as two seeds")
+    configs = [read_config(run / "config.toml") for run in runs]
+    seeds = [c.training.seed for c in configs]
+    repeated = sorted({seed for seed in seeds if seeds.count(seed) > 1})
+    if repeated and len({run.resolve() for run in runs}) == len(runs):
+        messages.append(f"seed {', '.join(map(str, repeated))} appears in several run folders")
+
+    def flat(config) -> dict[str, object]:
+        tables = to_dict(config)
+        tables["training"] = {
+            k: v for k, v in tables["training"].items() if k not in ("seed", "episodes")
+        }
+        tables.pop("scenario", None)
+        return {f"{t}.{k}": v for t, table in tables.items() for k, v in table.items()}
+
+    base = flat(configs[0])
+    for run, config in zip(runs[1:], configs[1:], strict=True):
+        other = flat(config)
+        keys = sorted(k for k in base if base[k] != other.get(k))
+        if keys:
+            shown = ", ".join(f"{k} {other[k]!r} (not {base[k]!r})" for k in keys[:3])
+            more = f" and {len(keys) - 3} more" if len(keys) > 3 else ""
+            messages.append(
+                f"{run} differs from {runs[0]} in {shown}{more}: the mean and band of Fig. 6 "
+                "mix two experiments"
+            )
+    return messages
 
 
 def _summary(result: EpisodeResult) -> str:
@@ -286,15 +327,18 @@ def _cmd_render_checked(args: argparse.Namespace) -> int:
 # -- proleg view --------------------------------------------------------------------------------
 NO_DESKTOP = (
     "the interactive viewer needs a desktop (neither DISPLAY nor WAYLAND_DISPLAY is set); "
-    "on a machine without one, write a video instead: proleg render SOURCE -o climb.mp4"
+    "on a machine without one, write a video instead: proleg render {source} -o climb.mp4"
 )
 
 
-def _start_glfw() -> None:
+def _start_glfw(source: str) -> None:
     """Start GLFW here, so that a display it cannot open is one line, not GLFW's own output.
 
     MuJoCo's viewer starts GLFW in its own thread, where a failure prints GLFW's warning and
     ends the process; started once here, GLFW stays up for the viewer.
+
+    Args:
+        source: what the user asked to view (named in the message's advice).
 
     Raises:
         UsageError: GLFW cannot start (no library, a display that does not answer).
@@ -317,7 +361,7 @@ def _start_glfw() -> None:
     if not started:
         raise UsageError(
             f"cannot open the viewer on display {display}: {reason}; on a machine without a "
-            "desktop, write a video instead: proleg render SOURCE -o climb.mp4"
+            f"desktop, write a video instead: proleg render {source} -o climb.mp4"
         )
 
 
@@ -333,10 +377,10 @@ def cmd_view(args: argparse.Namespace) -> int:
     from proleg.world.rendering import has_display
 
     if not has_display():
-        raise UsageError(NO_DESKTOP)
+        raise UsageError(NO_DESKTOP.format(source=args.source))
     _steps(args.steps)
     source = resolve_source(args.source, args)
-    _start_glfw()
+    _start_glfw(args.source)
     import mujoco
     import mujoco.viewer
 

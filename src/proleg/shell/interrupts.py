@@ -1,10 +1,12 @@
-"""SIGTERM handled like Ctrl-C: what ``timeout``, systemd and batch schedulers send.
+"""SIGTERM and SIGHUP handled like Ctrl-C.
 
-Python turns SIGINT into ``KeyboardInterrupt``; SIGTERM would end the process at once,
-leaving run.json "running" and every episode since the last checkpoint lost. While
-``terminate_as_interrupt`` is active, SIGTERM raises ``Terminated`` (a ``KeyboardInterrupt``)
-instead, so the trainer and the sweep save their state and mark the run interrupted, and
-the command exits with 143 (128 + SIGTERM) rather than 130.
+SIGTERM is what ``timeout``, systemd and batch schedulers send; SIGHUP what a closed
+terminal or a dropped ssh connection sends. Python turns SIGINT into ``KeyboardInterrupt``;
+the other two would end the process at once, leaving run.json "running" and every episode
+since the last checkpoint lost. While ``terminate_as_interrupt`` is active they raise
+``Terminated`` (a ``KeyboardInterrupt``) instead, so the trainer and the sweep save their
+state and mark the run interrupted, and the command exits with 128 + the signal's number
+(143 for SIGTERM, 129 for SIGHUP) rather than 130.
 """
 
 from __future__ import annotations
@@ -16,25 +18,60 @@ from collections.abc import Iterator
 
 
 class Terminated(KeyboardInterrupt):
-    """SIGTERM arrived; handled wherever a ``KeyboardInterrupt`` is."""
+    """SIGTERM or SIGHUP arrived; handled wherever a ``KeyboardInterrupt`` is.
+
+    Args:
+        signum: the signal's number.
+    """
+
+    def __init__(self, signum: int = signal.SIGTERM) -> None:
+        super().__init__(f"signal {signal.Signals(signum).name}")
+        self.signum = int(signum)
+
+    @property
+    def signal_name(self) -> str:
+        """``SIGTERM`` or ``SIGHUP``."""
+        return signal.Signals(self.signum).name
+
+    @property
+    def exit_status(self) -> int:
+        """128 + the signal's number, as a shell reports a process the signal killed."""
+        return 128 + self.signum
 
 
 EXIT_INTERRUPTED = 128 + signal.SIGINT
 EXIT_TERMINATED = 128 + signal.SIGTERM
+#: The signals turned into ``Terminated`` (SIGHUP only where the platform has it).
+SIGNALS = tuple(s for s in (signal.SIGTERM, getattr(signal, "SIGHUP", None)) if s is not None)
 
 
 def _raise_terminated(signum: int, frame: object) -> None:
-    raise Terminated(f"signal {signal.Signals(signum).name}")
+    raise Terminated(signum)
 
 
 @contextlib.contextmanager
 def terminate_as_interrupt() -> Iterator[None]:
-    """SIGTERM raises ``Terminated`` inside the block (main thread only; else no change)."""
+    """SIGTERM and SIGHUP raise ``Terminated`` in the block (main thread only; else no change).
+
+    A signal whose disposition is "ignore" when the block starts (``nohup`` ignores SIGHUP)
+    stays ignored.
+    """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    previous = {}
+    for sig in SIGNALS:
+        if signal.getsignal(sig) is not signal.SIG_IGN:
+            previous[sig] = signal.signal(sig, _raise_terminated)
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def how_stopped(interrupt: KeyboardInterrupt) -> tuple[str, int]:
+    """("interrupted", 130) for Ctrl-C, ("terminated (SIGTERM)", 143) and so on for signals."""
+    if isinstance(interrupt, Terminated):
+        return f"terminated ({interrupt.signal_name})", interrupt.exit_status
+    return "interrupted", EXIT_INTERRUPTED

@@ -195,15 +195,14 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                 ray_init={"logging_level": logging.WARNING} if args.quiet else None,
             )
     except KeyboardInterrupt as interrupt:
-        from proleg.shell.interrupts import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated
+        from proleg.shell.interrupts import how_stopped
 
-        terminated = isinstance(interrupt, Terminated)
+        how, status = how_stopped(interrupt)
         print(
-            f"proleg sweep: {'terminated (SIGTERM)' if terminated else 'interrupted'}; "
-            f"continue with: proleg sweep {args.file} --out {out}",
+            f"proleg sweep: {how}; continue with: proleg sweep {args.file} --out {out}",
             file=sys.stderr,
         )
-        return EXIT_TERMINATED if terminated else EXIT_INTERRUPTED
+        return status
     write_learning_curves(result, listener)
     Console().print(summary_table(result.cells))
     if not args.quiet:
