@@ -431,3 +431,37 @@ def test_a_mujoco_gl_that_cannot_load_is_one_line():
     assert len(lines) == 1 and lines[0].startswith(
         "proleg: error: cannot load MuJoCo with MUJOCO_GL=bogus"
     ), lines
+
+
+def test_train_out_into_a_folder_of_other_files_or_a_run_is_refused(tmp_path, capsys):
+    notes = tmp_path / "notes"
+    notes.mkdir()
+    (notes / "notes.txt").write_text("mine")
+    tiny = ["--episodes", "1", "--set", "episode.steps=5", "--set", "reward.flat_steps=20"]
+    assert main(["train", "--quiet", "--out", str(notes), *tiny]) == 2
+    assert "a folder with other files in it (notes.txt)" in capsys.readouterr().err
+    assert sorted(p.name for p in notes.iterdir()) == ["notes.txt"]
+    run = tmp_path / "run"
+    assert main(["train", "--quiet", "--out", str(run), *tiny]) == 0
+    before = sorted(p.name for p in run.iterdir())
+    assert main(["train", "--quiet", "--seeds", "0-1", "--out", str(run), *tiny]) == 2
+    assert "a run folder; the run folders of --seeds go into a parent" in capsys.readouterr().err
+    assert sorted(p.name for p in run.iterdir()) == before
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert main(["train", "--quiet", "--out", str(empty), *tiny]) == 0  # an empty folder is fine
+
+
+def test_a_sweep_that_cannot_start_leaves_no_folder(tmp_path, capsys):
+    import socket
+
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text('[sweep]\nseeds = [0]\n[set]\n"training.episodes" = 1\n')
+    with socket.socket() as free:
+        free.bind(("127.0.0.1", 0))
+        port = free.getsockname()[1]
+    out = tmp_path / "out"
+    argv = ["sweep", str(sweep), "--backend", "ray", "--address", f"127.0.0.1:{port}"]
+    assert main([*argv, "--out", str(out), "--quiet"]) == 2
+    assert "cannot reach a Ray cluster" in capsys.readouterr().err
+    assert not out.exists()

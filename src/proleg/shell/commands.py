@@ -145,7 +145,26 @@ def _new_trainer(args: argparse.Namespace) -> Trainer:
     root = Path(args.out) if args.out else Path("runs")
     if args.out and len(seeds) == 1:
         run_dirs = [root]
+        own = {
+            ".lock",
+            "config.toml",
+            "run.json",
+            "metrics.csv",
+            "policy.json",
+            "checkpoints",
+            "figures",
+        }  # what a run folder (or a start that failed) holds
+        others = [p.name for p in root.iterdir() if p.name not in own] if root.is_dir() else []
+        if others and not (root / "run.json").exists():  # (a run folder: Trainer.create says)
+            raise UsageError(
+                f"--out {root}: a folder with other files in it ({', '.join(sorted(others)[:3])}"
+                f"{', ...' if len(others) > 3 else ''}); give a new or empty folder"
+            )
     else:
+        if (root / "run.json").exists():
+            raise UsageError(
+                f"--out {root}: a run folder; the run folders of --seeds go into a parent folder"
+            )
         run_dirs = [default_run_dir(root, config.scenario.name, s) for s in seeds]
     make_run_folders(run_dirs)
     return Trainer.create(config, seeds, run_dirs, args.threads)

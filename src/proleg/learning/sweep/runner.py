@@ -6,7 +6,7 @@ import contextlib
 from dataclasses import dataclass
 from pathlib import Path
 
-from proleg.learning.run_folder import RunLock, write_json
+from proleg.learning.run_folder import LOCK_NAME, RunLock, write_json
 from proleg.learning.sweep.backends import LocalBackend, RayBackend, import_ray
 from proleg.learning.sweep.run_state import check_folder
 from proleg.learning.sweep.status import SweepListener, SweepStatus
@@ -116,8 +116,16 @@ def run_sweep(
     listener = listener or SweepListener()
     runner = choose_backend(sweep, backend, address, nthread, ray_init)
     out = Path(out) if out is not None else sweep.default_out()
-    with RunLock(out):  # one sweep process per output folder
-        return _run_locked(sweep, out, runner, listener, evaluate)
+    existed = out.exists()
+    try:
+        with RunLock(out):  # one sweep process per output folder
+            return _run_locked(sweep, out, runner, listener, evaluate)
+    except (SweepError, OSError):
+        if not existed:  # a sweep that never started leaves no folder behind
+            (out / LOCK_NAME).unlink(missing_ok=True)
+            with contextlib.suppress(OSError):
+                out.rmdir()
+        raise
 
 
 def _run_locked(
