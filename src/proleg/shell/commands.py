@@ -92,7 +92,9 @@ def cmd_train(args: argparse.Namespace) -> int:
             f"{total} episodes of {trainer.config.episode.steps} steps -> {folders}",
             file=sys.stderr,
         )
-    progress = None if args.quiet else TrainingProgress(total, trainer.episode)
+    progress = (
+        None if args.quiet else TrainingProgress(total, trainer.episode, earlier=_earlier(trainer))
+    )
     try:
         with progress if progress else contextlib.nullcontext():
             trainer.train(progress.update if progress else None)
@@ -101,6 +103,19 @@ def cmd_train(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(f"finished {trainer.episode} episodes; policies in {folders}", file=sys.stderr)
     return 0
+
+
+def _earlier(trainer: Trainer) -> list[float]:
+    """The mean reward over seeds of each episode already in metrics.csv (kept on resume)."""
+    from proleg.learning.run_folder import read_metrics
+
+    if not trainer.episode:
+        return []
+    per_seed = [read_metrics(d / "metrics.csv")[: trainer.episode] for d in trainer.run_dirs]
+    return [
+        sum(float(rows[i]["reward"]) for rows in per_seed) / len(per_seed)
+        for i in range(min(len(rows) for rows in per_seed))
+    ]
 
 
 def _resumed_trainer(args: argparse.Namespace) -> Trainer:

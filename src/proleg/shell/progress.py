@@ -26,9 +26,13 @@ class TrainingProgress:
         total: episodes of the run.
         start: episodes already done (when resuming).
         window: episodes of the moving average.
+        earlier: the mean rewards of the episodes before ``start`` (from metrics.csv when
+            resuming), so that the moving average goes on where it was.
     """
 
-    def __init__(self, total: int, start: int = 0, window: int = 20) -> None:
+    def __init__(
+        self, total: int, start: int = 0, window: int = 20, earlier: list[float] | None = None
+    ) -> None:
         self._console = Console(stderr=True)
         # off a terminal (a batch job's log) a plain line every 10 s instead of a live bar
         self._plain = not self._console.is_terminal
@@ -49,7 +53,7 @@ class TrainingProgress:
         self._task = self._progress.add_task(
             "train", total=total, completed=start, status="starting"
         )
-        self._recent: deque[float] = deque(maxlen=window)
+        self._recent: deque[float] = deque(earlier or [], maxlen=window)
 
     def __enter__(self) -> TrainingProgress:
         self._progress.start()
