@@ -312,8 +312,27 @@ def test_sighup_saves_like_ctrl_c_and_resume_says_what_runs_again(tmp_path, caps
     _finish_and_compare(tmp_path, run, [])
     note = capsys.readouterr().err
     saved = info["episodes_done"]
-    if logged > saved:
-        assert f"(episodes {saved + 1}-{logged} logged after it run again)" in note
+    assert logged >= saved
+    if logged > saved + 1:  # usually: the interrupt comes after the last checkpoint
+        assert f"(episodes {saved + 1}-{logged}, logged after it, run again)" in note
+    elif logged == saved + 1:
+        assert f"(episode {logged}, logged after it, runs again)" in note
+    else:
+        assert "logged after it" not in note
+
+
+def test_resume_names_the_logged_episodes_that_run_again(tmp_path, capsys):
+    run = tmp_path / "run"
+    _stop_after(run, 5)  # checkpoint_every 2: the checkpoint after 4, 5 rows logged
+    for path in list_checkpoints(run):
+        if load_checkpoint(path).episode > 4:
+            path.unlink()
+    capsys.readouterr()
+    assert main(["train", "--quiet", "--resume", str(run)]) == 0
+    assert (
+        "resuming from the checkpoint after episode 4 of 6 (episode 5, logged after it, runs "
+        "again)" in capsys.readouterr().err
+    )
 
 
 def test_train_option_conflicts_are_refused(tmp_path, capsys):

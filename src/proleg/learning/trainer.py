@@ -66,7 +66,7 @@ ProgressCallback = Callable[[EpisodeReport], None]
 
 @contextlib.contextmanager
 def _signals_deferred() -> Iterator[None]:
-    """Let a second Ctrl-C (or SIGTERM) not cut short the saving after the first one.
+    """Let a second Ctrl-C (or SIGTERM, SIGHUP) not cut short the saving after the first one.
 
     Only the main thread can set signal handlers; elsewhere (a Ray worker's thread) this
     does nothing.
@@ -74,7 +74,12 @@ def _signals_deferred() -> Iterator[None]:
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    signals = [
+        signal.SIGINT,
+        signal.SIGTERM,
+        *([signal.SIGHUP] if hasattr(signal, "SIGHUP") else []),
+    ]
+    previous = {sig: signal.getsignal(sig) for sig in signals}
     for sig in previous:
         signal.signal(sig, lambda *_: None)
     try:
@@ -121,14 +126,16 @@ def resume_point(run_dir: Path, warn: Callable[[str], None] = print) -> Checkpoi
     return None
 
 
-def _resume_note(
-    run_dirs: Sequence[Path], checkpoints: Sequence[Checkpoint | None], start: int, total: int
-) -> str:
+def _resume_note(run_dirs: Sequence[Path], start: int, total: int) -> str:
     """Where resumed runs continue from, and how many logged episodes run again."""
     if start == total:
         return f"all {total} episodes are done: nothing to train"
     logged = max((_logged_episodes(d) for d in run_dirs), default=0)
-    again = f" (episodes {start + 1}-{logged} logged after it run again)" if logged > start else ""
+    again = ""
+    if logged == start + 1:
+        again = f" (episode {logged}, logged after it, runs again)"
+    elif logged > start:
+        again = f" (episodes {start + 1}-{logged}, logged after it, run again)"
     if start:
         return f"resuming from the checkpoint after episode {start} of {total}{again}"
     if any(list_checkpoints(d) for d in run_dirs):
@@ -312,10 +319,7 @@ class Trainer:
         checkpoints = []
         for d in run_dirs:
             read_json(d / "run.json")
-            checkpoint = resume_point(d, warn)
-            if checkpoint is None and list_checkpoints(d):
-                warn(f"{d}: no usable checkpoint; training starts over from episode 0")
-            checkpoints.append(checkpoint)
+            checkpoints.append(resume_point(d, warn))
         done = {c.episode if c else 0 for c in checkpoints}
         if len(done) != 1:
             raise ValueError("runs resumed together must stop at the same episode")
@@ -332,9 +336,10 @@ class Trainer:
         if start:
             trainer._restore(checkpoints)
         trainer.episode = start
+        message = _resume_note(run_dirs, start, base.training.episodes)  # before the cut
         trainer._metrics = [MetricsLog(d / "metrics.csv", keep_episodes=start) for d in run_dirs]
         if note is not None:
-            note(_resume_note(run_dirs, checkpoints, start, base.training.episodes))
+            note(message)
         return trainer
 
     def _restore(self, checkpoints: Sequence[Checkpoint]) -> None:
