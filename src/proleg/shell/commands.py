@@ -252,34 +252,97 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     arguments.check_range("--seed", args.seed, 0, MAX_SEED)
     if not 0 <= args.jitter <= MAX_JITTER_M:  # (NaN fails this too)
         raise UsageError(f"--jitter must be in 0..{MAX_JITTER_M} (metres), got {args.jitter}")
+    ranges = _perturbation_ranges(args)
     n = args.episodes
-    # episode 0 starts where training started; the others up to ±start_jitter_m away
-    shifts = np.zeros(n)
-    shifts[1:] = np.random.default_rng(args.seed).uniform(-args.jitter, args.jitter, n - 1)
-    runner = EpisodeRunner(config, batch_size=n)
     arguments.note_policy_controller("evaluate", args.overrides, True)
     # all three with the policy's own controller settings: one gait, three high levels
     trained_with = make_feedback(str(policy), config.robot.n_joints, 1)[1]
-    results = {}
-    for name in ("policy", "open-loop", "reflex"):
-        feedback, _ = make_feedback(
-            str(policy) if name == "policy" else name, config.robot.n_joints, n
-        )
-        controller = runner.controller(feedback, trained_with)
-        results[name] = runner.run(controller, steps=args.steps, start_shift_m=shifts)[0]
-    if args.json:
-        print(
-            json.dumps(
-                {
-                    "scenario": config.scenario.name,
-                    "policy": str(policy),
-                    "controllers": {k: [r.as_dict() for r in v] for k, v in results.items()},
-                }
+    names = ("policy", "open-loop", "reflex")
+    worlds = None
+    if not ranges.changes_the_robot:  # one batch: the worlds differ in their start only
+        # episode 0 starts where training started; the others up to ±jitter away
+        shifts = np.zeros(n)
+        shifts[1:] = np.random.default_rng(args.seed).uniform(-args.jitter, args.jitter, n - 1)
+        runner = EpisodeRunner(config, batch_size=n)
+        results: dict[str, list] = {}
+        for name in names:
+            feedback, _ = make_feedback(
+                str(policy) if name == "policy" else name, config.robot.n_joints, n
             )
-        )
+            controller = runner.controller(feedback, trained_with)
+            results[name] = runner.run(controller, steps=args.steps, start_shift_m=shifts)[0]
+    else:
+        results, worlds = _perturbed_episodes(config, policy, trained_with, ranges, args)
+    if args.json:
+        document = {
+            "scenario": config.scenario.name,
+            "policy": str(policy),
+            "controllers": {
+                k: [None if r is None else r.as_dict() for r in v] for k, v in results.items()
+            },
+        }
+        if worlds is not None:
+            document["worlds"] = [w.as_dict() for w in worlds]
+        print(json.dumps(document))
     else:
         print_evaluation(config.scenario.name, results)
     return 0
+
+
+def _perturbation_ranges(args: argparse.Namespace):
+    """The ``PerturbationRanges`` of evaluate's options (refused in one line if out of range)."""
+    from proleg.world.perturbation import PerturbationRanges
+
+    try:
+        return PerturbationRanges(
+            args.jitter, args.friction_spread, args.mass_spread, args.armature_max
+        )
+    except ValueError as error:
+        option = {
+            "friction_spread": "--friction-spread",
+            "mass_spread": "--mass-spread",
+            "armature_max_kgm2": "--armature-max",
+            "start_shift_m": "--jitter",
+        }
+        message = str(error)
+        for key, name in option.items():
+            message = message.replace(key, name, 1) if message.startswith(key) else message
+        raise UsageError(message) from None
+
+
+def _perturbed_episodes(config, policy: Path, trained_with, ranges, args: argparse.Namespace):
+    """One episode per perturbed world and controller (each world its own model).
+
+    Rewards use the nominal world's v0, so that they compare across worlds. A world whose
+    simulation diverges counts as such (None) instead of ending the evaluation.
+    """
+    import numpy as np
+
+    from proleg.world.episode import EpisodeRunner, flat_speed, make_feedback
+    from proleg.world.perturbation import perturbed_worlds
+    from proleg.world.simulation import SimulationDiverged
+
+    v0 = flat_speed(config.robot, config.physics, trained_with, config.reward.flat_steps)
+    worlds = perturbed_worlds(config.robot, ranges, args.episodes, np.random.default_rng(args.seed))
+    results: dict[str, list] = {"policy": [], "open-loop": [], "reflex": []}
+    for world in worlds:
+        runner = EpisodeRunner(config.replace(robot=world.robot), 1)
+        for name in results:
+            feedback, _ = make_feedback(
+                str(policy) if name == "policy" else name, config.robot.n_joints, 1
+            )
+            controller = runner.controller(feedback, trained_with)
+            try:
+                result = runner.run(
+                    controller,
+                    steps=args.steps,
+                    flat_speed_m_per_s=v0,
+                    start_shift_m=np.array([world.start_shift_m]),
+                )[0][0]
+            except SimulationDiverged:
+                result = None
+            results[name].append(result)
+    return results, worlds
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -331,7 +394,31 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="M",
         help=f"start shift range for episodes after the first (m, 0..{MAX_JITTER_M}, default 0.1)",
     )
-    evaluate.add_argument("--seed", type=int, default=0, help="seed of the start shifts")
+    evaluate.add_argument(
+        "--friction-spread",
+        type=float,
+        default=0.0,
+        metavar="F",
+        help="perturb each episode after the first: friction scaled by 1 ± F (0..0.9)",
+    )
+    evaluate.add_argument(
+        "--mass-spread",
+        type=float,
+        default=0.0,
+        metavar="F",
+        help="... segment and pad masses scaled by 1 ± F (0..0.9)",
+    )
+    evaluate.add_argument(
+        "--armature-max",
+        type=float,
+        default=0.0,
+        metavar="KGM2",
+        help="... servo armature raised by up to KGM2 (0..0.1 kg m²); any of the three runs "
+        "each world on its own model",
+    )
+    evaluate.add_argument(
+        "--seed", type=int, default=0, help="seed of the start shifts and perturbations"
+    )
     evaluate.add_argument("--steps", type=int, help="control steps (default: the scenario's)")
     evaluate.add_argument("--json", action="store_true", help="print one JSON object")
     evaluate.set_defaults(func=cmd_evaluate)

@@ -38,32 +38,45 @@ def print_results(scenario: str, results: Mapping[str, EpisodeResult]) -> None:
     _print(table)
 
 
-def print_evaluation(scenario: str, results: Mapping[str, list[EpisodeResult]]) -> None:
-    """Per controller: crossings, median steps to cross, mean reward and terms."""
-    if all(len(r) == 1 for r in results.values()):
+def print_evaluation(scenario: str, results: Mapping[str, list[EpisodeResult | None]]) -> None:
+    """Per controller: the nominal episode, the crossing rate, steps to cross, rewards.
+
+    An episode that is None diverged (a perturbed world); it counts in the episodes, not in
+    the crossings or the means.
+    """
+    if all(len(r) == 1 and r[0] is not None for r in results.values()):
         print_results(scenario, {name: r[0] for name, r in results.items()})
         return
     import statistics
 
-    table = Table(title=f"scenario {scenario}, {len(next(iter(results.values())))} episodes each")
+    n = len(next(iter(results.values())))
+    table = Table(title=f"scenario {scenario}, {n} episodes each (the first: nominal)")
     for column in (
         "controller",
-        "crossed",
-        "median steps to cross",
+        "nominal",
+        "crossing rate",
+        "steps to cross: median (min-max)",
         "mean reward",
         "mean v/v0",
         "mean touch ratio",
+        "diverged",
     ):
         table.add_column(column, justify="left" if column == "controller" else "right")
-    for name, rs in results.items():
+    for name, episodes in results.items():
+        rs = [r for r in episodes if r is not None]
         steps = [r.steps_to_cross for r in rs if r.steps_to_cross is not None]
+        nominal = episodes[0]
         table.add_row(
             name,
-            f"{sum(r.crossed for r in rs)}/{len(rs)}",
-            f"{statistics.median(steps):.0f}" if steps else "-",
-            f"{statistics.fmean(r.reward for r in rs):.3f}",
-            f"{statistics.fmean(r.speed_ratio for r in rs):.3f}",
-            f"{statistics.fmean(r.touch_ratio for r in rs):.3f}",
+            "diverged"
+            if nominal is None
+            else (f"crossed at {nominal.steps_to_cross}" if nominal.crossed else "no"),
+            f"{len(steps)}/{len(episodes)} ({len(steps) / len(episodes):.0%})",
+            f"{statistics.median(steps):.0f} ({min(steps)}-{max(steps)})" if steps else "-",
+            f"{statistics.fmean(r.reward for r in rs):.3f}" if rs else "-",
+            f"{statistics.fmean(r.speed_ratio for r in rs):.3f}" if rs else "-",
+            f"{statistics.fmean(r.touch_ratio for r in rs):.3f}" if rs else "-",
+            str(len(episodes) - len(rs)),
         )
     _print(table)
 

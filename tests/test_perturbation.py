@@ -1,0 +1,90 @@
+"""Crossing as a probability: evaluation over perturbed worlds (issue 11, item 5)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from proleg.config import load_config
+from proleg.shell.cli import main
+from proleg.world import episode
+from proleg.world.perturbation import PerturbationRanges, perturbed_worlds
+from proleg.world.simulation import SimulationDiverged
+
+TINY = ["--set", "episode.steps=30", "--set", "reward.flat_steps=40"]
+
+
+def test_worlds_are_nominal_first_within_their_ranges_and_the_same_for_a_seed():
+    robot = load_config("climb").robot
+    ranges = PerturbationRanges(0.1, 0.2, 0.1, 0.002)
+    worlds = perturbed_worlds(robot, ranges, 30, np.random.default_rng(4))
+    assert worlds[0].robot == robot and worlds[0].start_shift_m == 0.0
+    frictions = [w.robot.friction for w in worlds[1:]]
+    assert all(0.6 * 0.8 <= f <= 0.6 * 1.2 for f in frictions) and len(set(frictions)) == 29
+    assert all(abs(w.start_shift_m) <= 0.1 for w in worlds)
+    assert all(0 <= w.robot.joint_armature_kgm2 <= 0.002 for w in worlds)
+    assert all(0.135 <= w.robot.segment_mass_kg <= 0.165 for w in worlds)
+    again = perturbed_worlds(robot, ranges, 30, np.random.default_rng(4))
+    assert again == worlds
+    other = perturbed_worlds(robot, ranges, 30, np.random.default_rng(5))
+    assert other != worlds
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("perturb") / "run"
+    assert main(["train", "--quiet", "--out", str(folder), "--episodes", "1", *TINY]) == 0
+    return folder
+
+
+def _evaluate(run, capsys, *extra):
+    argv = ["evaluate", str(run), "--episodes", "3", "--json", *TINY, *extra]
+    assert main(argv) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_evaluate_reports_each_perturbed_world_deterministically(run, capsys):
+    spread = ["--friction-spread", "0.3", "--mass-spread", "0.2", "--armature-max", "0.001"]
+    first = _evaluate(run, capsys, *spread)
+    assert first == _evaluate(run, capsys, *spread)
+    frictions = [w["friction"] for w in first["worlds"]]
+    assert frictions[0] == 0.6 and len(set(frictions)) == 3
+    assert all(len(v) == 3 for v in first["controllers"].values())
+    plain = _evaluate(run, capsys)
+    assert "worlds" not in plain  # start shifts only: the batch as before
+    assert plain["controllers"]["open-loop"][0] == first["controllers"]["open-loop"][0]
+
+
+def test_a_diverging_world_is_counted_not_fatal(run, capsys, monkeypatch):
+    real = episode.EpisodeRunner.run
+    calls = {"n": 0}
+
+    def run_or_diverge(self, *args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 5:  # the second world's open loop
+            raise SimulationDiverged("MuJoCo warning in world 0")
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(episode.EpisodeRunner, "run", run_or_diverge)
+    argv = ["evaluate", str(run), "--episodes", "3", *TINY, "--friction-spread", "0.3"]
+    assert main(argv) == 0
+    table = capsys.readouterr().out
+    assert "diverged" in table
+    open_loop = next(line for line in table.splitlines() if "open-loop" in line)
+    assert open_loop.rstrip(" │").endswith("1")
+
+
+@pytest.mark.parametrize(
+    ("option", "value"),
+    [
+        ("--friction-spread", "-0.1"),
+        ("--friction-spread", "nan"),
+        ("--mass-spread", "0.95"),
+        ("--armature-max", "inf"),
+        ("--armature-max", "-1"),
+    ],
+)
+def test_bad_ranges_are_one_line_naming_the_option(run, capsys, option, value):
+    assert main(["evaluate", str(run), "--episodes", "2", *TINY, option, value]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"proleg evaluate: error: {option} must be")
