@@ -234,15 +234,7 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             if flat_speed_m_per_s is None
             else float(flat_speed_m_per_s)
         )
-        self.task = Task(
-            config.terrain,
-            config.reward.eta,
-            self.flat_speed_m_per_s,
-            config.episode.success_x_m,
-            self.episode_steps,
-            n_modules,
-            self.simulation.control_step_s,
-        )
+        self.task = Task.for_config(config, self.flat_speed_m_per_s)
         self.success_x_m = self.task.success_x_m
         self._kernel = StepKernel(self.simulation, self._controller, self.task)
 
@@ -300,11 +292,10 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         lam = np.asarray(action, dtype=np.float64).reshape(1, -1)
         terms = self._kernel.act(lam, self._module_state)
         self._contact, self._module_state = self._kernel.sense()
-        reward_speed, reward_touch = float(terms.speed[0]), float(terms.touch[0])
         fell = not bool(self.task.active[0])  # left the track, now or before
         ended = self.task.steps == self.episode_steps  # n of eq. 10: the episode's length
-        info = self._info(reward_speed, reward_touch)
-        return self._observation(), reward_speed + reward_touch, fell, ended, info
+        info = self._info(float(terms.speed[0]), float(terms.touch[0]))
+        return self._observation(), float(terms.reward[0]), fell, ended, info
 
     # -- rendering ---------------------------------------------------------------------------
     def render(self) -> np.ndarray | None:

@@ -130,14 +130,3 @@ def list_checkpoints(run_dir: Path) -> list[Path]:
         return []
     found = [(int(m.group(1)), p) for p in folder.iterdir() if (m := _NAME.search(p.name))]
     return [p for _, p in sorted(found)]
-
-
-def latest_valid_checkpoint(run_dir: Path) -> tuple[Checkpoint | None, list[str]]:
-    """The newest checkpoint that verifies, and a message for each newer one that did not."""
-    problems: list[str] = []
-    for path in reversed(list_checkpoints(run_dir)):
-        try:
-            return load_checkpoint(path), problems
-        except CheckpointError as error:
-            problems.append(str(error))
-    return None, problems

@@ -149,17 +149,7 @@ class EpisodeRunner:
 
     def task(self, flat_speed_m_per_s: float, steps: int | None = None) -> Task:
         """This scenario's ``Task`` for B worlds: eq. 10 with v0, the line, the track."""
-        config = self.config
-        return Task(
-            config.terrain,
-            config.reward.eta,
-            flat_speed_m_per_s,
-            config.episode.success_x_m,
-            config.episode.steps if steps is None else steps,
-            config.robot.n_segments,
-            self.simulation.control_step_s,
-            self.batch_size,
-        )
+        return Task.for_config(self.config, flat_speed_m_per_s, self.batch_size, steps)
 
     def controller(
         self, feedback: SensoryFeedback, controller_config: ControllerConfig | None = None

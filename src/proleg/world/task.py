@@ -204,6 +204,33 @@ class Task:
         self._touch_scale = (1.0 - self.eta) / self.episode_steps
         self.reset(np.zeros((self.batch_size, 3)))
 
+    @classmethod
+    def for_config(
+        cls,
+        config: WorldConfig,
+        flat_speed_m_per_s: float,
+        batch_size: int = 1,
+        steps: int | None = None,
+    ) -> Task:
+        """The Task of a scenario: its terrain, η, success line and robot, with v0 given.
+
+        Args:
+            config: the scenario's configuration.
+            flat_speed_m_per_s: v0 of eq. 10.
+            batch_size: B.
+            steps: n of eq. 10 (default: ``episode.steps``).
+        """
+        return cls(
+            config.terrain,
+            config.reward.eta,
+            flat_speed_m_per_s,
+            config.episode.success_x_m,
+            config.episode.steps if steps is None else steps,
+            config.robot.n_segments,
+            config.physics.control_step_s,
+            batch_size,
+        )
+
     def reset(self, com_m: np.ndarray) -> None:
         """A new episode from the robots' centres of mass ``com_m`` (B, 3)."""
         b = self.batch_size
