@@ -115,7 +115,7 @@ def _positive(name: str, value: float | None, high: float | None = None) -> None
 def _steps(value: int | None) -> None:
     from proleg.config import MAX_STEPS
 
-    _positive("--steps", value, MAX_STEPS)
+    arguments.check_range("--steps", value, 1, MAX_STEPS)  # as run and evaluate check it
 
 
 #: The largest ``--width`` and ``--height`` of a rendered image.
