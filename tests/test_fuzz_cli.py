@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import hashlib
 import io
 import itertools
 import math
@@ -22,6 +21,7 @@ import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
+from helpers import folder_digest
 from proleg.config import Config
 from proleg.shell.cli import main
 
@@ -155,28 +155,17 @@ def _paths(world: World) -> st.SearchStrategy[str]:
     )
 
 
-def _digest(folder: Path) -> str:
-    digest = hashlib.sha256()
-    for path in sorted(p for p in folder.rglob("*") if p.is_file()):
-        digest.update(str(path.relative_to(folder)).encode())
-        digest.update(path.read_bytes())
-    return digest.hexdigest()
-
-
 def _call(argv: list[str]) -> tuple[int, str]:
-    """``main(argv)`` with its output captured; an argparse refusal gives its exit status."""
+    """``main(argv)`` with its output captured (argparse's refusals return 2 too)."""
     err, out = io.StringIO(), io.StringIO()
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
-        try:
-            code = main(argv)
-        except SystemExit as stop:  # argparse: usage line and error, status 2
-            code = stop.code if isinstance(stop.code, int) else 2
+        code = main(argv)
     return code, err.getvalue()
 
 
 def _check(argv: list[str], world: World | None = None) -> int:
     """Run ``argv``; exit 0/2 (or a diverged world), no traceback, a refusal changes nothing."""
-    before = _digest(world.run) if world is not None else None
+    before = folder_digest(world.run) if world is not None else None
     code, err = _call(argv)
     event(f"exit {code}")
     assert "Traceback" not in err, f"proleg {argv}:\n{err}"
@@ -189,7 +178,7 @@ def _check(argv: list[str], world: World | None = None) -> int:
         assert len(lines) == 1, (argv, err)
         assert lines[0].startswith(f"proleg {argv[0]}: error: "), (argv, err)
     if code != 0 and world is not None:
-        assert _digest(world.run) == before, f"proleg {argv} changed {world.run}"
+        assert folder_digest(world.run) == before, f"proleg {argv} changed {world.run}"
     return code
 
 

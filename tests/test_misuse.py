@@ -6,7 +6,6 @@ line, ``proleg <command>: error: ...``, naming the thing that is wrong; no trace
 
 from __future__ import annotations
 
-import hashlib
 import os
 import subprocess
 import sys
@@ -14,6 +13,7 @@ from pathlib import Path
 
 import pytest
 
+from helpers import folder_digest
 from proleg.config import load_config
 from proleg.learning.sweep import SweepError, load_sweep
 from proleg.shell.cli import main
@@ -32,15 +32,6 @@ def _refused(capsys, argv: list[str], *needles: str) -> str:
     for needle in needles:
         assert needle in lines[0], err
     return lines[0]
-
-
-def _digest(folder: Path) -> str:
-    """A hash of every file (names and contents) under ``folder``."""
-    digest = hashlib.sha256()
-    for path in sorted(p for p in folder.rglob("*") if p.is_file()):
-        digest.update(str(path.relative_to(folder)).encode())
-        digest.update(path.read_bytes())
-    return digest.hexdigest()
 
 
 def _gl_or_skip() -> None:
@@ -121,9 +112,9 @@ def test_outputs_in_missing_or_impossible_folders(tmp_path, capsys, a_file, run_
     _refused(capsys, ["export-xml", "-o", str(tmp_path)], str(tmp_path), "folder")
     assert not missing.parent.exists()
 
-    before = _digest(run_dir)
+    before = folder_digest(run_dir)
     _refused(capsys, ["plot", str(run_dir), "-o", str(a_file / "figs")], str(a_file / "figs"))
-    assert _digest(run_dir) == before
+    assert folder_digest(run_dir) == before
 
     small = ["--steps", "2", "--width", "32", "--height", "32"]
     for out in (a_file / "x.mp4", Path("/proc/x.mp4")):
@@ -224,10 +215,10 @@ def test_train_episodes_and_seed_are_named_as_given(capsys, run_dir, tmp_path):
     assert "--set" not in line
     line = _refused(capsys, ["train", "--seed", "-1", "--out", out], "--seed", ">= 0")
     assert "--set" not in line
-    before = _digest(run_dir)
+    before = folder_digest(run_dir)
     line = _refused(capsys, ["train", "--resume", str(run_dir), "--episodes", "0"], "--episodes")
     assert "--set" not in line
-    assert _digest(run_dir) == before
+    assert folder_digest(run_dir) == before
     assert not Path(out).exists()
 
 
@@ -342,10 +333,10 @@ def test_worlds_that_would_never_be_built_or_stepped_are_refused(capsys, overrid
 
 
 def test_a_refused_plot_writes_nothing_into_the_run(capsys, run_dir):
-    before = _digest(run_dir)
+    before = folder_digest(run_dir)
     _refused(capsys, ["plot", str(run_dir), "--module", "99"], "--module")
     _refused(capsys, ["plot", str(run_dir), "--set", "terrain.height_m=-1"], "terrain.height_m")
-    assert _digest(run_dir) == before and not (run_dir / "figures").exists()
+    assert folder_digest(run_dir) == before and not (run_dir / "figures").exists()
 
 
 def test_evaluate_refuses_a_jitter_that_is_no_shift(capsys, run_dir):
