@@ -1,8 +1,10 @@
 """The layers of Fig. 1 only point down: each subpackage imports only those below it.
 
     control < world < config < learning, envs < shell
+    control < export < shell
 
-``control`` is numpy only (it could drive a real robot: no simulator); the package root
+``control`` is numpy only (it could drive a real robot: no simulator); ``export`` writes
+it as C, MicroPython and JSON from ``control`` alone; the package root
 only holds the version and registers the Gymnasium id. Every import statement counts,
 those inside functions too.
 """
@@ -21,7 +23,8 @@ ALLOWED = {
     "config": {"control", "world", "config", "scenarios"},
     "learning": {"control", "world", "config", "learning"},
     "envs": {"control", "world", "config", "envs"},
-    "shell": {"control", "world", "config", "learning", "envs", "shell"},
+    "export": {"control", "export"},
+    "shell": {"control", "world", "config", "learning", "envs", "export", "shell"},
 }
 SIMULATORS = {"mujoco", "gymnasium", "ray", "matplotlib"}
 

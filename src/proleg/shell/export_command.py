@@ -1,0 +1,90 @@
+"""``proleg export``: the trained controller as C99, MicroPython or JSON (``proleg.export``)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from proleg.shell.arguments import UsageError
+
+
+def control_step_s(run_config: Path | None) -> float | None:
+    """The control step a policy was trained at: its run's, else the default configuration's.
+
+    None (the export then names no control step) where the run's config.toml cannot be read.
+    """
+    from proleg.config import ConfigError, load_config
+
+    try:
+        return float(load_config(None, run_config, []).physics.control_step_s)
+    except ConfigError as error:
+        print(f"proleg export: note: no control step written ({error})", file=sys.stderr)
+        return None
+
+
+def check_output_folder(folder: Path) -> None:
+    """Refuse, before any work, an ``-o`` that is a file or cannot be created."""
+    if folder.exists() and not folder.is_dir():
+        raise UsageError(f"-o {folder}: a file, not a folder; give a folder for the export")
+    blocking = next((p for p in folder.parents if p.exists() and not p.is_dir()), None)
+    if blocking is not None:
+        raise UsageError(f"-o {folder}: {blocking} is a file, not a folder")
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    """Write the export of a run's policy (or a policy file) into a folder."""
+    from proleg.control.policy_file import PolicyFileError
+    from proleg.export.model import ExportRefused
+    from proleg.export.targets import export_files, write_files
+    from proleg.shell.commands import resolve_policy
+
+    policy, run_config = resolve_policy(args.policy)
+    if args.precision is not None and args.to != "c":
+        why = {"micropython": "it computes in the interpreter's float", "json": "it holds float64"}
+        raise UsageError(f"--precision applies to --target c only ({why[args.to]})")
+    folder = Path(args.out)
+    check_output_folder(folder)
+    try:
+        files = export_files(
+            policy, args.to, args.precision or "double", control_step_s(run_config)
+        )
+    except (PolicyFileError, ExportRefused) as error:
+        raise UsageError(str(error)) from None
+    try:
+        written = write_files(folder, files)
+    except OSError as error:
+        raise UsageError(f"-o {folder}: cannot write it ({error.strerror or error})") from None
+    for path in written:
+        print(f"wrote {path}", file=sys.stderr)
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``export``."""
+    export = sub.add_parser(
+        "export",
+        help="the trained controller as C99, MicroPython or JSON, for a robot",
+        description="Write the deterministic controller of a policy (generators, sensor filter, "
+        "behaviour adapter, network without its Gaussian units) with its weights as constants: "
+        "--target c: proleg_controller.h and .c (C99, no allocation); micropython: "
+        "proleg_controller.py (imports only math); json: proleg_controller.json (weights, "
+        "constants, the step, test vectors). docs/hardware.md says how to use them.",
+    )
+    export.add_argument("policy", metavar="RUN|POLICY", help="a run folder or a policy file")
+    export.add_argument(
+        "--target",
+        dest="to",
+        required=True,
+        choices=("c", "micropython", "json"),
+        help="what to write",
+    )
+    export.add_argument(
+        "-o", "--out", required=True, metavar="DIR", help="the folder to write into (created)"
+    )
+    export.add_argument(
+        "--precision",
+        choices=("double", "float"),
+        help="the C export's arithmetic (default double; float for a single-precision FPU)",
+    )
+    export.set_defaults(func=cmd_export)
