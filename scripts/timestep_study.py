@@ -1,7 +1,7 @@
 """Convergence of the world in the physics timestep, against a fine reference (issue 11).
 
 Run:  python scripts/timestep_study.py [--timesteps 0.00025,0.0005,0.001,0.002,0.0025]
-          [--csv docs/timestep_study.csv]
+          [--csv docs/timestep_study.csv] [--set KEY=VALUE ...]
 
 For each timestep (the control step stays 0.05 s, so the substeps change; the contact time
 constant stays at climb's 5 ms, which the code requires to be >= 2 timesteps, so the
@@ -33,9 +33,9 @@ from proleg.world.episode import EpisodeRunner, flat_speed, make_feedback
 POLICY = Path(__file__).parents[1] / "tests" / "data" / "run_before_task_refactor" / "policy.json"
 
 
-def measure(timestep_s: float) -> dict[str, float]:
-    """The study's quantities at one timestep."""
-    sets = [f"physics.timestep_s={timestep_s}"]
+def measure(timestep_s: float, extra_sets: list[str]) -> dict[str, float]:
+    """The study's quantities at one timestep, with ``extra_sets`` overrides on both worlds."""
+    sets = [f"physics.timestep_s={timestep_s}", *extra_sets]
     climb = load_config("climb", overrides=sets)
     flat = load_config("flat", overrides=sets)
     out: dict[str, float] = {"timestep_s": timestep_s}
@@ -67,10 +67,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--timesteps", default="0.00025,0.0005,0.001,0.002,0.0025")
     parser.add_argument("--csv", help="also write the table here")
+    parser.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE",
+        help="an override for every world of the study (e.g. robot.joint_armature_kgm2=0.003)",
+    )
     args = parser.parse_args()
     rows = []
     for text in args.timesteps.split(","):
-        rows.append(measure(float(text)))
+        rows.append(measure(float(text), args.set))
         print(f"timestep {text} s done in {rows[-1]['wall_s']:.1f} s", file=sys.stderr)
     reference_path = rows[0]["_path"]
     for row in rows:

@@ -37,15 +37,13 @@ def test_adhesion_sits_on_the_pads_only_and_zero_leaves_the_model_unchanged():
     names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, i) for i in range(model.ngeom)]
     sticky = {name for name, value in zip(names, model.geom_adhesion, strict=True) if value}
     assert sticky == {f"pad_{i}" for i in range(1, 8)}
-    plain, zero = (
-        load_config("climb"),
-        load_config(
-            "climb", overrides=["robot.pad_adhesion_per_contact_n=0", "robot.joint_armature_kgm2=0"]
-        ),
+    zero = load_config(
+        "climb", overrides=["robot.pad_adhesion_per_contact_n=0", "robot.joint_armature_kgm2=0"]
     )
-    assert to_xml(plain.robot, plain.terrain, plain.physics, 0.75) == to_xml(
-        zero.robot, zero.terrain, zero.physics, 0.75
-    )
+    xml = to_xml(zero.robot, zero.terrain, zero.physics, 0.75)
+    assert "adhesion" not in xml and "armature" not in xml  # the MJCF from before issue 11
+    default = load_config("climb")
+    assert 'armature="0.003"' in to_xml(default.robot, default.terrain, default.physics, 0.75)
 
 
 def test_the_flat_gait_with_adhesion_is_within_10_percent():

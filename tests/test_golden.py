@@ -6,7 +6,11 @@ versions that recorded them. A refactor that changes a single bit of a result fa
 Other numpy or MuJoCo versions may round differently: there the test is skipped with a
 message that says so and names the command that records the files anew:
 
-    python tests/test_golden.py --record
+    python tests/test_golden.py --record [CASE ...]
+
+The files were recorded anew when the world changed on purpose (issue 11: servo armature
+3e-3 kg·m² by default); ``world_v1.json`` is the earlier ``paper.json``, recorded before
+that change, and keeps the previous world (``examples/world_v1.toml``) checked bit for bit.
 """
 
 from __future__ import annotations
@@ -38,6 +42,8 @@ SHORT = [
 CASES: dict[str, tuple[str | None, list[str]]] = {
     "paper": (None, SHORT),
     "adaptive": ("adaptive_exploration.toml", [*SHORT, "training.episodes_per_update=2"]),
+    # the world before issue 11 (no servo armature): recorded by the code before it
+    "world_v1": ("world_v1.toml", SHORT),
 }
 SEEDS = [0, 1]
 
@@ -91,10 +97,10 @@ def test_the_golden_runs_learn_something():
 
 
 if __name__ == "__main__":
-    if sys.argv[1:] != ["--record"]:
-        sys.exit(f"usage: {RECORD}")
+    if sys.argv[1:2] != ["--record"] or not set(sys.argv[2:]) <= set(CASES):
+        sys.exit(f"usage: {RECORD} [{' '.join(sorted(CASES))}]")
     GOLDEN.mkdir(exist_ok=True)
-    for case in sorted(CASES):
+    for case in sys.argv[2:] or sorted(CASES):
         target = GOLDEN / f"{case}.json"
         target.write_text(json.dumps(golden_run(case), indent=1) + "\n")
         print(f"wrote {target}")

@@ -22,7 +22,7 @@ def test_worlds_are_nominal_first_within_their_ranges_and_the_same_for_a_seed():
     frictions = [w.robot.friction for w in worlds[1:]]
     assert all(0.6 * 0.8 <= f <= 0.6 * 1.2 for f in frictions) and len(set(frictions)) == 29
     assert all(abs(w.start_shift_m) <= 0.1 for w in worlds)
-    assert all(0 <= w.robot.joint_armature_kgm2 <= 0.002 for w in worlds)
+    assert all(0.003 <= w.robot.joint_armature_kgm2 <= 0.005 for w in worlds)  # 3e-3 + [0, 2e-3]
     assert all(0.135 <= w.robot.segment_mass_kg <= 0.165 for w in worlds)
     again = perturbed_worlds(robot, ranges, 30, np.random.default_rng(4))
     assert again == worlds

@@ -391,13 +391,20 @@ def load_config(
     data.setdefault("scenario", {}).setdefault("name", path.stem)
     if config_file:
         _merge(data, user, str(config_file), sources)
+    _apply_overrides(data, overrides, sources)
+    return build(Config, data, "", sources)
+
+
+def _apply_overrides(
+    data: dict[str, Any], overrides: typing.Sequence[str], sources: dict[str, str]
+) -> None:
+    """Merge ``section.key=value`` strings into ``data`` (in place), each its own source."""
     for text in overrides:
         parts, value = parse_override(text)
         nested: dict[str, Any] = {parts[-1]: value}
         for part in reversed(parts[:-1]):
             nested = {part: nested}
         _merge(data, nested, f"--set {text}", sources)
-    return build(Config, data, "", sources)
 
 
 def to_dict(config: Any) -> dict[str, Any]:
@@ -417,6 +424,26 @@ def from_dict(data: dict[str, Any], source: str = "config") -> Config:
     return build(Config, data, "", sources)
 
 
-def read_config(path: str | Path) -> Config:
-    """Read a resolved configuration written by ``dumps`` (a run folder's config.toml)."""
-    return from_dict(read_toml(Path(path)), str(path))
+#: Keys added after run folders were written without them, whose default is not the value
+#: those runs had: a resolved configuration (``dumps`` writes every key) that lacks one was
+#: written before the key existed, in a world where it had this value. Issue 11 gave the
+#: servos an armature (default 3e-3 kg·m²); runs trained before it had none.
+KEYS_ADDED_LATER: dict[tuple[str, str], Any] = {("robot", "joint_armature_kgm2"): 0.0}
+
+
+def read_config(path: str | Path, overrides: typing.Sequence[str] = ()) -> Config:
+    """Read a resolved configuration written by ``dumps`` (a run folder's config.toml).
+
+    Keys of ``KEYS_ADDED_LATER`` that the file lacks take the value they had when it was
+    written, so an old run resumes and evaluates in its own world. ``overrides``
+    (``section.key=value``) apply on top.
+    """
+    data = read_toml(Path(path))
+    for (section, key), value in KEYS_ADDED_LATER.items():
+        table = data.get(section)
+        if isinstance(table, dict) and key not in table:
+            table[key] = value
+    sources: dict[str, str] = {}
+    _merge({}, data, str(path), sources)
+    _apply_overrides(data, overrides, sources)
+    return build(Config, data, "", sources)

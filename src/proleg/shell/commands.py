@@ -222,10 +222,10 @@ def resolve_policy(target: str) -> tuple[Path, Path | None]:
 
 def evaluation_config(args: argparse.Namespace, run_config: Path | None):
     """The run's own configuration (with any --set on top), unless --scenario or --config."""
-    from proleg.config import load_config
+    from proleg.config import read_config
 
     if run_config is not None and not (args.scenario or args.config):
-        return load_config(None, run_config, args.overrides)
+        return read_config(run_config, args.overrides)
     return arguments.load_config_from(args)
 
 

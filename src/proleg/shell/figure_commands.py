@@ -53,13 +53,11 @@ def _check_run_folder(path: Path) -> Path:
 
 def run_config(args: argparse.Namespace, run_dir: Path) -> Config:
     """A run folder's own configuration with any --set on top, unless --scenario or --config."""
-    from proleg.config import load_config, read_config
+    from proleg.config import read_config
 
     if args.scenario or args.config:
         return arguments.load_config_from(args)
-    if not args.overrides:
-        return read_config(run_dir / "config.toml")
-    return load_config(None, run_dir / "config.toml", args.overrides)
+    return read_config(run_dir / "config.toml", args.overrides)
 
 
 @dataclass(frozen=True)

@@ -68,7 +68,10 @@ class RobotConfig:
             robot; the segment boxes never stick. A deviation from the paper's ODE world,
             after its robot's passive suction cups (BICCA).
         joint_armature_kgm2: Reflected rotor inertia of each servo, MuJoCo's joint
-            ``armature`` (0: none, the default).
+            ``armature``. Default 3e-3 kg·m²: a hobby RC servo's rotor (~1e-7 kg·m²)
+            behind a 100-300:1 gear train reflects 1e-3 to 1e-2 kg·m² (docs/physics.md);
+            a deviation from the paper's ODE world, which had none (0: the world before
+            issue 11, ``examples/world_v1.toml``).
         joint_damping_nms_per_rad: Passive viscous damping of each joint (0: none).
         joint_frictionloss_nm: Dry friction of each joint's gear train (0: none).
     """
@@ -90,7 +93,7 @@ class RobotConfig:
     servo_force_limit_nm: float = 1.5
     friction: float = 0.6
     pad_adhesion_per_contact_n: float = 0.0
-    joint_armature_kgm2: float = 0.0
+    joint_armature_kgm2: float = 0.003
     joint_damping_nms_per_rad: float = 0.0
     joint_frictionloss_nm: float = 0.0
 
