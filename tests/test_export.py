@@ -310,6 +310,29 @@ def test_an_option_added_later_is_refused_unless_at_its_default():
     assert "(it covers 'sine')" in message and "\n" not in message
 
 
+@pytest.mark.skipif(
+    "generator" not in {f.name for f in dataclasses.fields(ControllerConfig)},
+    reason="controller.generator does not exist in this tree yet",
+)
+def test_a_generator_other_than_the_sine_is_refused(tmp_path, capsys):
+    """``controller.generator`` came after the export: only its default, "sine", is covered."""
+    weights = np.zeros((7, 6))
+    sine = save_policy(tmp_path / "sine.json", PolicyFile(weights, controller=ControllerConfig()))
+    assert main(["export", str(sine), "--target", "c", "-o", str(tmp_path / "sine")]) == 0
+    kinds = importlib.import_module("proleg.control.generators").GENERATOR_NAMES
+    assert len(kinds) > 1
+    for kind in set(kinds) - {"sine"}:
+        other = ControllerConfig(generator=kind)
+        path = save_policy(tmp_path / f"{kind}.json", PolicyFile(weights, controller=other))
+        assert main(["export", str(path), "--target", "json", "-o", str(tmp_path / kind)]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith(
+            f"proleg export: error: controller.generator = '{kind}' is not covered by the "
+            "export (it covers 'sine')"
+        )
+        assert err.count("\n") == 1 and not (tmp_path / kind).exists()
+
+
 def test_a_value_outside_the_covered_ones_is_refused(monkeypatch):
     monkeypatch.setitem(export_model_module.COVERED_POLICY, "inputs", ("module_state",))
     with pytest.raises(ExportRefused, match=r"^policy.inputs = 'contact' is not covered"):

@@ -32,7 +32,14 @@ from typing import Any
 
 import numpy as np
 
-from proleg.control import Controller, GaussianPolicy, NeuralFeedback, OpenLoop
+from proleg.control import (
+    BehaviourAdapter,
+    Controller,
+    GaussianPolicy,
+    NeuralFeedback,
+    SensorFilter,
+    SinusoidalGenerator,
+)
 from proleg.control.policy_file import PolicyFile
 
 #: A covered option whose every valid value the export carries (a number it writes as a
@@ -149,8 +156,8 @@ def export_model(
 ) -> ExportModel:
     """The constants of ``policy_file``'s deterministic controller (refusing what it can't).
 
-    The constants are read from ``proleg.control``'s own objects (the generator, the
-    sensor filter, the behaviour adapter), so that they are the same numbers.
+    The constants are read from ``proleg.control``'s own objects (eq. 1's sinusoidal
+    generator, the sensor filter, the behaviour adapter), so that they are the same numbers.
 
     Raises:
         ExportRefused: the policy uses an option the export does not cover.
@@ -158,11 +165,17 @@ def export_model(
     check_covered("controller", policy_file.controller, COVERED_CONTROLLER)
     check_covered("policy", policy_file.policy, COVERED_POLICY)
     n_joints, n_pads = policy_file.n_outputs, policy_file.n_inputs
-    controller = Controller(policy_file.controller, n_joints, n_pads, OpenLoop(n_joints))
-    generator = controller.generator
+    config = policy_file.controller
+    generator = SinusoidalGenerator.uniform(
+        n_joints, config.amplitude_deg, config.period_steps, config.phase_difference_deg
+    )
+    sensor_filter = SensorFilter(
+        n_pads, config.touch_threshold_n, config.period_steps, config.filter_k
+    )
+    adapter = BehaviourAdapter(generator.amplitude_rad, config.tau_steps)
     joint_number = np.arange(1, n_joints + 1)
     joint_phase = np.mod(joint_number * float(generator.phase_difference_rad), 2.0 * np.pi)
-    period = int(policy_file.controller.period_steps)
+    period = int(config.period_steps)
     return ExportModel(
         weights=np.array(policy_file.weights, dtype=np.float64),
         inputs=policy_file.policy.inputs,
@@ -171,9 +184,9 @@ def export_model(
         period_steps=period,
         angular_rate_rad_per_step=float(2.0 * np.pi / generator.period_steps[0]),
         joint_phase_rad=joint_phase,
-        touch_threshold_n=controller.sensor_filter.threshold_n,
-        window_steps=controller.sensor_filter.window_steps,
-        adapter_gain=controller.adapter.gain,
+        touch_threshold_n=sensor_filter.threshold_n,
+        window_steps=sensor_filter.window_steps,
+        adapter_gain=adapter.gain,
         control_step_s=control_step_s,
         source=dict(source or {}),
         trained_with={
