@@ -14,6 +14,7 @@ about 185 bytes, 16 ms of the 50 ms control period; 57600 baud still fits (32 ms
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -24,6 +25,8 @@ from proleg.control.robot_interface import Clock, MonotonicClock, RobotFault, as
 DEFAULT_BAUD = 115200
 #: The default time a reply may take (seconds): five control periods.
 DEFAULT_TIMEOUT_S = 0.25
+#: How many late replies to earlier frames the safe posture's exchange skips.
+STALE_REPLIES = 4
 #: The line of advice when pyserial is missing.
 INSTALL_HINT = 'pyserial is not installed: pip install "proleg[robot]"'
 
@@ -100,9 +103,16 @@ class SerialRobot:
         self.robot_time_ms = self._parse(wire.parse_done, reply)
 
     def command_safe_posture(self) -> None:
-        """S → A: every joint to 0 rad; input left over from a fault is dropped first."""
-        self._port.reset_input_buffer()
-        reply = self._exchange("S", wire.safe_posture, "A")
+        """S → A: every joint to 0 rad.
+
+        Input left over from a fault is dropped first, and late replies to earlier frames
+        (up to ``STALE_REPLIES``) are skipped while the A of the S frame is awaited.
+        """
+        try:
+            self._port.reset_input_buffer()
+        except (self._serial.SerialException, OSError) as error:
+            raise RobotFault("port_lost", f"{self.port_name} vanished: {_reason(error)}") from None
+        reply = self._exchange("S", wire.safe_posture, "A", stale=STALE_REPLIES)
         self.robot_time_ms = self._parse(wire.parse_done, reply)
 
     def close(self) -> None:
@@ -114,47 +124,67 @@ class SerialRobot:
 
     # -- one exchange ---------------------------------------------------------------------------
     def _exchange(
-        self, kind: str, make_frame: Callable[[int], bytes], expected_kind: str
+        self,
+        kind: str,
+        make_frame: Callable[[int], bytes],
+        expected_kind: str,
+        stale: int = 0,
     ) -> wire.Frame:
         """Send the ``kind`` frame ``make_frame(seq)``; the robot's reply of ``expected_kind``.
+
+        Args:
+            kind: the kind sent (for messages).
+            make_frame: the frame's line for a seq.
+            expected_kind: the reply's kind.
+            stale: how many well-formed replies with another seq to skip.
 
         Raises:
             RobotFault: timeout, port_lost, malformed, checksum or robot_error.
         """
         seq = self._seq
         self._seq = wire.next_seq(seq)
-        line = make_frame(seq)
         what = f"{kind} frame {seq}"
+        self._io(what, lambda: self._port.write(make_frame(seq)))
+        while True:
+            reply = self._io(what, lambda: self._port.read_until(b"\n", wire.MAX_FRAME_BYTES + 1))
+            if not reply.endswith(b"\n") and len(reply) <= wire.MAX_FRAME_BYTES:
+                partial = f" (only {reply[:40]!r} came)" if reply else ""
+                raise RobotFault(
+                    "timeout", f"no reply to {what} within {self.timeout_s:g} s{partial}"
+                )
+            try:
+                frame = wire.decode_frame(reply)
+            except wire.ChecksumMismatch as error:
+                raise RobotFault("checksum", f"reply to {what}: {error}") from None
+            except wire.MalformedFrame as error:
+                raise RobotFault("malformed", f"reply to {what}: {error}") from None
+            if frame.kind == "E":
+                raise RobotFault(
+                    "robot_error",
+                    f"the robot refused {what}: {self._parse(wire.parse_error, frame)}",
+                )
+            if frame.seq != seq and stale > 0:
+                stale -= 1
+                continue
+            if frame.seq != seq or frame.kind != expected_kind:
+                raise RobotFault(
+                    "malformed",
+                    f"reply to {what} is {frame.kind} frame {frame.seq}, expected "
+                    f"{expected_kind} frame {seq}",
+                )
+            return frame
+
+    def _io(self, what: str, operation: Callable[[], Any]) -> Any:
+        """``operation()`` on the port, its failures as ``RobotFault`` (timeout, port_lost)."""
         serial = self._serial
         try:
-            self._port.write(line)
-            reply = self._port.read_until(b"\n", wire.MAX_FRAME_BYTES + 1)
+            return operation()
         except serial.SerialTimeoutException:
             raise RobotFault(
                 "timeout", f"{what}: the line did not take it within {self.timeout_s:g} s"
             ) from None
         except (serial.SerialException, OSError) as error:
             raise RobotFault("port_lost", f"{self.port_name} vanished: {_reason(error)}") from None
-        if not reply.endswith(b"\n") and len(reply) <= wire.MAX_FRAME_BYTES:
-            partial = f" (only {reply[:40]!r} came)" if reply else ""
-            raise RobotFault("timeout", f"no reply to {what} within {self.timeout_s:g} s{partial}")
-        try:
-            frame = wire.decode_frame(reply)
-        except wire.ChecksumMismatch as error:
-            raise RobotFault("checksum", f"reply to {what}: {error}") from None
-        except wire.MalformedFrame as error:
-            raise RobotFault("malformed", f"reply to {what}: {error}") from None
-        if frame.kind == "E":
-            raise RobotFault(
-                "robot_error", f"the robot refused {what}: {self._parse(wire.parse_error, frame)}"
-            )
-        if frame.seq != seq or frame.kind != expected_kind:
-            raise RobotFault(
-                "malformed",
-                f"reply to {what} is {frame.kind} frame {frame.seq}, expected "
-                f"{expected_kind} frame {seq}",
-            )
-        return frame
 
     @staticmethod
     def _parse(parser, frame: wire.Frame, *args):

@@ -60,9 +60,10 @@ MAX_CHANNELS = 16
 MAX_FORCE_MN = 65535
 MAX_TARGET_URAD = 1_570_796
 MAX_TIME_MS = 2**32 - 1
-#: Newtons per force unit and radians per target unit.
-NEWTON_PER_MN = 1e-3
-RAD_PER_URAD = 1e-6
+#: Force units per newton and target units per radian (a value on the line is the
+#: physical one times this, rounded; decoded, the integer divided by it).
+MN_PER_NEWTON = 1000.0
+URAD_PER_RAD = 1e6
 
 #: kind → (who sends it, what it is).
 KINDS = {
@@ -234,7 +235,7 @@ def forces(seq: int, time_ms: int, force_n: np.ndarray) -> bytes:
         raise ValueError("a pad force is NaN")
     if not 1 <= force.size <= MAX_CHANNELS:
         raise ValueError(f"{force.size} pads: must be 1..{MAX_CHANNELS}")
-    millinewton = np.clip(np.rint(force / NEWTON_PER_MN), 0, MAX_FORCE_MN).astype(np.int64)
+    millinewton = np.clip(np.rint(force * MN_PER_NEWTON), 0, MAX_FORCE_MN).astype(np.int64)
     return encode_frame(Frame(seq, "F", (int(time_ms) % (MAX_TIME_MS + 1), *millinewton.tolist())))
 
 
@@ -248,7 +249,7 @@ def targets(seq: int, target_rad: np.ndarray) -> bytes:
     target = np.asarray(target_rad, dtype=np.float64).reshape(-1)
     if not 1 <= target.size <= MAX_CHANNELS:
         raise ValueError(f"{target.size} joints: must be 1..{MAX_CHANNELS}")
-    microrad = np.rint(target / RAD_PER_URAD)
+    microrad = np.rint(target * URAD_PER_RAD)
     if not np.isfinite(target).all() or (np.abs(microrad) > MAX_TARGET_URAD).any():
         raise ValueError(
             f"joint targets must be finite and within ±{MAX_TARGET_URAD} µrad (±90°), got "
@@ -302,14 +303,14 @@ def parse_forces(frame: Frame, n_pads: int) -> tuple[int, np.ndarray]:
     fields = _count(frame, 1 + n_pads)
     _within(frame, "time_ms", fields[:1], 0, MAX_TIME_MS)
     _within(frame, "force_mn", fields[1:], 0, MAX_FORCE_MN)
-    return fields[0], np.array(fields[1:], dtype=np.float64)[None, :] * NEWTON_PER_MN
+    return fields[0], np.array(fields[1:], dtype=np.float64)[None, :] / MN_PER_NEWTON
 
 
 def parse_targets(frame: Frame, n_joints: int) -> np.ndarray:
     """Joint targets φ in radians, shape (1, J), of a T frame of ``n_joints`` joints."""
     fields = _count(frame, n_joints)
     _within(frame, "target_urad", fields, -MAX_TARGET_URAD, MAX_TARGET_URAD)
-    return np.array(fields, dtype=np.float64)[None, :] * RAD_PER_URAD
+    return np.array(fields, dtype=np.float64)[None, :] / URAD_PER_RAD
 
 
 def parse_done(frame: Frame) -> int:
@@ -327,7 +328,15 @@ def parse_error(frame: Frame) -> str:
 
 def quantised_targets_rad(target_rad: np.ndarray) -> np.ndarray:
     """The targets as a robot receives them: rounded to whole µrad (what T carries)."""
-    return np.rint(np.asarray(target_rad, dtype=np.float64) / RAD_PER_URAD) * RAD_PER_URAD
+    return np.rint(np.asarray(target_rad, dtype=np.float64) * URAD_PER_RAD) / URAD_PER_RAD
+
+
+def quantised_forces_n(force_n: np.ndarray) -> np.ndarray:
+    """The forces as the host receives them: whole mN, saturated at 0..65.535 N (F's)."""
+    millinewton = np.clip(
+        np.rint(np.asarray(force_n, dtype=np.float64) * MN_PER_NEWTON), 0, MAX_FORCE_MN
+    )
+    return millinewton / MN_PER_NEWTON
 
 
 def _show(line: bytes) -> str:

@@ -21,27 +21,34 @@ import threading
 from collections.abc import Callable
 
 from proleg.control import wire_protocol as wire
-from proleg.control.robot_interface import Robot
+from proleg.control.robot_interface import Clock, Robot
 
 
 class RobotServer:
     """Answers ``wire_protocol`` frames with a robot's pads and servos.
 
     Args:
-        robot: the robot served (its clock gives the frames' ``time_ms``).
+        robot: the robot served.
         on_hello: called at each H frame (the simulator starts a new episode there).
+        clock: the clock of the frames' ``time_ms`` (default: the robot's).
 
     Attributes:
         frames: host frames answered, per kind (E replies under "E").
     """
 
-    def __init__(self, robot: Robot, on_hello: Callable[[], None] | None = None) -> None:
+    def __init__(
+        self,
+        robot: Robot,
+        on_hello: Callable[[], None] | None = None,
+        clock: Clock | None = None,
+    ) -> None:
         self.robot = robot
         self.on_hello = on_hello
+        self.clock = clock if clock is not None else robot.clock
         self.frames: dict[str, int] = {}
 
     def _time_ms(self) -> int:
-        return int(round(self.robot.clock.now_s() * 1000)) % (wire.MAX_TIME_MS + 1)
+        return int(round(self.clock.now_s() * 1000)) % (wire.MAX_TIME_MS + 1)
 
     def answer(self, line: bytes) -> bytes:
         """The reply to one host line (``wire_protocol``'s table of kinds)."""

@@ -17,7 +17,14 @@ from proleg import __version__
 from proleg.shell.arguments import EXIT_FAILURE, EXIT_USAGE, UsageError
 
 #: The modules of the sub-commands (in ``proleg.shell``), in the order ``--help`` lists them.
-COMMANDS = ("run_commands", "commands", "figure_commands", "sweep_command", "export_command")
+COMMANDS = (
+    "run_commands",
+    "commands",
+    "figure_commands",
+    "sweep_command",
+    "export_command",
+    "drive_command",
+)
 
 
 class _Parser(argparse.ArgumentParser):

@@ -4,17 +4,18 @@ The same world as an episode's (``Simulation`` of the scenario's robot, terrain 
 physics, the robot at its start pose), driven from outside: ``read_forces_n`` reads the
 touch pads, each ``write_targets_rad`` (and ``command_safe_posture``) sends the servo
 targets and advances one control step of physics (``physics.substeps`` MuJoCo steps, 0.05 s
-of simulated time). It never waits: its clock is the simulated time, so the loop of
-``StepKernel.step`` (pads → controller → physics) runs through it bit for bit as in an
-episode. ``proleg robot-sim`` serves it on a pseudo-terminal with
-``proleg.control.wire_server.RobotServer``.
+of simulated time). It never waits: its ``clock`` is a ``SimulatedClock`` that jumps to each
+deadline, so the loop of ``StepKernel.step`` (pads → controller → physics) runs through it
+bit for bit as in an episode, as fast as the physics goes. ``proleg robot-sim`` serves it on
+a pseudo-terminal with ``proleg.control.wire_server.RobotServer``, its frames' ``time_ms``
+the world's simulated time (``world_clock``).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from proleg.control.robot_interface import as_targets
+from proleg.control.robot_interface import SimulatedClock, as_targets
 from proleg.world.simulation import Simulation
 from proleg.world.task import WorldConfig
 
@@ -45,6 +46,8 @@ class SimulatedRobot:
     Attributes:
         simulation: the world (one of them).
         n_joints, n_pads: J and I of the scenario's robot.
+        clock: paces a drive of this robot (jumps, never waits).
+        world_clock: the simulated time of the world (control steps × 0.05 s).
         targets_rad: every target received since the reset, (steps, J), the safe
             posture's zeros included; ``forces_n``: every force read, (reads, I).
     """
@@ -56,7 +59,8 @@ class SimulatedRobot:
         )
         self.n_joints = robot.n_joints
         self.n_pads = robot.n_segments
-        self.clock = SimulationClock(self.simulation)
+        self.clock = SimulatedClock()
+        self.world_clock = SimulationClock(self.simulation)
         self._targets: list[np.ndarray] = []
         self._forces: list[np.ndarray] = []
 

@@ -1,0 +1,542 @@
+"""``proleg drive`` and ``proleg robot-sim``: the trained controller on a robot in real time.
+
+``drive`` runs the deterministic controller of a policy (its weights, the network's mean:
+the Gaussian units removed, as in the paper's evaluation) on a robot at the other end of a
+serial line (``proleg.control.serial_robot``, protocol ``PL1``: docs/hardware.md), one
+control step every 0.05 s (the run's ``physics.control_step_s``)::
+
+    every period: Q → F (pad forces R_t)  → controller (eqs. 1-8)  → T → A (targets φ_t)
+
+It shows how late each step started (jitter) and the deadlines missed, writes every step to
+a CSV log as it goes, and ends with the safe posture (S: every joint at 0 rad, the straight
+body) after its last step, at Ctrl-C or SIGTERM, and at the first fault of the line: a
+reply that is late (``--timeout-s``), malformed or fails its checksum, an E frame, a port
+that vanishes. Faults are counted and reported in one line, the log kept.
+
+``robot-sim`` is the robot for people without one: a scenario's MuJoCo world served on a
+pseudo-terminal (``proleg.world.simulated_robot``), one control step of physics per T frame,
+a new episode at each H frame (each drive).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import statistics
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, TextIO
+
+from proleg.shell import arguments
+from proleg.shell.arguments import EXIT_FAILURE, UsageError
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from proleg.control import Controller
+    from proleg.control.policy_file import PolicyFile
+    from proleg.control.robot_interface import Robot, RobotFault
+    from proleg.control.serial_robot import SerialRobot
+
+#: The most seconds ``--timeout-s`` accepts.
+MAX_TIMEOUT_S = 10.0
+#: ``--baud`` range (bits per second).
+BAUD_RANGE = (1200, 4_000_000)
+#: How often the safe posture is sent before giving up (a lost port: once).
+SAFE_POSTURE_ATTEMPTS = 3
+#: Seconds between two plain status lines off a terminal.
+PLAIN_STATUS_S = 10.0
+
+
+# -- the controller ------------------------------------------------------------------------------
+def deterministic_controller(policy_file: PolicyFile) -> Controller:
+    """Fig. 1 with the policy's weights and controller settings, without the Gaussian units.
+
+    One robot (B = 1), I = the policy's inputs, J = its outputs: what ``make_feedback``
+    builds for ``proleg run --controller POLICY``, without the simulator.
+    """
+    import numpy as np
+
+    from proleg.control import Controller, GaussianPolicy, NeuralFeedback
+
+    weights = np.asarray(policy_file.weights, dtype=np.float64)[None]
+    policy = GaussianPolicy(weights, policy_file.policy, None, deterministic=True)
+    return Controller(
+        policy_file.controller,
+        policy_file.n_outputs,
+        policy_file.n_inputs,
+        NeuralFeedback(policy),
+        1,
+    )
+
+
+# -- the log -------------------------------------------------------------------------------------
+class DriveLog:
+    """The CSV log of a drive: one row per control step, then the fault and the safe posture.
+
+    Columns: ``step`` (t), ``time_s`` (when the step started, from the drive's start),
+    ``late_ms`` (start minus deadline), ``exchange_ms`` (the step's Q/F, controller and
+    T/A), ``missed`` (1: the step ended after its period), ``robot_time_ms`` (the robot's
+    clock in its A frame), ``force_n_1..I`` (R_t), ``target_rad_1..J`` (φ_t as sent),
+    ``event`` (empty for a step; ``fault: ...`` and ``safe posture: ...`` rows at the end).
+    Every row is flushed as it is written: a drive that dies keeps its log.
+    """
+
+    def __init__(self, path: Path, n_pads: int, n_joints: int) -> None:
+        self.path = path
+        self._file: TextIO = open(path, "w", newline="")  # noqa: SIM115  (closed in close)
+        self._writer = csv.writer(self._file)
+        self._n_pads, self._n_joints = n_pads, n_joints
+        self._writer.writerow(
+            ["step", "time_s", "late_ms", "exchange_ms", "missed", "robot_time_ms"]
+            + [f"force_n_{i + 1}" for i in range(n_pads)]
+            + [f"target_rad_{j + 1}" for j in range(n_joints)]
+            + ["event"]
+        )
+        self._file.flush()
+
+    def step(
+        self,
+        step: int,
+        time_s: float,
+        late_s: float,
+        exchange_s: float,
+        missed: bool,
+        robot_time_ms: int | None,
+        force_n: np.ndarray,
+        target_rad: np.ndarray,
+    ) -> None:
+        """One control step's row."""
+        self._writer.writerow(
+            [step, f"{time_s:.6f}", f"{1000 * late_s:.3f}", f"{1000 * exchange_s:.3f}"]
+            + [int(missed), "" if robot_time_ms is None else robot_time_ms]
+            + [repr(float(f)) for f in force_n.reshape(-1)]
+            + [repr(float(a)) for a in target_rad.reshape(-1)]
+            + [""]
+        )
+        self._file.flush()
+
+    def event(self, step: int, time_s: float, text: str, targets_zero: bool = False) -> None:
+        """A row that is no control step: a fault, or the safe posture (its zero targets)."""
+        targets = ["0.0"] * self._n_joints if targets_zero else [""] * self._n_joints
+        self._writer.writerow(
+            [step, f"{time_s:.6f}", "", "", "", ""] + [""] * self._n_pads + targets + [text]
+        )
+        self._file.flush()
+
+    def close(self) -> None:
+        """Close the file."""
+        self._file.close()
+
+
+# -- timing --------------------------------------------------------------------------------------
+@dataclass
+class Timing:
+    """How late the steps started and how long they took, in seconds.
+
+    Attributes:
+        period_s: the control period.
+        late_s: start minus deadline of each step.
+        exchange_s: each step's duration (both exchanges and the controller).
+        missed: steps that ended after their period (the next deadline).
+    """
+
+    period_s: float
+    late_s: list[float] = field(default_factory=list)
+    exchange_s: list[float] = field(default_factory=list)
+    missed: int = 0
+
+    @property
+    def steps(self) -> int:
+        """Steps done."""
+        return len(self.late_s)
+
+    @property
+    def jitter_s(self) -> float:
+        """The standard deviation of the steps' lateness (0 below two steps)."""
+        return statistics.pstdev(self.late_s) if len(self.late_s) > 1 else 0.0
+
+    def status(self) -> str:
+        """One line: steps, lateness, jitter, missed deadlines."""
+        if not self.late_s:
+            return "waiting for the first step"
+        return (
+            f"late mean {1000 * statistics.fmean(self.late_s):.2f} ms, max "
+            f"{1000 * max(self.late_s):.2f} ms  jitter {1000 * self.jitter_s:.2f} ms  "
+            f"exchange max {1000 * max(self.exchange_s):.2f} ms  missed {self.missed}"
+        )
+
+
+@dataclass
+class DriveOutcome:
+    """How a drive ended.
+
+    Attributes:
+        steps: control steps done.
+        timing: their timing.
+        fault: the fault that stopped it, or None.
+        interrupt: the Ctrl-C or signal that stopped it, or None.
+        faults: every fault met, per kind (the safe posture's too).
+        safe_posture: what became of the safe posture ("acknowledged", "not acknowledged
+            (...)").
+    """
+
+    steps: int
+    timing: Timing
+    fault: RobotFault | None = None
+    interrupt: KeyboardInterrupt | None = None
+    faults: dict[str, int] = field(default_factory=dict)
+    safe_posture: str = ""
+
+
+def drive(
+    robot: Robot,
+    controller: Controller,
+    period_s: float,
+    steps: int | None,
+    log: DriveLog,
+    on_step=None,
+) -> DriveOutcome:
+    """The real-time loop: one control step per period, then the safe posture.
+
+    Step t is due at ``t * period_s`` after the start (on ``robot.clock``); a step that
+    starts a whole period late moves the grid (no burst of catch-up steps). Any fault,
+    Ctrl-C or SIGTERM stops the loop; the safe posture is sent in every case (up to
+    ``SAFE_POSTURE_ATTEMPTS`` times while it is not acknowledged, once if the port is lost).
+
+    Args:
+        robot: the robot (its ``hello`` done).
+        controller: Fig. 1 for B = 1 with the robot's pads and joints.
+        period_s: the control period.
+        steps: steps to run (None: until Ctrl-C or a fault).
+        log: where every step goes.
+        on_step: called with the ``Timing`` after each step (the display).
+
+    Returns:
+        How it ended; a ``KeyboardInterrupt`` is caught and returned, not raised.
+    """
+    from proleg.control.robot_interface import RobotFault
+
+    clock = robot.clock
+    timing = Timing(period_s)
+    outcome = DriveOutcome(0, timing)
+    origin = clock.now_s()
+    t = 0
+    try:
+        while steps is None or t < steps:
+            deadline = origin + t * period_s
+            clock.sleep_until(deadline)
+            start = clock.now_s()
+            if start > deadline + period_s:  # a whole period late: the grid moves
+                origin, deadline = start - t * period_s, start
+            force = robot.read_forces_n()
+            target = controller.step(force)
+            robot.write_targets_rad(target)
+            end = clock.now_s()
+            missed = end > deadline + period_s
+            timing.late_s.append(start - deadline)
+            timing.exchange_s.append(end - start)
+            timing.missed += missed
+            log.step(
+                t,
+                start - origin,
+                start - deadline,
+                end - start,
+                missed,
+                getattr(robot, "robot_time_ms", None),
+                force,
+                target,
+            )
+            t += 1
+            outcome.steps = t
+            if on_step is not None:
+                on_step(timing)
+    except RobotFault as fault:
+        outcome.fault = fault
+        outcome.faults[fault.kind] = outcome.faults.get(fault.kind, 0) + 1
+        log.event(t, clock.now_s() - origin, f"fault: {fault.kind}: {fault}")
+    except KeyboardInterrupt as interrupt:
+        outcome.interrupt = interrupt
+        log.event(t, clock.now_s() - origin, "interrupted")
+    outcome.safe_posture = _safe_posture(robot, outcome)
+    log.event(t, clock.now_s() - origin, f"safe posture: {outcome.safe_posture}", True)
+    return outcome
+
+
+def _safe_posture(robot: Robot, outcome: DriveOutcome) -> str:
+    """Send the safe posture until acknowledged; what became of it, in words."""
+    from proleg.control.robot_interface import RobotFault
+
+    if outcome.fault is not None and outcome.fault.kind == "port_lost":
+        return "not sent (the port is gone)"
+    last = ""
+    for _ in range(SAFE_POSTURE_ATTEMPTS):
+        try:
+            robot.command_safe_posture()
+            return "acknowledged"
+        except RobotFault as fault:
+            outcome.faults[fault.kind] = outcome.faults.get(fault.kind, 0) + 1
+            last = f"{fault.kind}: {fault}"
+            if fault.kind == "port_lost":
+                break
+        except KeyboardInterrupt:
+            return "interrupted (a second Ctrl-C)"
+    return f"not acknowledged ({last})"
+
+
+# -- the display ---------------------------------------------------------------------------------
+class DriveDisplay:
+    """A live status line (rich) on a terminal; a plain line every 10 s elsewhere."""
+
+    def __init__(self, steps: int | None) -> None:
+        from rich.console import Console
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+
+        self._console = Console(stderr=True)
+        self._plain = not self._console.is_terminal
+        self._last_line = time.monotonic()
+        columns = [TextColumn("step"), MofNCompleteColumn() if steps else TextColumn("")]
+        if steps:
+            columns.append(BarColumn())
+        columns.append(TextColumn("{task.fields[status]}"))
+        self._progress = Progress(*columns, console=self._console, disable=self._plain)
+        self._task = self._progress.add_task("drive", total=steps, status="starting")
+
+    def __enter__(self) -> DriveDisplay:
+        self._progress.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._progress.stop()
+
+    def update(self, timing: Timing) -> None:
+        """Show the steps done and their timing."""
+        status = timing.status()
+        self._progress.update(self._task, completed=timing.steps, status=status)
+        now = time.monotonic()
+        if self._plain and now - self._last_line >= PLAIN_STATUS_S:
+            self._last_line = now
+            print(f"step {timing.steps}  {status}", file=sys.stderr, flush=True)
+
+
+def print_timing(timing: Timing) -> None:
+    """The timing of the drive as a table (standard output)."""
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"proleg drive: {timing.steps} control steps of {timing.period_s:g} s")
+    for column in ("", "mean ms", "max ms", "std ms"):
+        table.add_column(column, justify="left" if not column else "right")
+    for name, values in (("late start", timing.late_s), ("step (exchange)", timing.exchange_s)):
+        if values:
+            table.add_row(
+                name,
+                f"{1000 * statistics.fmean(values):.3f}",
+                f"{1000 * max(values):.3f}",
+                f"{1000 * statistics.pstdev(values):.3f}",
+            )
+    table.caption = f"missed deadlines: {timing.missed} of {timing.steps}"
+    Console(width=max(Console().width, 80)).print(table)
+
+
+# -- proleg drive --------------------------------------------------------------------------------
+def _period_s(run_config: Path | None) -> float:
+    """The control period: the run's ``physics.control_step_s``, else the default's."""
+    from proleg.config import load_config, read_config
+
+    config = read_config(run_config) if run_config is not None else load_config(None, None, [])
+    return config.physics.control_step_s
+
+
+def check_drive_options(args: argparse.Namespace) -> None:
+    """Refuse a bad ``--steps``, ``--baud`` or ``--timeout-s`` (one line, exit 2)."""
+    from proleg.config import MAX_STEPS
+
+    arguments.check_range("--steps", args.steps, 1, MAX_STEPS)
+    arguments.check_range("--baud", args.baud, *BAUD_RANGE)
+    if not 0 < args.timeout_s <= MAX_TIMEOUT_S:  # (NaN fails this too)
+        raise UsageError(f"--timeout-s must be in (0, {MAX_TIMEOUT_S:g}] s, got {args.timeout_s}")
+
+
+def cmd_drive(args: argparse.Namespace) -> int:
+    """Drive a robot on a serial port with a trained policy, in real time."""
+    from proleg.control import wire_protocol as wire
+    from proleg.control.policy_file import load_policy
+    from proleg.control.serial_robot import MissingPyserial, PortUnavailable, SerialRobot
+    from proleg.shell.commands import resolve_policy
+
+    check_drive_options(args)
+    policy_path, run_config = resolve_policy(args.target)
+    policy_file = load_policy(policy_path)
+    reach_deg = 2 * policy_file.controller.amplitude_deg  # |φ| ≤ A + |Ω| ≤ 2A
+    if reach_deg > math.degrees(wire.MAX_TARGET_URAD / wire.URAD_PER_RAD) + 1e-3:
+        raise UsageError(
+            f"{policy_path}: amplitude {policy_file.controller.amplitude_deg:g}° commands up to "
+            f"{reach_deg:g}°, more than the ±90° of an RC servo (and of the wire protocol)"
+        )
+    period_s = _period_s(run_config)
+    log_path = Path(args.log or time.strftime("drive-%Y%m%d-%H%M%S.csv"))
+    arguments.check_output_file(log_path, "--log", make_folder=True)
+    try:
+        robot = SerialRobot(args.port, args.baud, args.timeout_s)
+    except MissingPyserial as error:
+        raise UsageError(str(error)) from None
+    except PortUnavailable as error:
+        raise UsageError(f"--port {error}") from None
+    try:
+        return _drive_robot(robot, policy_file, period_s, args.steps, log_path)
+    finally:
+        robot.close()
+
+
+def _drive_robot(
+    robot: SerialRobot, policy_file: PolicyFile, period_s: float, steps: int | None, log_path: Path
+) -> int:
+    """Hello, the loop, the report; the exit status."""
+    from proleg.control.robot_interface import RobotFault
+    from proleg.shell.interrupts import how_stopped
+
+    try:
+        n_joints, n_pads = robot.hello()
+    except RobotFault as fault:
+        print(
+            f"proleg drive: the robot on {robot.port_name} did not answer hello: {fault.kind}: "
+            f"{fault}; nothing was driven",
+            file=sys.stderr,
+        )
+        return EXIT_FAILURE
+    if (n_joints, n_pads) != (policy_file.n_outputs, policy_file.n_inputs):
+        raise UsageError(
+            f"the robot on {robot.port_name} has {n_joints} joints and {n_pads} pads, the "
+            f"policy {policy_file.n_outputs} joints and {policy_file.n_inputs} pads"
+        )
+    controller = deterministic_controller(policy_file)
+    log = DriveLog(log_path, n_pads, n_joints)
+    try:
+        with DriveDisplay(steps) as display:
+            outcome = drive(robot, controller, period_s, steps, log, display.update)
+    finally:
+        log.close()
+    print_timing(outcome.timing)
+    faults = ", ".join(f"{k} {v}" for k, v in outcome.faults.items()) or "none"
+    tail = f"safe posture {outcome.safe_posture}; faults: {faults}; log {log_path}"
+    if outcome.interrupt is not None:
+        how, status = how_stopped(outcome.interrupt)
+        print(f"proleg drive: {how} after {outcome.steps} steps; {tail}", file=sys.stderr)
+        return status
+    if outcome.fault is not None:
+        print(
+            f"proleg drive: stopped after {outcome.steps} steps by a {outcome.fault.kind} fault "
+            f"({outcome.fault}); {tail}",
+            file=sys.stderr,
+        )
+        return EXIT_FAILURE
+    print(f"proleg drive: {outcome.steps} steps done; {tail}", file=sys.stderr)
+    return 0 if outcome.safe_posture == "acknowledged" else EXIT_FAILURE
+
+
+# -- proleg robot-sim ----------------------------------------------------------------------------
+def open_pseudo_terminal() -> tuple[int, int, str]:
+    """A pseudo-terminal pair in raw mode: (master fd, slave fd, the slave's path)."""
+    import os
+    import tty
+
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    return master, slave, os.ttyname(slave)
+
+
+def cmd_robot_sim(args: argparse.Namespace) -> int:
+    """Serve a simulated robot on a pseudo-terminal until Ctrl-C."""
+    import os
+
+    from proleg.control.wire_server import RobotServer
+    from proleg.shell.interrupts import how_stopped
+    from proleg.world.simulated_robot import SimulatedRobot
+
+    config = arguments.load_config_from(args)
+    link = Path(args.link) if args.link else None
+    if link is not None and (link.exists() or link.is_symlink()) and not link.is_symlink():
+        raise UsageError(f"--link {link}: a file is in the way (give a new path)")
+    robot = SimulatedRobot(config)
+    master, slave, name = open_pseudo_terminal()
+    if link is not None:
+        try:
+            if link.is_symlink():
+                link.unlink()
+            link.symlink_to(name)
+        except OSError as error:
+            raise UsageError(f"--link {link}: cannot make it ({error.strerror})") from None
+    server = RobotServer(robot, on_hello=robot.reset, clock=robot.world_clock)
+    port = str(link) if link is not None else name
+    print(
+        f"proleg robot-sim: scenario {config.scenario.name}, {robot.n_joints} joints, "
+        f"{robot.n_pads} pads, on {port}; drive it with: proleg drive POLICY --port {port} "
+        "(each drive starts a new episode; Ctrl-C ends)",
+        file=sys.stderr,
+        flush=True,
+    )
+    try:
+        server.serve(master)
+        return 0
+    except KeyboardInterrupt as interrupt:
+        how, status = how_stopped(interrupt)
+        frames = ", ".join(f"{k} {v}" for k, v in sorted(server.frames.items())) or "none"
+        print(f"proleg robot-sim: {how}; frames answered: {frames}", file=sys.stderr)
+        return status
+    finally:
+        for fd in (master, slave):
+            os.close(fd)
+        if link is not None and link.is_symlink():
+            link.unlink()
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``drive`` and ``robot-sim``."""
+    from proleg.control.serial_robot import DEFAULT_BAUD, DEFAULT_TIMEOUT_S
+
+    drive_parser = sub.add_parser(
+        "drive",
+        help="drive a robot on a serial port with a trained policy, in real time",
+        description="The deterministic controller of a policy on a robot speaking the PL1 "
+        "wire protocol (docs/hardware.md), one control step every 0.05 s; the safe posture "
+        "(every joint at 0 rad) at the end, at Ctrl-C and at any fault. Needs pyserial: "
+        'pip install "proleg[robot]".',
+    )
+    drive_parser.add_argument("target", metavar="RUN|POLICY", help="a run folder or a policy file")
+    drive_parser.add_argument(
+        "--port", required=True, help="serial device (/dev/ttyUSB0, COM3) or a pyserial URL"
+    )
+    drive_parser.add_argument(
+        "--baud", type=int, default=DEFAULT_BAUD, help=f"bits per second (default {DEFAULT_BAUD})"
+    )
+    drive_parser.add_argument(
+        "--steps", type=int, help="control steps, then the safe posture (default: until Ctrl-C)"
+    )
+    drive_parser.add_argument(
+        "--timeout-s",
+        type=float,
+        default=DEFAULT_TIMEOUT_S,
+        help=f"the longest wait for a reply, in seconds (default {DEFAULT_TIMEOUT_S:g}, at most "
+        f"{MAX_TIMEOUT_S:g}); a later one is a fault",
+    )
+    drive_parser.add_argument(
+        "--log", metavar="FILE", help="CSV log of every step (default: drive-<time>.csv here)"
+    )
+    drive_parser.set_defaults(func=cmd_drive)
+
+    sim = sub.add_parser(
+        "robot-sim",
+        help="a simulated robot on a pseudo-terminal, for proleg drive",
+        description="Serves a scenario's MuJoCo robot on a pseudo-terminal with the PL1 wire "
+        "protocol: one control step of physics per joint-target frame, a new episode at "
+        "each drive's hello. Prints the port to give proleg drive --port.",
+    )
+    arguments.config_arguments(sim)
+    sim.add_argument(
+        "--link", metavar="PATH", help="also make PATH a symbolic link to the pseudo-terminal"
+    )
+    sim.set_defaults(func=cmd_robot_sim)
