@@ -1,7 +1,7 @@
 """The whole controller of Fig. 1: raw pad forces in, joint targets out, once per step.
 
 Data flows one way: sensor filter (eqs. 2-3) → high level (λ) → behaviour adapter (eq. 4)
-→ sinusoidal generator (eq. 1).
+→ rhythm generator (eq. 1's sine by default; ``generators`` for the others).
 """
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ import numpy as np
 from proleg.control._checks import batch_array, positive
 from proleg.control.behaviour_adapter import BehaviourAdapter
 from proleg.control.feedback import SensoryFeedback
+from proleg.control.generators import GENERATOR_NAMES, GeneratorKind, make_generator
 from proleg.control.sensor_filter import SensorFilter
-from proleg.control.sinusoidal_generator import SinusoidalGenerator
 
 
 @dataclass(frozen=True)
@@ -28,6 +28,9 @@ class ControllerConfig:
         tau_steps: τ of eq. 4 in control steps (Table II: 5).
         touch_threshold_n: Θ of eq. 2 in newtons.
         filter_k: k of eq. 3, the window length in gait periods.
+        generator: the rhythm generator that Ω is added to: "sine" (eq. 1, the paper),
+            "phase_oscillator", "hopf" or "matsuoka" (``proleg.control.generators``), each
+            at amplitude A, period T and neighbour lag θ.
     """
 
     amplitude_deg: float = 20.0
@@ -36,6 +39,7 @@ class ControllerConfig:
     tau_steps: float = 5.0
     touch_threshold_n: float = 0.5
     filter_k: int = 1
+    generator: GeneratorKind = "sine"
 
     def __post_init__(self) -> None:
         if not np.isfinite(self.amplitude_deg) or not 0 <= self.amplitude_deg <= 90:
@@ -55,6 +59,11 @@ class ControllerConfig:
             )
         if int(self.filter_k) != self.filter_k or self.filter_k < 1:
             raise ValueError(f"controller.filter_k must be an integer >= 1, got {self.filter_k}")
+        if self.generator not in GENERATOR_NAMES:
+            raise ValueError(
+                f"controller.generator must be one of {', '.join(GENERATOR_NAMES)}, "
+                f"got {self.generator!r}"
+            )
 
 
 @dataclass(slots=True)
@@ -71,7 +80,7 @@ class ControlStep:
         mean: y of eq. 5 (B, J).
         sensory_input: λ of eq. 7 (B, J).
         offset_rad: Ω of eq. 4 (B, J).
-        target_rad: φ of eq. 1 (B, J).
+        target_rad: φ of eq. 1 (B, J): the generator's oscillation plus Ω.
     """
 
     step: int
@@ -109,8 +118,13 @@ class Controller:
         self.config = config
         self.batch_size = int(batch_size)
         self.n_modules = int(n_modules)
-        self.generator = SinusoidalGenerator.uniform(
-            n_joints, config.amplitude_deg, config.period_steps, config.phase_difference_deg
+        self.generator = make_generator(
+            config.generator,
+            n_joints,
+            config.amplitude_deg,
+            config.period_steps,
+            config.phase_difference_deg,
+            batch_size,
         )
         self.sensor_filter = SensorFilter(
             n_modules, config.touch_threshold_n, config.period_steps, config.filter_k, batch_size
@@ -126,8 +140,9 @@ class Controller:
         return self.generator.n_joints
 
     def reset(self) -> None:
-        """Back to step 0, Ω = 0, the filter in "periodic touch"."""
+        """Back to step 0, Ω = 0, the filter in "periodic touch", the generator at step 0."""
         self.sensor_filter.reset()
+        self.generator.reset()
         self.adapter.reset()
         self.feedback.reset()
         self.t = 0
@@ -149,7 +164,7 @@ class Controller:
         return self.sensor_filter.update(force)
 
     def act(self, sensory_input: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The behaviour adapter (eq. 4) and the generators (eq. 1) under λ; t advances.
+        """The behaviour adapter (eq. 4) and the generator (eq. 1) under λ; t advances.
 
         Args:
             sensory_input: λ, shape (B, J), clipped to [-1, 1].
@@ -167,7 +182,7 @@ class Controller:
                 f"shape (expected {self.adapter.offset_rad.shape}, finite)"
             )
         offset = self.adapter.update(lam)
-        target = self.generator.oscillation_rad(self.t)[None, :] + offset  # eq. 1
+        target = self.generator.step(self.t) + offset  # eq. 1: oscillation + Ω
         self.t += 1
         return offset, target
 

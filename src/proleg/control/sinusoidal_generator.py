@@ -72,6 +72,13 @@ class SinusoidalGenerator:
         """Number of joints n."""
         return int(self.amplitude_rad.shape[0])
 
+    def reset(self) -> None:
+        """The ``Generator`` interface: nothing to reset, eq. 1 is a function of t alone."""
+
+    def step(self, t: int) -> np.ndarray:
+        """The ``Generator`` interface: ``oscillation_rad(t)`` as (1, n), for any batch."""
+        return self.oscillation_rad(t)[None, :]
+
     def oscillation_rad(self, step: int) -> np.ndarray:
         """The sine part A_i sin(2π t/T_i + i θ) of eq. 1 at control step t, shape (n,)."""
         return self.amplitude_rad * np.sin(step * self._angular_rate + self._joint_phase)

@@ -1,0 +1,251 @@
+"""The rhythm generators (``proleg.control.generators``): each against a closed form or a
+known property, the batch axis, determinism, and ``controller.generator`` in the config,
+the policy files and the command line. Numpy only, except the last CLI test."""
+
+import json
+import math
+import tomllib
+
+import numpy as np
+import pytest
+
+from proleg.config import ConfigError, dumps, from_dict, load_config
+from proleg.control import (
+    GENERATOR_NAMES,
+    Controller,
+    ControllerConfig,
+    HopfChain,
+    MatsuokaOscillators,
+    OpenLoop,
+    PhaseOscillatorChain,
+    SinusoidalGenerator,
+    make_generator,
+)
+from proleg.control.generators import (
+    matsuoka_cycle,
+    matsuoka_derivative,
+    matsuoka_frequency,
+    rk4,
+)
+from proleg.control.policy_file import load_policy
+from proleg.shell.cli import main
+
+A = np.deg2rad(20.0)
+T = 20
+THETA = np.deg2rad(120.0)
+J = 6
+
+
+def eq1(steps: int) -> np.ndarray:
+    """Eq. 1's oscillation A sin(2π t/T + i θ), i = 1..J, written out: (steps, J)."""
+    t = np.arange(steps)[:, None]
+    i = np.arange(1, J + 1)[None, :]
+    return A * np.sin(2 * np.pi * t / T + i * THETA)
+
+
+def run(generator, steps: int) -> np.ndarray:
+    """The generator's outputs of steps 0..steps-1, (steps, B, J)."""
+    return np.stack([generator.step(t) for t in range(steps)])
+
+
+def upward_crossings(signal: np.ndarray) -> np.ndarray:
+    """Times (in samples, linearly interpolated) where ``signal`` goes from < 0 to >= 0."""
+    k = np.nonzero((signal[:-1] < 0) & (signal[1:] >= 0))[0]
+    return k + signal[k] / (signal[k] - signal[k + 1])
+
+
+def wrapped(angle: np.ndarray) -> np.ndarray:
+    return (angle + np.pi) % (2 * np.pi) - np.pi
+
+
+def test_the_names_and_unknown_names():
+    assert GENERATOR_NAMES == ("sine", "phase_oscillator", "hopf", "matsuoka")
+    assert ControllerConfig().generator == "sine"
+    with pytest.raises(ValueError, match="^controller.generator must be one of sine, "):
+        ControllerConfig(generator="van_der_pol")
+    with pytest.raises(ValueError, match="phase_oscillator, hopf, matsuoka, got 'x'$"):
+        make_generator("x", J, 20.0, T, 120.0)
+
+
+def test_sine_is_eq1_and_the_default_controller_uses_it():
+    sine = make_generator("sine", J, 20.0, T, 120.0, batch_size=3)
+    assert isinstance(sine, SinusoidalGenerator)
+    np.testing.assert_allclose(run(sine, 45)[:, 0], eq1(45), rtol=0, atol=1e-14)
+    controller = Controller(ControllerConfig(), J, J + 1, OpenLoop(J), 2)
+    assert isinstance(controller.generator, SinusoidalGenerator)
+    lam = np.full((2, J), 0.5)
+    for t in range(3):
+        offset, target = controller.act(lam)
+        np.testing.assert_array_equal(target, controller.generator.oscillation_rad(t) + offset)
+
+
+def test_phase_oscillator_started_locked_is_eq1():
+    chain = PhaseOscillatorChain(np.full(J, A), T, THETA)
+    np.testing.assert_allclose(run(chain, 200)[:, 0], eq1(200), rtol=0, atol=1e-9)
+
+
+def test_phase_oscillator_locks_to_theta_from_perturbed_phases():
+    chain = PhaseOscillatorChain(np.full(J, A), T, THETA, batch_size=4)
+    rng = np.random.default_rng(3)
+    chain.state = chain.state + rng.uniform(-1.0, 1.0, chain.state.shape)
+    assert np.abs(wrapped(np.diff(chain.phase_rad, axis=1) - THETA)).max() > 0.5
+    mean_before = chain.phase_rad.mean(axis=1)
+    for t in range(400):
+        chain.step(t)
+    np.testing.assert_allclose(wrapped(np.diff(chain.phase_rad, axis=1) - THETA), 0, atol=1e-6)
+    # the coupling terms cancel in the sum: the mean phase advances at ω exactly
+    advance = chain.phase_rad.mean(axis=1) - mean_before
+    np.testing.assert_allclose(advance, 400 * 2 * np.pi / T, rtol=1e-12)
+
+
+@pytest.mark.parametrize("start", [0.2, 2.0])
+def test_hopf_limit_cycle_has_radius_sqrt_mu_and_period_T(start):
+    mu = 0.3**2
+    hopf = HopfChain(np.array([np.sqrt(mu)]), T, THETA)
+    hopf.state = hopf.state * start
+    outputs = run(hopf, 30 * T)[:, 0, 0]
+    np.testing.assert_allclose(hopf.radius, np.sqrt(mu), rtol=1e-4)
+    crossings = upward_crossings(outputs[10 * T :])
+    periods = np.diff(crossings)
+    np.testing.assert_allclose(periods.mean(), T, rtol=1e-4)
+
+
+def test_hopf_chain_locks_to_theta_and_starts_on_eq1():
+    hopf = HopfChain(np.full(J, A), T, THETA, batch_size=2)
+    np.testing.assert_allclose(run(hopf, 100)[:, 0], eq1(100), atol=1e-3 * A)
+    rng = np.random.default_rng(5)
+    hopf.state = hopf.state * rng.uniform(0.5, 1.5, hopf.state.shape)
+    for t in range(100, 500):
+        hopf.step(t)
+    angle = np.angle(hopf.state)
+    np.testing.assert_allclose(wrapped(np.diff(angle, axis=1) - THETA), 0, atol=1e-6)
+    np.testing.assert_allclose(hopf.radius, A, rtol=1e-4)
+
+
+def test_matsuoka_matrix_form_is_the_written_out_ode():
+    generator = MatsuokaOscillators(np.full(J, A), T, THETA)
+    cycle = generator.cycle
+    rng = np.random.default_rng(0)
+    state = rng.normal(size=(3, 4 * J))
+    fast = generator._derivative(state)
+    per_joint = state.reshape(3, 4, J).transpose(0, 2, 1)  # (B, J, [x1, x2, v1, v2])
+    slow = matsuoka_derivative(per_joint, cycle.tau_r, cycle.tau_a, 3.0, 3.0, 1.0)
+    np.testing.assert_allclose(fast, slow.transpose(0, 2, 1).reshape(3, 4 * J), rtol=1e-12)
+
+
+def test_matsuoka_period_follows_its_frequency_formula():
+    cycle = matsuoka_cycle(float(T), 3.0, 3.0, 1.0, 3.0, 4)
+    # the formula's τ's (before the correction) give 2π/ω_n to within 1 %
+    formula_tau_a = math.sqrt((4 * 3.0 - 3.0) / 3.0) / (2 * np.pi / T)
+    formula_period = 2 * np.pi / matsuoka_frequency(formula_tau_a / 3, formula_tau_a, 3.0, 3.0)
+    assert formula_period == pytest.approx(T)
+    assert cycle.formula_period_steps == pytest.approx(formula_period, rel=0.01)
+    assert cycle.formula_period_steps != pytest.approx(T, rel=1e-3)  # it needs the correction
+    # the corrected generator runs at T, at eq. 1's phases, at peak amplitude A
+    generator = MatsuokaOscillators(np.full(J, A), T, THETA)
+    assert cycle.tau_a / cycle.tau_r == pytest.approx(3.0)
+    outputs = run(generator, 40 * T)[:, 0]
+    for joint in range(J):
+        crossings = upward_crossings(outputs[:, joint])
+        period = (crossings[-1] - crossings[0]) / (len(crossings) - 1)
+        assert period == pytest.approx(T, rel=1e-3)
+        # eq. 1's joint i crosses upwards where 2π t/T + i θ = 0 (mod 2π)
+        expected = (-(joint + 1) * THETA / (2 * np.pi) * T) % T
+        assert abs(wrapped(2 * np.pi * (crossings[0] - expected) / T)) < 2 * np.pi * 0.01
+
+
+def test_matsuoka_peak_amplitude_is_A_and_bad_parameters_are_refused():
+    slow = MatsuokaOscillators(np.array([A, 2 * A]), 200, THETA, substeps=1)
+    outputs = run(slow, 400)[:, 0]
+    np.testing.assert_allclose(np.abs(outputs).max(axis=0), [A, 2 * A], rtol=2e-3)
+    with pytest.raises(ValueError, match="needs 1 \\+ τ_r/τ_a < a < 1 \\+ b"):
+        MatsuokaOscillators(np.full(J, A), T, THETA, a=5.0, b=3.0)
+
+
+@pytest.mark.parametrize(
+    ("cls", "tolerance"),
+    [(PhaseOscillatorChain, 1e-3), (HopfChain, 1e-3), (MatsuokaOscillators, 1e-2)],
+)
+def test_default_substeps_are_accurate(cls, tolerance):
+    # the same generator integrated with 64 substeps per step, from the same perturbed
+    # state, over one period: the error of the default substeps alone, as a share of A
+    coarse, fine = cls(np.full(J, A), T, THETA), cls(np.full(J, A), T, THETA)
+    fine.substeps, fine.h = 64, 1 / 64
+    rng = np.random.default_rng(1)
+    fine.state = fine.state + rng.uniform(-0.05, 0.05, fine.state.shape)
+    coarse.state = fine.state.copy()
+    error = np.abs(run(coarse, T) - run(fine, T)).max()
+    assert 0 < error < tolerance * A
+
+
+@pytest.mark.parametrize("kind", GENERATOR_NAMES)
+def test_a_batch_of_three_is_three_singles_and_reruns_are_identical(kind):
+    batch = make_generator(kind, J, 20.0, T, 120.0, batch_size=3)
+    singles = [make_generator(kind, J, 20.0, T, 120.0, batch_size=1) for _ in range(3)]
+    if kind != "sine":  # three different states
+        rng = np.random.default_rng(7)
+        batch.state = batch.state + rng.uniform(-0.1, 0.1, batch.state.shape)
+        for b, single in enumerate(singles):
+            single.state = batch.state[b : b + 1].copy()
+    together = np.broadcast_to(run(batch, 60), (60, 3, J))
+    apart = np.concatenate([run(single, 60) for single in singles], axis=1)
+    np.testing.assert_array_equal(together, apart)  # bit for bit
+    # determinism: a fresh generator, and the same one after reset
+    first = run(make_generator(kind, J, 20.0, T, 120.0, batch_size=2), 60)
+    again = make_generator(kind, J, 20.0, T, 120.0, batch_size=2)
+    np.testing.assert_array_equal(run(again, 60), first)
+    again.reset()
+    np.testing.assert_array_equal(run(again, 60), first)
+
+
+def test_ode_generators_only_run_forward():
+    chain = PhaseOscillatorChain(np.full(J, A), T, THETA)
+    chain.step(0)
+    with pytest.raises(ValueError, match="at step 1, asked for step 5"):
+        chain.step(5)
+
+
+@pytest.mark.parametrize("kind", GENERATOR_NAMES)
+def test_the_controller_adds_the_offset_to_each_generator(kind):
+    config = ControllerConfig(generator=kind)
+    controller = Controller(config, J, J + 1, OpenLoop(J), 2)
+    reference = make_generator(kind, J, 20.0, T, 120.0, batch_size=2)
+    lam = np.linspace(-1, 1, 2 * J).reshape(2, J)
+    for t in range(5):
+        offset, target = controller.act(lam)
+        np.testing.assert_array_equal(target, reference.step(t) + offset)
+    controller.reset()
+    reference.reset()
+    offset, target = controller.act(lam)
+    np.testing.assert_array_equal(target, reference.step(0) + offset)
+
+
+def test_rk4_is_fourth_order():
+    # dy/dt = y from 1 over one unit: the error falls 16-fold per halving of h
+    errors = [abs(rk4(lambda y: y, np.array([1.0]), 1 / n, n)[0] - np.e) for n in (4, 8)]
+    assert errors[0] / errors[1] == pytest.approx(16, rel=0.1)
+
+
+def test_generator_key_in_the_config_policy_files_and_the_command_line(tmp_path, capsys):
+    config = load_config("climb", overrides=["controller.generator=hopf"])
+    assert config.controller.generator == "hopf"
+    assert from_dict(tomllib.loads(dumps(config))) == config
+    with pytest.raises(ConfigError, match="controller.generator must be one of 'sine', "):
+        load_config("climb", overrides=["controller.generator=kuramoto"])
+    # a policy file written before the key existed loads as the sine
+    old = {
+        "format": "proleg-policy",
+        "format_version": 1,
+        "n_inputs": 7,
+        "n_outputs": 6,
+        "weights": np.zeros((7, 6)).tolist(),
+        "controller": {"amplitude_deg": 20.0, "period_steps": 20},
+    }
+    path = tmp_path / "old.json"
+    path.write_text(json.dumps(old))
+    assert load_policy(path).controller.generator == "sine"
+    assert main(["config", "--show"]) == 0
+    assert 'generator = "sine"' in capsys.readouterr().out
+    assert main(["run", "--steps", "5", "--set", "controller.generator=kuramoto"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "'phase_oscillator', 'hopf'" in err
