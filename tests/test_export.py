@@ -319,6 +319,7 @@ def test_a_generator_other_than_the_sine_is_refused(tmp_path, capsys):
     weights = np.zeros((7, 6))
     sine = save_policy(tmp_path / "sine.json", PolicyFile(weights, controller=ControllerConfig()))
     assert main(["export", str(sine), "--target", "c", "-o", str(tmp_path / "sine")]) == 0
+    capsys.readouterr()
     kinds = importlib.import_module("proleg.control.generators").GENERATOR_NAMES
     assert len(kinds) > 1
     for kind in set(kinds) - {"sine"}:
