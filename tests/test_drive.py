@@ -515,6 +515,20 @@ def test_the_loop_runs_on_a_fast_clock_over_the_line(config, policy, tmp_path):
     assert len(robot.targets_rad) == 49
 
 
+def test_a_target_beyond_90_degrees_is_a_fault_and_is_not_sent(config):
+    with simulated_robot_on_a_pty(config) as (port, robot, server):
+        serial_robot = SerialRobot(port)
+        try:
+            serial_robot.hello()
+            serial_robot.write_targets_rad(np.full(N_JOINTS, np.pi / 2))
+            with pytest.raises(RobotFault, match="not sent: joint targets must be") as caught:
+                serial_robot.write_targets_rad(np.full(N_JOINTS, np.pi / 2 + 1e-5))
+            assert caught.value.kind == "out_of_range"
+        finally:
+            serial_robot.close()
+    assert server.frames == {"H": 1, "T": 1}
+
+
 # -- refusals ------------------------------------------------------------------------------------
 def test_a_robot_of_another_shape_is_refused_before_anything_moves(
     config, policy, tmp_path, capsys

@@ -21,7 +21,9 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 #: The kinds of fault a robot raises, in the order ``proleg drive`` reports them.
-FAULT_KINDS = ("malformed", "checksum", "timeout", "port_lost", "robot_error")
+#: ``out_of_range``: the controller asked for a target beyond what the line carries (±90°);
+#: it is not sent.
+FAULT_KINDS = ("malformed", "checksum", "timeout", "port_lost", "robot_error", "out_of_range")
 
 
 class RobotFault(RuntimeError):

@@ -99,6 +99,10 @@ class SerialRobot:
     def write_targets_rad(self, target_rad: np.ndarray) -> None:
         """T → A: the joint targets φ, (1, J) or (J,) radians (1 µrad resolution, ±π/2)."""
         target = as_targets(target_rad, self.n_joints)
+        try:
+            wire.targets(0, target)
+        except ValueError as error:
+            raise RobotFault("out_of_range", f"not sent: {error}") from None
         reply = self._exchange("T", lambda seq: wire.targets(seq, target), "A")
         self.robot_time_ms = self._parse(wire.parse_done, reply)
 
