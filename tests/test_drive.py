@@ -286,6 +286,18 @@ def test_the_simulated_robot_drives_bit_for_bit_as_an_episode(config, policy, tm
     assert np.ptp(recording.offset_rad) > 0.01  # the policy's λ did something
 
 
+def test_any_other_failure_still_straightens_the_robot_before_it_is_raised(tmp_path):
+    class FullDisk(DriveLog):
+        def step(self, *args):
+            raise OSError(28, "No space left on device")
+
+    robot = _ScriptedRobot()
+    log = FullDisk(tmp_path / "log.csv", 3, 2)
+    with pytest.raises(OSError, match="No space"):
+        drive(robot, deterministic_controller(PolicyFile(np.ones((3, 2)))), 0.05, 5, log)
+    assert robot.targets[-1] == [0.0, 0.0] and len(robot.targets) == 2
+
+
 def test_the_loop_paces_at_the_period_and_counts_missed_deadlines(tmp_path):
     class SlowRobot(_ScriptedRobot):
         def write_targets_rad(self, target_rad):

@@ -205,7 +205,8 @@ def drive(
     Step t is due at ``t * period_s`` after the start (on ``robot.clock``); a step that
     starts a whole period late moves the grid (no burst of catch-up steps). Any fault,
     Ctrl-C or SIGTERM stops the loop; the safe posture is sent in every case (up to
-    ``SAFE_POSTURE_ATTEMPTS`` times while it is not acknowledged, once if the port is lost).
+    ``SAFE_POSTURE_ATTEMPTS`` times while it is not acknowledged, not at all once the port
+    is lost), also before any other exception (a full disk under the log) is raised on.
 
     Args:
         robot: the robot (its ``hello`` done).
@@ -261,6 +262,9 @@ def drive(
     except KeyboardInterrupt as interrupt:
         outcome.interrupt = interrupt
         log.event(t, clock.now_s() - origin, "interrupted")
+    except Exception:  # the log's disk, a bug: the robot is still straightened, then it raises
+        _safe_posture(robot, outcome)
+        raise
     outcome.safe_posture = _safe_posture(robot, outcome)
     log.event(t, clock.now_s() - origin, f"safe posture: {outcome.safe_posture}", True)
     return outcome
