@@ -398,6 +398,8 @@ def test_the_cli_float_header_names_the_precision_and_the_control_step(tmp_path)
         ),
         ([str(TRAINED), "--target", "c", "-o", "FILE"], "a file, not a folder"),
         ([str(TRAINED), "--target", "c", "-o", "FILE/sub"], "is a file, not a folder"),
+        ([str(TRAINED), "--target", "c", "-o", ""], "-o: give a folder"),
+        ([str(TRAINED), "--target", "c", "-o", "a\0b"], "a NUL character"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(arguments, message, tmp_path, capsys):

@@ -23,13 +23,19 @@ def control_step_s(run_config: Path | None) -> float | None:
         return None
 
 
-def check_output_folder(folder: Path) -> None:
-    """Refuse, before any work, an ``-o`` that is a file or cannot be created."""
+def output_folder(text: str) -> Path:
+    """``-o``'s folder, refused before any work if it is a file or cannot be one."""
+    if not text:
+        raise UsageError("-o: give a folder for the export")
+    if "\0" in text:
+        raise UsageError(f"-o {text}: not a usable folder name (a NUL character)")
+    folder = Path(text)
     if folder.exists() and not folder.is_dir():
         raise UsageError(f"-o {folder}: a file, not a folder; give a folder for the export")
     blocking = next((p for p in folder.parents if p.exists() and not p.is_dir()), None)
     if blocking is not None:
         raise UsageError(f"-o {folder}: {blocking} is a file, not a folder")
+    return folder
 
 
 def cmd_export(args: argparse.Namespace) -> int:
@@ -43,8 +49,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     if args.precision is not None and args.to != "c":
         why = {"micropython": "it computes in the interpreter's float", "json": "it holds float64"}
         raise UsageError(f"--precision applies to --target c only ({why[args.to]})")
-    folder = Path(args.out)
-    check_output_folder(folder)
+    folder = output_folder(args.out)
     try:
         files = export_files(
             policy, args.to, args.precision or "double", control_step_s(run_config)
