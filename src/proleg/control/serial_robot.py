@@ -8,7 +8,8 @@ so does a port that vanishes (a USB adapter pulled out). pyserial is imported he
 when a ``SerialRobot`` is made: ``pip install "proleg[robot]"``.
 
 On the line, at 115200 baud (8N1: 11 520 bytes/s), a step of 7 pads and 6 joints is at most
-about 185 bytes, 16 ms of the 50 ms control period; 57600 baud still fits (32 ms).
+190 bytes (Q 18, F 71, T 72, A 29), 16.5 ms of the 50 ms control period; 57600 baud still
+fits (33 ms).
 """
 
 from __future__ import annotations
