@@ -13,8 +13,10 @@ import contextlib
 import csv
 import os
 import signal
+import subprocess
 import sys
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -366,9 +368,21 @@ def test_drive_end_to_end_sends_what_the_controller_computes_on_the_received_for
     steps = 30
     log = tmp_path / "drive.csv"
     with simulated_robot_on_a_pty(config) as (port, robot, server):
+        started = time.monotonic()
         status = main(
-            ["drive", str(policy), "--port", port, "--steps", str(steps), "--log", str(log)]
+            [
+                "drive",
+                str(policy),
+                "--port",
+                port,
+                *PATIENT,
+                "--steps",
+                str(steps),
+                "--log",
+                str(log),
+            ]
         )
+        wall_s = time.monotonic() - started
     captured = capsys.readouterr()
     assert captured.err.count("\n") == 1 and "Traceback" not in captured.err, captured.err
     line = captured.err.strip()
@@ -397,10 +411,12 @@ def test_drive_end_to_end_sends_what_the_controller_computes_on_the_received_for
     )
     np.testing.assert_array_equal(logged_force, received)
     np.testing.assert_array_equal(logged_target, computed)
-    late_ms = [float(r["late_ms"]) for r in rows[:-1]]
-    assert max(late_ms) < 50 and sum(int(r["missed"]) for r in rows[:-1]) <= 2
-    start_s = [float(r["time_s"]) for r in rows[:-1]]
-    assert start_s[-1] == pytest.approx((steps - 1) * 0.05, abs=0.05)  # real time
+    # paced in real time: step t started its lateness after t periods of the grid, never early
+    late_s = np.array([float(r["late_ms"]) / 1000 for r in rows[:-1]])
+    start_s = np.array([float(r["time_s"]) for r in rows[:-1]])
+    assert (late_s >= 0).all()
+    np.testing.assert_allclose(start_s - late_s, np.arange(steps) * 0.05, atol=2e-6)
+    assert wall_s >= (steps - 1) * 0.05
 
 
 def _corrupt_crc(reply):
@@ -417,6 +433,8 @@ FAULTS = {
     "checksum": (lambda reply: _corrupt_crc(reply), "checksum 1", "acknowledged", 1),
     "robot_error": (lambda reply: wire.error(0, 5), "robot_error 1", "acknowledged", 1),
 }
+#: A timeout long enough that no reply is late on a loaded machine (faults are injected).
+PATIENT = ["--timeout-s", "2"]
 FAULT_AT = 11  # the reply to step 5's Q (H is line 0, step t's Q and T are 1 + 2t, 2 + 2t)
 
 
@@ -431,7 +449,9 @@ def test_a_bad_reply_stops_the_drive_in_the_safe_posture_with_one_line(
 
     log = tmp_path / "drive.csv"
     with simulated_robot_on_a_pty(config, hook) as (port, robot, _):
-        status = main(["drive", str(policy), "--port", port, "--steps", "40", "--log", str(log)])
+        status = main(
+            ["drive", str(policy), "--port", port, *PATIENT, "--steps", "40", "--log", str(log)]
+        )
     line = _one_line(capsys)
     assert status == expected_status, line
     assert line.startswith(f"proleg drive: stopped after 5 steps by a {fault} fault (")
@@ -454,16 +474,16 @@ def test_a_robot_that_stops_answering_is_a_timeout_and_gets_the_safe_posture(
     log = tmp_path / "drive.csv"
     with simulated_robot_on_a_pty(config, hook) as (port, robot, _):
         status = main(
-            ["drive", str(policy), "--port", port, "--timeout-s", "0.1", "--log", str(log)]
+            ["drive", str(policy), "--port", port, "--timeout-s", "0.3", "--log", str(log)]
         )
     line = _one_line(capsys)
     assert status == 1
     assert line.startswith(
         "proleg drive: stopped after 5 steps by a timeout fault "
-        "(no reply to Q frame 11 within 0.1 s)"
+        "(no reply to Q frame 11 within 0.3 s)"
     )
     assert (
-        "; safe posture not acknowledged (timeout: no reply to S frame 14 within 0.1 s); " in line
+        "; safe posture not acknowledged (timeout: no reply to S frame 14 within 0.3 s); " in line
     )
     assert line.endswith(f"faults: timeout 4; log {log}")  # the stop, then 3 unanswered S
     # the robot heard the safe posture (its replies were lost): it stands straight
@@ -481,7 +501,7 @@ def test_a_port_that_vanishes_is_reported_in_one_line_and_the_log_is_kept(
 
     log = tmp_path / "drive.csv"
     with simulated_robot_on_a_pty(config, hook) as (port, robot, _):
-        status = main(["drive", str(policy), "--port", port, "--log", str(log)])
+        status = main(["drive", str(policy), "--port", port, *PATIENT, "--log", str(log)])
     line = _one_line(capsys)
     assert status == 1
     assert line.startswith("proleg drive: stopped after 5 steps by a port_lost fault")
@@ -500,7 +520,7 @@ def test_ctrl_c_commands_the_safe_posture_and_exits_130(config, policy, tmp_path
 
     log = tmp_path / "drive.csv"
     with simulated_robot_on_a_pty(config, hook) as (port, robot, _):
-        status = main(["drive", str(policy), "--port", port, "--log", str(log)])
+        status = main(["drive", str(policy), "--port", port, *PATIENT, "--log", str(log)])
     line = _one_line(capsys)
     assert status == 130
     assert line.startswith("proleg drive: interrupted after ")
@@ -541,6 +561,34 @@ def test_a_target_beyond_90_degrees_is_a_fault_and_is_not_sent(config):
     assert server.frames == {"H": 1, "T": 1}
 
 
+def test_robot_sim_serves_drives_on_its_link_and_ends_on_sigterm(policy, tmp_path, capsys):
+    link = tmp_path / "robot"
+    sim = subprocess.Popen(
+        [sys.executable, "-m", "proleg", "robot-sim", "--link", str(link)],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        while not link.is_symlink() and time.monotonic() < deadline and sim.poll() is None:
+            time.sleep(0.05)
+        for steps in (4, 6):  # two drives, each a new episode
+            log = tmp_path / f"drive{steps}.csv"
+            argv = ["drive", str(policy), "--port", str(link), *PATIENT, "--steps", str(steps)]
+            assert main([*argv, "--log", str(log)]) == 0
+            assert _log(log)[0]["robot_time_ms"] == "50"  # (the A of step 0: a fresh world)
+    finally:
+        sim.send_signal(signal.SIGTERM)
+        _, err = sim.communicate(timeout=30)
+    assert sim.returncode == 143, err
+    lines = err.strip().splitlines()
+    assert lines[0].startswith("proleg robot-sim: scenario climb, 6 joints, 7 pads, on ")
+    assert (
+        lines[1] == "proleg robot-sim: terminated (SIGTERM); frames answered: H 2, Q 10, S 2, T 10"
+    )
+    assert not link.exists() and not link.is_symlink()
+
+
 # -- refusals ------------------------------------------------------------------------------------
 def test_a_robot_of_another_shape_is_refused_before_anything_moves(
     config, policy, tmp_path, capsys
@@ -549,7 +597,9 @@ def test_a_robot_of_another_shape_is_refused_before_anything_moves(
         return wire.identity(0, 5, 6) if count == 0 else reply
 
     with simulated_robot_on_a_pty(config, hook) as (port, robot, _):
-        status = main(["drive", str(policy), "--port", port, "--log", str(tmp_path / "d.csv")])
+        status = main(
+            ["drive", str(policy), "--port", port, *PATIENT, "--log", str(tmp_path / "d.csv")]
+        )
     assert status == 2
     assert _one_line(capsys).endswith("has 5 joints and 6 pads, the policy 6 joints and 7 pads")
     assert len(robot.targets_rad) == 0

@@ -306,7 +306,9 @@ class DriveDisplay:
         if steps:
             columns.append(BarColumn())
         columns.append(TextColumn("{task.fields[status]}"))
-        self._progress = Progress(*columns, console=self._console, disable=self._plain)
+        self._progress = Progress(
+            *columns, console=self._console, disable=self._plain, refresh_per_second=2
+        )
         self._task = self._progress.add_task("drive", total=steps, status="starting")
 
     def __enter__(self) -> DriveDisplay:
