@@ -22,10 +22,11 @@ from proleg.control import (
     make_generator,
 )
 from proleg.control.generators import (
+    MatsuokaFlow,
+    expm,
     matsuoka_cycle,
     matsuoka_derivative,
     matsuoka_frequency,
-    rk4,
 )
 from proleg.control.policy_file import load_policy
 from proleg.shell.cli import main
@@ -46,6 +47,36 @@ def eq1(steps: int) -> np.ndarray:
 def run(generator, steps: int) -> np.ndarray:
     """The generator's outputs of steps 0..steps-1, (steps, B, J)."""
     return np.stack([generator.step(t) for t in range(steps)])
+
+
+def rk4(derivative, state: np.ndarray, h: float, n: int) -> np.ndarray:
+    """The obvious reference: n classical Runge-Kutta steps of size h."""
+    for _ in range(n):
+        k1 = derivative(state)
+        k2 = derivative(state + h / 2 * k1)
+        k3 = derivative(state + h / 2 * k2)
+        k4 = derivative(state + h * k3)
+        state = state + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return state
+
+
+def written_out(generator):
+    """The generator's ODE written out, for ``rk4`` (Matsuoka's constant 1 stays put)."""
+    if isinstance(generator, MatsuokaOscillators):
+        c = generator.constants
+        return lambda s: np.concatenate([matsuoka_derivative(s[..., :4], *c), 0 * s[..., 4:]], -1)
+    return generator.derivative
+
+
+def perturbed(generator, size: float, seed: int) -> np.ndarray:
+    """The generator's state with uniform noise of ±size on its variables."""
+    rng = np.random.default_rng(seed)
+    state = generator.state.copy()
+    if isinstance(generator, MatsuokaOscillators):
+        state[..., :4] += rng.uniform(-size, size, state[..., :4].shape)
+    else:
+        state = state + rng.uniform(-size, size, state.shape)
+    return state
 
 
 def upward_crossings(signal: np.ndarray) -> np.ndarray:
@@ -122,15 +153,28 @@ def test_hopf_chain_locks_to_theta_and_starts_on_eq1():
     np.testing.assert_allclose(hopf.radius, A, rtol=1e-4)
 
 
-def test_matsuoka_matrix_form_is_the_written_out_ode():
-    generator = MatsuokaOscillators(np.full(J, A), T, THETA)
-    cycle = generator.cycle
-    rng = np.random.default_rng(0)
-    state = rng.normal(size=(3, 4 * J))
-    fast = generator._derivative(state)
-    per_joint = state.reshape(3, 4, J).transpose(0, 2, 1)  # (B, J, [x1, x2, v1, v2])
-    slow = matsuoka_derivative(per_joint, cycle.tau_r, cycle.tau_a, 3.0, 3.0, 1.0)
-    np.testing.assert_allclose(fast, slow.transpose(0, 2, 1).reshape(3, 4 * J), rtol=1e-12)
+def test_expm_against_closed_forms():
+    t = 7.3  # a rotation by t (scaled and squared) and a diagonal
+    np.testing.assert_allclose(
+        expm(np.array([[0.0, -t], [t, 0.0]])),
+        [[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]],
+        atol=1e-12,
+    )
+    np.testing.assert_allclose(expm(np.diag([-3.0, 0.5])), np.diag(np.exp([-3.0, 0.5])))
+
+
+@pytest.mark.parametrize("signs", [(1, 1), (1, -1), (-1, 1), (-1, -1)])
+def test_matsuoka_flow_is_exact_within_each_linear_piece(signs):
+    constants = (1.8, 5.5, 3.0, 3.0, 1.0)
+    flow = MatsuokaFlow(*constants, 0.02)  # short enough not to reach a kink from |x| = 4
+    state = np.array([4.0 * signs[0], 4.0 * signs[1], 0.3, -0.2, 1.0])
+
+    def ode(s):
+        return np.concatenate([matsuoka_derivative(s[:4], *constants), [0.0]])
+
+    exact = rk4(ode, state, 0.02 / 64, 64)
+    np.testing.assert_allclose(flow(state), exact, rtol=1e-12, atol=1e-14)
+    assert np.sign(exact[:2]).tolist() == list(signs)
 
 
 def test_matsuoka_period_follows_its_frequency_formula():
@@ -164,17 +208,20 @@ def test_matsuoka_peak_amplitude_is_A_and_bad_parameters_are_refused():
 
 @pytest.mark.parametrize(
     ("cls", "tolerance"),
-    [(PhaseOscillatorChain, 1e-3), (HopfChain, 1e-3), (MatsuokaOscillators, 1e-2)],
+    [(PhaseOscillatorChain, 1e-2), (HopfChain, 1e-2), (MatsuokaOscillators, 5e-2)],
 )
-def test_default_substeps_are_accurate(cls, tolerance):
-    # the same generator integrated with 64 substeps per step, from the same perturbed
-    # state, over one period: the error of the default substeps alone, as a share of A
-    coarse, fine = cls(np.full(J, A), T, THETA), cls(np.full(J, A), T, THETA)
-    fine.substeps, fine.h = 64, 1 / 64
-    rng = np.random.default_rng(1)
-    fine.state = fine.state + rng.uniform(-0.05, 0.05, fine.state.shape)
-    coarse.state = fine.state.copy()
-    error = np.abs(run(coarse, T) - run(fine, T)).max()
+def test_each_scheme_follows_its_ode_written_out(cls, tolerance):
+    # from the same perturbed state, over one period: the scheme at its default substeps
+    # against RK4 at 64 substeps of the ODE written out, as a share of A
+    generator = cls(np.full(J, A), T, THETA)
+    generator.state = perturbed(generator, 0.05, seed=1)
+    reference = generator.state.copy()
+    outputs, expected = [], []
+    for t in range(T):
+        outputs.append(generator.step(t))
+        expected.append(generator._output(reference))
+        reference = rk4(written_out(generator), reference, 1 / 64, 64)
+    error = np.abs(np.array(outputs) - np.array(expected)).max()
     assert 0 < error < tolerance * A
 
 
@@ -183,8 +230,7 @@ def test_a_batch_of_three_is_three_singles_and_reruns_are_identical(kind):
     batch = make_generator(kind, J, 20.0, T, 120.0, batch_size=3)
     singles = [make_generator(kind, J, 20.0, T, 120.0, batch_size=1) for _ in range(3)]
     if kind != "sine":  # three different states
-        rng = np.random.default_rng(7)
-        batch.state = batch.state + rng.uniform(-0.1, 0.1, batch.state.shape)
+        batch.state = perturbed(batch, 0.1, seed=7)
         for b, single in enumerate(singles):
             single.state = batch.state[b : b + 1].copy()
     together = np.broadcast_to(run(batch, 60), (60, 3, J))
@@ -218,12 +264,6 @@ def test_the_controller_adds_the_offset_to_each_generator(kind):
     reference.reset()
     offset, target = controller.act(lam)
     np.testing.assert_array_equal(target, reference.step(0) + offset)
-
-
-def test_rk4_is_fourth_order():
-    # dy/dt = y from 1 over one unit: the error falls 16-fold per halving of h
-    errors = [abs(rk4(lambda y: y, np.array([1.0]), 1 / n, n)[0] - np.e) for n in (4, 8)]
-    assert errors[0] / errors[1] == pytest.approx(16, rel=0.1)
 
 
 def test_generator_key_in_the_config_policy_files_and_the_command_line(tmp_path, capsys):

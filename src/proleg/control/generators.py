@@ -17,19 +17,27 @@ offset Ω (eq. 4) to it exactly as eq. 1 does, whatever the generator:
   from Matsuoka's frequency formula so that its period is T.
 
 Time in the ODE generators is counted in control steps (``physics.control_step_s``, 0.05 s
-by default), so ω = 2π/T rad per step with T = ``controller.period_steps``. Each ODE is
-integrated by the classical fourth-order Runge-Kutta method (RK4) with ``substeps`` equal
-substeps of h = 1/substeps control steps; the state at step t gives the output of step t,
-then it is integrated on to t + 1. Every generator starts on its limit cycle with joint i
-at eq. 1's phase i θ (i = 1..J), so it walks from step 0: the phase-oscillator and Hopf
-chains then equal eq. 1 up to the integration error while nothing perturbs them.
+by default), so ω = 2π/T rad per step with T = ``controller.period_steps``. Each ODE
+generator advances by ``substeps`` equal substeps of h = 1/substeps control steps per
+control step, with a scheme chosen for its cost (the whole controller must stay under
+10 % of a control step's physics, ``benchmarks/bench_generators.py``): the explicit
+midpoint rule (phase oscillators), the exact Hopf flow split from an explicit Euler
+coupling step (Hopf), and the exact flow of each linear piece (Matsuoka, piecewise
+linear). Each class docstring states its scheme; ``tests/test_generators.py`` compares
+each with RK4 at 64 substeps of the ODE written out. The state at step t gives the output
+of step t, then it is advanced to t + 1. Every generator starts on its limit cycle with
+joint i at eq. 1's phase i θ (i = 1..J), so it walks from step 0; the phase-oscillator
+and Hopf chains then equal eq. 1 (to rounding) while nothing perturbs them.
+
+All the per-step arithmetic is elementwise (no matrix products, whose summation order
+depends on the batch size in BLAS), so that a robot in a batch follows the same bits as
+the robot alone.
 """
 
 from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Callable
 from typing import Literal, NamedTuple, Protocol, get_args
 
 import numpy as np
@@ -69,24 +77,6 @@ class Generator(Protocol):
         ...
 
 
-def rk4(
-    derivative: Callable[[np.ndarray], np.ndarray], state: np.ndarray, h: float, n: int
-) -> np.ndarray:
-    """``n`` classical Runge-Kutta steps of size ``h`` of ds/dt = f(s), a new array.
-
-    s ← s + h/6 (k1 + 2 k2 + 2 k3 + k4), k1 = f(s), k2 = f(s + h/2 k1),
-    k3 = f(s + h/2 k2), k4 = f(s + h k3).
-    """
-    half, sixth = 0.5 * h, h / 6.0
-    for _ in range(n):
-        k1 = derivative(state)
-        k2 = derivative(state + half * k1)
-        k3 = derivative(state + half * k2)
-        k4 = derivative(state + h * k3)
-        state = state + sixth * (k1 + k4 + 2.0 * (k2 + k3))
-    return state
-
-
 def _amplitudes(amplitude_rad: np.ndarray) -> np.ndarray:
     amplitude = np.atleast_1d(np.asarray(amplitude_rad, dtype=np.float64)).copy()
     if amplitude.ndim != 1 or not np.all(np.isfinite(amplitude)) or np.any(amplitude < 0):
@@ -95,11 +85,21 @@ def _amplitudes(amplitude_rad: np.ndarray) -> np.ndarray:
     return amplitude
 
 
-class _OdeGenerator:
-    """The shared part of the ODE generators: RK4 substeps and the step counter.
+def _check_common(period_steps: float, phase_difference_rad: float, substeps: int) -> float:
+    """ω = 2π/T after checking T > 0, a finite θ and an integer number of substeps >= 1."""
+    omega = 2.0 * np.pi / positive("period_steps", period_steps)
+    if not np.isfinite(phase_difference_rad):
+        raise ValueError(f"phase_difference_rad must be finite, got {phase_difference_rad}")
+    if int(substeps) != substeps or substeps < 1:
+        raise ValueError(f"substeps must be an integer >= 1, got {substeps}")
+    return float(omega)
 
-    Subclasses set ``_derivative`` (ds/dt of the (B, S) state) and ``_output`` (the
-    oscillation (B, J) of a state).
+
+class _OdeGenerator:
+    """The shared part of the ODE generators: the state, its reset and the step counter.
+
+    Subclasses define ``_substep`` (the state advanced by h = 1/substeps control steps)
+    and ``_output`` (the oscillation (B, J) of a state).
     """
 
     def __init__(
@@ -111,13 +111,11 @@ class _OdeGenerator:
     ) -> None:
         if int(batch_size) < 1:
             raise ValueError(f"batch_size must be >= 1, got {batch_size}")
-        if int(substeps) != substeps or substeps < 1:
-            raise ValueError(f"substeps must be an integer >= 1, got {substeps}")
         self.amplitude_rad = amplitude_rad
         self.batch_size = int(batch_size)
         self.substeps = int(substeps)
         self.h = 1.0 / self.substeps
-        initial = np.broadcast_to(initial_state, (self.batch_size, initial_state.shape[-1]))
+        initial = np.broadcast_to(initial_state, (self.batch_size, *initial_state.shape))
         self._initial = initial.copy()
         self.state = self._initial.copy()
         self.t = 0
@@ -132,14 +130,20 @@ class _OdeGenerator:
         self.state = self._initial.copy()
         self.t = 0
 
-    def _derivative(self, state: np.ndarray) -> np.ndarray:
+    def _substep(self, state: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
     def _output(self, state: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
+    def advance(self, state: np.ndarray) -> np.ndarray:
+        """``state`` advanced by one control step (``substeps`` substeps), a new array."""
+        for _ in range(self.substeps):
+            state = self._substep(state)
+        return state
+
     def step(self, t: int) -> np.ndarray:
-        """The oscillation at step t, (B, J); then ``substeps`` RK4 steps on to t + 1.
+        """The oscillation at step t, (B, J); then the state moves on to step t + 1.
 
         Raises:
             ValueError: t is not the step the generator is at (it only runs forward).
@@ -147,7 +151,7 @@ class _OdeGenerator:
         if t != self.t:
             raise ValueError(f"the generator is at step {self.t}, asked for step {t}")
         output = self._output(self.state)
-        self.state = rk4(self._derivative, self.state, self.h, self.substeps)
+        self.state = self.advance(self.state)
         self.t += 1
         return output
 
@@ -164,13 +168,16 @@ class PhaseOscillatorChain(_OdeGenerator):
     in the sum over i, so the mean phase always advances at ω. Amplitudes are held at A_i
     (FARMS' amplitude ODE dr/dt = a(R - r) started at r = R stays there).
 
+    Scheme: the explicit midpoint rule, φ ← φ + h f(φ + h/2 f(φ)), ``substeps`` times per
+    control step; exact while the chain is locked (f = ω there).
+
     Args:
         amplitude_rad: A_i per joint, (J,).
         period_steps: T, control steps per period.
         phase_difference_rad: θ.
         batch_size: B.
         coupling_per_step: w in rad per control step (0.5: 10 rad/s at 0.05 s per step).
-        substeps: RK4 substeps per control step.
+        substeps: midpoint substeps per control step.
     """
 
     def __init__(
@@ -184,22 +191,24 @@ class PhaseOscillatorChain(_OdeGenerator):
     ) -> None:
         amplitude = _amplitudes(amplitude_rad)
         n = amplitude.shape[0]
-        self.omega = 2.0 * np.pi / positive("period_steps", period_steps)
+        self.omega = _check_common(period_steps, phase_difference_rad, substeps)
         self.theta = float(phase_difference_rad)
         self.coupling = float(coupling_per_step)
-        if not np.isfinite(self.theta) or not np.isfinite(self.coupling) or self.coupling < 0:
-            raise ValueError("phase_difference_rad must be finite and coupling_per_step >= 0")
+        if not np.isfinite(self.coupling) or self.coupling < 0:
+            raise ValueError(f"coupling_per_step must be >= 0, got {coupling_per_step}")
         # the coupling on i is w (c_i - c_(i-1)), c_k = sin(φ_(k+1) - φ_k - θ), c_0 = c_J = 0
-        self._edge = np.zeros((max(int(batch_size), 1), 1))
+        self._edge = np.zeros((int(batch_size), 1))
         initial = np.arange(1, n + 1) * self.theta
         super().__init__(amplitude, initial, batch_size, substeps)
 
-    def _derivative(self, phase: np.ndarray) -> np.ndarray:
-        # elementwise only (no matrix products), so that a batch row equals a lone robot
-        # bit for bit
+    def derivative(self, phase: np.ndarray) -> np.ndarray:
+        """dφ/dt of a (B, J) state, in rad per control step."""
         c = np.sin(phase[:, 1:] - phase[:, :-1] - self.theta)
-        padded = np.concatenate((self._edge, c, self._edge), axis=1)
+        padded = np.concatenate((self._edge[: phase.shape[0]], c, self._edge[: phase.shape[0]]), 1)
         return (padded[:, 1:] - padded[:, :-1]) * self.coupling + self.omega
+
+    def _substep(self, phase: np.ndarray) -> np.ndarray:
+        return phase + self.h * self.derivative(phase + (0.5 * self.h) * self.derivative(phase))
 
     def _output(self, phase: np.ndarray) -> np.ndarray:
         return self.amplitude_rad * np.sin(phase)
@@ -222,10 +231,16 @@ class HopfChain(_OdeGenerator):
     with θ_(i,i+1) = θ, θ_(i,i-1) = -θ and ω = 2π/T per step. The uncoupled oscillator has
     the limit cycle r = √μ, run at ω; μ_i = A_i², so the output y_i has eq. 1's amplitude
     A_i. The rotated coupling vanishes when z_i = e^(-iθ) z_(i+1), so neighbours lock at
-    the lag θ (a variant of the paper's y-only coupling Σ k_ij y_j, which only gives in- and
-    anti-phase). α_i = γ / (2 μ_i), so that a radius off the cycle relaxes at the rate
-    γ = 2 α μ whatever the amplitude (α = γ where μ = 0: that oscillator rests at 0).
-    Righetti & Ijspeert's stance/swing frequency switch is not used: ω is constant.
+    the lag θ (Righetti & Ijspeert couple through y alone, Σ k_ij y_j, which gives in- and
+    anti-phase gaits; rotations give any lag). α_i = γ / (2 μ_i), so that a radius off the
+    cycle relaxes at the rate γ = 2 α μ whatever the amplitude (α = γ where μ = 0: that
+    oscillator rests at 0). Their stance/swing frequency switch is not used: ω is constant.
+
+    Scheme (Lie splitting), ``substeps`` times per control step: an explicit Euler step of
+    the coupling, z ← z + h k Σ_j (e^(-iθ_ij) z_j - z_i), then the exact flow of the
+    uncoupled oscillator over h, z ← z e^(iωh) / √(E + r² (1 - E)/μ) with E = e^(-2αμh)
+    (r² obeys the logistic equation dr²/dt = 2α (μ - r²) r²). Exact while the chain is
+    locked (the coupling vanishes there); first order in h k in a transient.
 
     Args:
         amplitude_rad: A_i = √μ_i per joint, (J,).
@@ -234,7 +249,7 @@ class HopfChain(_OdeGenerator):
         batch_size: B.
         radial_rate_per_step: γ, per control step.
         coupling_per_step: k, per control step.
-        substeps: RK4 substeps per control step.
+        substeps: substeps per control step.
     """
 
     def __init__(
@@ -249,33 +264,52 @@ class HopfChain(_OdeGenerator):
     ) -> None:
         amplitude = _amplitudes(amplitude_rad)
         n = amplitude.shape[0]
-        self.omega = 2.0 * np.pi / positive("period_steps", period_steps)
+        self.omega = _check_common(period_steps, phase_difference_rad, substeps)
         self.theta = float(phase_difference_rad)
         gamma = positive("radial_rate_per_step", radial_rate_per_step)
         k = float(coupling_per_step)
-        if not np.isfinite(self.theta) or not np.isfinite(k) or k < 0:
-            raise ValueError("phase_difference_rad must be finite and coupling_per_step >= 0")
+        if not np.isfinite(k) or k < 0:
+            raise ValueError(f"coupling_per_step must be >= 0, got {coupling_per_step}")
+        self.coupling = k
         self.mu = amplitude**2
         moving = self.mu > 0
         self.alpha = np.where(moving, gamma / (2.0 * np.where(moving, self.mu, 1.0)), gamma)
-        # the linear part of dz_i/dt: (iω - k n_i) z_i + k e^(-iθ) z_(i+1) + k e^(iθ) z_(i-1),
-        # n_i the number of neighbours; the state is z (B, J), complex
+        h = 1.0 / int(substeps)
+        # the coupling over one substep: h k (e^(-iθ) z_(i+1) + e^(iθ) z_(i-1) - n_i z_i),
+        # n_i the number of neighbours of i
         joint = np.arange(n)
-        self._up = np.where(joint < n - 1, k * np.exp(-1j * self.theta), 0.0)
-        self._down = np.where(joint > 0, k * np.exp(1j * self.theta), 0.0)
-        self._diagonal = 1j * self.omega - k * ((joint < n - 1).astype(float) + (joint > 0))
-        self._alpha_mu = self.alpha * self.mu
-        self._edge = np.zeros((max(int(batch_size), 1), 1), dtype=complex)
+        self._up = np.where(joint < n - 1, h * k * np.exp(-1j * self.theta), 0.0)
+        self._down = np.where(joint > 0, h * k * np.exp(1j * self.theta), 0.0)
+        self._keep = 1.0 - h * k * ((joint < n - 1).astype(float) + (joint > 0))
+        # the exact flow: z e^(iωh) (E + r² c)^(-1/2), c = (1 - E)/μ (→ 2αh as μ → 0)
+        rate = 2.0 * self.alpha * self.mu * h
+        self._decay = np.exp(-rate)
+        self._growth = np.where(moving, -np.expm1(-rate) / np.where(moving, self.mu, 1.0), 0.0)
+        self._growth = np.where(moving, self._growth, 2.0 * self.alpha * h)
+        self._turn = np.exp(1j * self.omega * h)
+        self._edge = np.zeros((int(batch_size), 1), dtype=complex)
         initial = amplitude * np.exp(1j * np.arange(1, n + 1) * self.theta)
         super().__init__(amplitude, initial, batch_size, substeps)
 
-    def _derivative(self, z: np.ndarray) -> np.ndarray:
-        # elementwise only, so that a batch row equals a lone robot bit for bit
-        padded = np.concatenate((self._edge, z, self._edge), axis=1)
-        radial = self._alpha_mu - self.alpha * (z.real * z.real + z.imag * z.imag)
-        return (
-            (radial + self._diagonal) * z + self._up * padded[:, 2:] + self._down * padded[:, :-2]
+    def derivative(self, z: np.ndarray) -> np.ndarray:
+        """dz/dt of a (B, J) complex state, per control step (the ODE written out)."""
+        b = z.shape[0]
+        padded = np.concatenate((self._edge[:b], z, self._edge[:b]), axis=1)
+        radial = self.alpha * (self.mu - np.abs(z) ** 2) + 1j * self.omega
+        joint = np.arange(self.n_joints)
+        neighbours = (joint < self.n_joints - 1).astype(float) + (joint > 0)
+        coupling = (
+            np.exp(-1j * self.theta) * padded[:, 2:]
+            + np.exp(1j * self.theta) * padded[:, :-2]
+            - neighbours * z
         )
+        return radial * z + self.coupling * coupling
+
+    def _substep(self, z: np.ndarray) -> np.ndarray:
+        padded = np.concatenate((self._edge, z, self._edge), axis=1)
+        z = self._keep * z + self._up * padded[:, 2:] + self._down * padded[:, :-2]
+        r2 = z.real * z.real + z.imag * z.imag
+        return z * (self._turn * (self._decay + r2 * self._growth) ** -0.5)
 
     def _output(self, z: np.ndarray) -> np.ndarray:
         return z.imag.copy()
@@ -295,13 +329,67 @@ def matsuoka_frequency(tau_r: float, tau_a: float, a: float, b: float) -> float:
     return math.sqrt(((tau_r + tau_a) * b - tau_r * a) / (tau_r * a)) / tau_a
 
 
+def expm(matrix: np.ndarray) -> np.ndarray:
+    """e^M of a small square matrix: Taylor series to order 20 with scaling and squaring.
+
+    M is scaled by 2^-s until its 1-norm is <= 0.5 (the series' remainder is then below
+    1e-24 relative), and the result squared s times.
+    """
+    norm = float(np.abs(matrix).sum(axis=0).max())
+    s = max(0, math.ceil(math.log2(norm / 0.5))) if norm > 0.5 else 0
+    scaled = matrix / 2.0**s
+    term = np.eye(matrix.shape[0])
+    total = term.copy()
+    for k in range(1, 21):
+        term = term @ scaled / k
+        total = total + term
+    for _ in range(s):
+        total = total @ total
+    return total
+
+
+class MatsuokaFlow:
+    """The exact flow over a time h of Matsuoka's ODE within each of its linear pieces.
+
+    With y_k = max(0, x_k) the ODE of ``MatsuokaOscillators`` is linear in each of four
+    pieces (x1 > 0 or not, x2 > 0 or not): ds/dt = M_p s + u for s = (x1, x2, v1, v2).
+    Over h its exact solution is s ← E_p s + F_p; with the state extended by a constant 1,
+    s = (x1, x2, v1, v2, 1), that is s ← G_p s with G_p = e^([[M_p, u], [0, 0]] h). The
+    piece is read at the start of each step (an error of first order in the part of a step
+    after a kink).
+
+    Args:
+        tau_r, tau_a, a, b, c: the ODE's constants (τ's in control steps).
+        h: the time step, in control steps.
+    """
+
+    #: the piece's number from the signs of (x1, x2): x1 > 0 adds 1, x2 > 0 adds 2
+    _bits = np.array([1, 2])
+
+    def __init__(self, tau_r: float, tau_a: float, a: float, b: float, c: float, h: float):
+        self.h = float(h)
+        self.transition = np.zeros((4, 5, 5))
+        for piece in range(4):
+            on1, on2 = piece & 1, piece >> 1  # x1 > 0, x2 > 0
+            generator = np.zeros((5, 5))
+            generator[0] = [-1.0, -a * on2, -b, 0.0, c]
+            generator[1] = [-a * on1, -1.0, 0.0, -b, c]
+            generator[:2] /= tau_r
+            generator[2] = [on1 / tau_a, 0.0, -1.0 / tau_a, 0.0, 0.0]
+            generator[3] = [0.0, on2 / tau_a, 0.0, -1.0 / tau_a, 0.0]
+            self.transition[piece] = expm(generator * self.h)
+            self.transition[piece, 4] = [0.0, 0.0, 0.0, 0.0, 1.0]  # the constant stays 1
+
+    def __call__(self, state: np.ndarray) -> np.ndarray:
+        """``state`` (..., 5) advanced by h (elementwise sums, no matrix products)."""
+        piece = (state[..., :2] > 0.0) @ self._bits
+        return (self.transition[piece] * state[..., None, :]).sum(axis=-1)
+
+
 def matsuoka_derivative(
     state: np.ndarray, tau_r: float, tau_a: float, a: float, b: float, c: float
 ) -> np.ndarray:
-    """``MatsuokaOscillators``'s ODE written out for one oscillator, state (..., 4).
-
-    The state is (x1, x2, v1, v2); the generator uses the same ODE in matrix form.
-    """
+    """``MatsuokaOscillators``'s ODE written out, ds/dt of states (..., 4) = (x1, x2, v1, v2)."""
     x1, x2, v1, v2 = state[..., 0], state[..., 1], state[..., 2], state[..., 3]
     y1, y2 = np.maximum(x1, 0.0), np.maximum(x2, 0.0)
     return np.stack(
@@ -315,54 +403,9 @@ def matsuoka_derivative(
     )
 
 
-def _matsuoka_field(
-    n: int, tau_r: float, tau_a: float, a: float, b: float, c: float
-) -> Callable[[np.ndarray], np.ndarray]:
-    """``MatsuokaOscillators``'s ODE for n oscillators, state s = [x1, x2, v1, v2] (B, 4n).
-
-    Each block is n wide (x1 of every joint, then x2, v1, v2). Elementwise only (no matrix
-    products), so that a batch row equals a lone robot bit for bit.
-    """
-    width = 2 * n
-    swap = np.concatenate([np.arange(n, width), np.arange(n)])  # y1 ↔ y2
-    tonic, inv_r, inv_a, a_r = c / tau_r, 1.0 / tau_r, 1.0 / tau_a, a / tau_r
-
-    def derivative(state: np.ndarray) -> np.ndarray:
-        x, v = state[:, :width], state[:, width:]
-        y = np.maximum(x, 0.0)
-        dx = tonic - (x + b * v) * inv_r - y[:, swap] * a_r
-        return np.concatenate((dx, (y - v) * inv_a), axis=1)
-
-    return derivative
-
-
 def _matsuoka_output(state: np.ndarray) -> float:
-    """y1 - y2 of one oscillator's (1, 4) state."""
-    return float(max(state[0, 0], 0.0) - max(state[0, 1], 0.0))
-
-
-def _upward_crossing(
-    derivative: Callable[[np.ndarray], np.ndarray], state: np.ndarray, h: float
-) -> tuple[np.ndarray, float]:
-    """From ``state``, RK4 steps of h to the next upward zero of y1 - y2: (state, time).
-
-    The crossing inside the last step is found by bisection on one shortened RK4 step
-    from the step before it.
-    """
-    elapsed = 0.0
-    while True:
-        after = rk4(derivative, state, h, 1)
-        if _matsuoka_output(state) < 0.0 <= _matsuoka_output(after):
-            break
-        state, elapsed = after, elapsed + h
-    low, high = 0.0, h
-    for _ in range(50):
-        middle = 0.5 * (low + high)
-        if _matsuoka_output(rk4(derivative, state, middle, 1)) < 0.0:
-            low = middle
-        else:
-            high = middle
-    return rk4(derivative, state, high, 1), elapsed + high
+    """y1 - y2 of one oscillator's (5,) state."""
+    return float(max(state[0], 0.0) - max(state[1], 0.0))
 
 
 class MatsuokaCycle(NamedTuple):
@@ -373,8 +416,8 @@ class MatsuokaCycle(NamedTuple):
         tau_a: τ_a, the adaptation time constant, in control steps.
         formula_period_steps: P0, the measured period under the formula's τ's.
         period_steps: P, the measured period under the corrected τ's (T to ~1e-4).
-        crossing: the state (x1, x2, v1, v2) at an upward zero crossing of y1 - y2.
-        peak: max |y1 - y2| over the cycle (sampled at h/8).
+        crossing: the state (x1, x2, v1, v2, 1) at an upward zero crossing of y1 - y2.
+        peak: max |y1 - y2| over the cycle, sampled at every substep.
     """
 
     tau_r: float
@@ -385,6 +428,38 @@ class MatsuokaCycle(NamedTuple):
     peak: float
 
 
+def _upward_crossing(
+    constants: tuple[float, float, float, float, float],
+    flow: MatsuokaFlow,
+    state: np.ndarray,
+    longest: float,
+) -> tuple[np.ndarray, float]:
+    """From ``state``, substeps of ``flow`` to the next upward zero of y1 - y2.
+
+    The crossing inside the last substep is found by bisection on one shortened exact step
+    from the substep before it. Returns (the state there, the time it took).
+
+    Raises:
+        ValueError: no crossing within ``longest`` (the oscillator does not oscillate).
+    """
+    elapsed = 0.0
+    while True:
+        after = flow(state)
+        if _matsuoka_output(state) < 0.0 <= _matsuoka_output(after):
+            break
+        state, elapsed = after, elapsed + flow.h
+        if elapsed > longest:
+            raise ValueError(f"Matsuoka's oscillator {constants} does not oscillate")
+    low, high = 0.0, flow.h
+    for _ in range(40):
+        middle = 0.5 * (low + high)
+        if _matsuoka_output(MatsuokaFlow(*constants, middle)(state)) < 0.0:
+            low = middle
+        else:
+            high = middle
+    return MatsuokaFlow(*constants, high)(state), elapsed + high
+
+
 @functools.lru_cache(maxsize=16)
 def matsuoka_cycle(
     period_steps: float, a: float, b: float, c: float, time_ratio: float, substeps: int
@@ -392,33 +467,34 @@ def matsuoka_cycle(
     """Time constants, period and limit cycle of one Matsuoka oscillator of period T.
 
     τ_a from Matsuoka's formula, ω_n(τ_r, τ_a) = 2π/T with τ_r = τ_a / ``time_ratio``; the
-    oscillator (the generator's own RK4, ``substeps`` per step) is warmed up from x1 = 0.1
-    for 30 periods and its period P0 measured between two upward zero crossings of
+    oscillator (the generator's own scheme, ``substeps`` per step) is warmed up from
+    x1 = 0.1 for 30 periods and its period P0 measured between two upward zero crossings of
     y1 - y2. Both τ's are then scaled by T / P (the ODE's period scales with them), three
-    times, each after 3 periods of warm-up, since the RK4 error at the ReLU kinks makes
-    the discrete period not quite proportional. Cached: each configuration runs once.
+    times, each after 3 periods of warm-up, since the scheme's error at the kinks makes the
+    discrete period not quite proportional. Cached: each configuration runs once.
     """
     omega = 2.0 * math.pi / period_steps
     # ω_n = (1/τ_a) √(((1 + r) b - a)/a) with τ_r = τ_a / r
     tau_a = math.sqrt(((1.0 + time_ratio) * b - a) / a) / omega
     h = 1.0 / substeps
-    state = np.array([[0.1, 0.0, 0.0, 0.0]])
-    periods = []
+    state = np.array([0.1, 0.0, 0.0, 0.0, 1.0])
+    periods: list[float] = []
     for warm_periods in (30, 3, 3, 3):
-        derivative = _matsuoka_field(1, tau_a / time_ratio, tau_a, a, b, c)
-        state = rk4(derivative, state, h, int(warm_periods * period_steps / h))
-        state, _ = _upward_crossing(derivative, state, h)
-        crossing, elapsed = _upward_crossing(derivative, rk4(derivative, state, h, 1), h)
+        constants = (tau_a / time_ratio, tau_a, a, b, c)
+        flow = MatsuokaFlow(*constants, h)
+        for _ in range(int(warm_periods * period_steps / h)):
+            state = flow(state)
+        state, _ = _upward_crossing(constants, flow, state, 10 * period_steps)
+        state, elapsed = _upward_crossing(constants, flow, flow(state), 10 * period_steps)
         periods.append(h + elapsed)
-        if warm_periods == 3 and len(periods) == 4:
-            break
-        tau_a *= period_steps / periods[-1]
-    samples = [crossing]
-    for _ in range(int(round(8 * periods[-1] / h))):
-        samples.append(rk4(derivative, samples[-1], h / 8, 1))
-    trace = np.concatenate(samples)
+        if len(periods) < 4:
+            tau_a *= period_steps / periods[-1]
+    samples = [state]
+    for _ in range(int(round(periods[-1] / h)) + 1):
+        samples.append(flow(samples[-1]))
+    trace = np.array(samples)
     peak = float(np.max(np.abs(np.maximum(trace[:, 0], 0) - np.maximum(trace[:, 1], 0))))
-    crossing = crossing[0].copy()
+    crossing = state.copy()
     crossing.flags.writeable = False
     return MatsuokaCycle(tau_a / time_ratio, tau_a, periods[0], periods[-1], crossing, peak)
 
@@ -434,13 +510,17 @@ class MatsuokaOscillators(_OdeGenerator):
     It oscillates for 1 + τ_r/τ_a < a < 1 + b. Its frequency is near Matsuoka's (2011)
     natural frequency ω_n = (1/τ_a) √(((τ_r + τ_a) b - τ_r a)/(τ_r a)): τ_a is chosen from
     it so that ω_n = 2π/T (τ_r = τ_a / ``time_ratio``), then both are scaled by T over
-    the measured period (the formula is 0.55 % off for the defaults) so that the period is
+    the measured period (the formula is 0.5 % off for the defaults) so that the period is
     T (``matsuoka_cycle``). The gain g_i = A_i / max|y_1 - y_2| over the cycle gives eq. 1's
     peak amplitude. The joints are not coupled: joint i starts on the limit cycle at the
-    phase i θ past an upward zero crossing (the cycle integrated on by (i θ mod 2π)/2π of a
+    phase i θ past an upward zero crossing (the cycle followed on by (i θ mod 2π)/2π of a
     period), and identical oscillators keep that lag (a perturbed phase stays perturbed,
     unlike the phase-oscillator and Hopf chains). Defaults: a = b = 3, c = 1,
-    τ_a/τ_r = 3, which give τ_r ≈ 1.82 and τ_a ≈ 5.45 control steps for T = 20.
+    τ_a/τ_r = 3, which give τ_r ≈ 1.8 and τ_a ≈ 5.5 control steps for T = 20.
+
+    Scheme: the ODE is linear between its kinks (x_k = 0); each substep is the exact flow
+    of the piece the state starts in (``MatsuokaFlow``), ``substeps`` times per step. The
+    state is (x1, x2, v1, v2, 1) per joint, (B, J, 5).
 
     Args:
         amplitude_rad: A_i per joint (peak), (J,).
@@ -451,7 +531,7 @@ class MatsuokaOscillators(_OdeGenerator):
         b: the fatigue (adaptation) weight.
         c: the tonic input.
         time_ratio: τ_a / τ_r.
-        substeps: RK4 substeps per control step.
+        substeps: substeps per control step.
     """
 
     def __init__(
@@ -468,7 +548,7 @@ class MatsuokaOscillators(_OdeGenerator):
     ) -> None:
         amplitude = _amplitudes(amplitude_rad)
         n = amplitude.shape[0]
-        positive("period_steps", period_steps)
+        _check_common(period_steps, phase_difference_rad, substeps)
         positive("c", c)
         positive("time_ratio", time_ratio)
         if not 1.0 + 1.0 / time_ratio < a < 1.0 + b:
@@ -476,32 +556,34 @@ class MatsuokaOscillators(_OdeGenerator):
                 f"Matsuoka's oscillator needs 1 + τ_r/τ_a < a < 1 + b, got a = {a}, b = {b}, "
                 f"τ_a/τ_r = {time_ratio}"
             )
-        if int(substeps) != substeps or substeps < 1:
-            raise ValueError(f"substeps must be an integer >= 1, got {substeps}")
         theta = float(phase_difference_rad)
-        if not np.isfinite(theta):
-            raise ValueError(f"phase_difference_rad must be finite, got {theta}")
         cycle = matsuoka_cycle(
             float(period_steps), float(a), float(b), float(c), float(time_ratio), int(substeps)
         )
         self.cycle = cycle
+        self.constants = (cycle.tau_r, cycle.tau_a, float(a), float(b), float(c))
         self.gain = amplitude / cycle.peak
-        one = _matsuoka_field(1, cycle.tau_r, cycle.tau_a, a, b, c)
-        h = 1.0 / substeps
-        # joint i: the cycle on from the crossing by (iθ mod 2π)/2π of a period
-        starts = np.zeros((n, 4))
+        self._flow = MatsuokaFlow(*self.constants, 1.0 / int(substeps))
+        # joint i: the cycle followed on from the crossing by (iθ mod 2π)/2π of a period,
+        # whole substeps of the generator's own flow and then one shortened exact step
+        h = 1.0 / int(substeps)
+        cycle_states = [cycle.crossing.copy()]
+        for _ in range(int(cycle.period_steps / h) + 1):
+            cycle_states.append(self._flow(cycle_states[-1]))
+        starts = np.zeros((n, 5))
         for i in range(n):
-            lag = (((i + 1) * theta) % (2.0 * np.pi)) / (2.0 * np.pi) * cycle.period_steps
-            m = max(1, math.ceil(lag / h))
-            starts[i] = rk4(one, cycle.crossing[None], lag / m, m)[0] if lag > 0 else cycle.crossing
-        self._derivative = _matsuoka_field(n, cycle.tau_r, cycle.tau_a, a, b, c)
-        self._n = n
-        initial = starts.T.reshape(-1)  # [x1 of every joint, x2, v1, v2]
-        super().__init__(amplitude, initial, batch_size, substeps)
+            lag = ((i + 1) * theta) % (2.0 * np.pi) / (2.0 * np.pi) * cycle.period_steps
+            whole = int(lag / h)
+            starts[i] = cycle_states[whole]
+            if lag - whole * h > 0:
+                starts[i] = MatsuokaFlow(*self.constants, lag - whole * h)(starts[i])
+        super().__init__(amplitude, starts, batch_size, substeps)  # (B, J, 5)
+
+    def _substep(self, state: np.ndarray) -> np.ndarray:
+        return self._flow(state)
 
     def _output(self, state: np.ndarray) -> np.ndarray:
-        n = self._n
-        return (np.maximum(state[:, :n], 0.0) - np.maximum(state[:, n : 2 * n], 0.0)) * self.gain
+        return (np.maximum(state[..., 0], 0.0) - np.maximum(state[..., 1], 0.0)) * self.gain
 
 
 def make_generator(

@@ -1,0 +1,120 @@
+"""Cost of each rhythm generator against a physics control step, for batches of 1 and 8.
+
+Run:  python benchmarks/bench_generators.py [--steps 2000] [--repeats 5]
+
+Side by side in one process, alternating, medians of the repeats, per control step:
+- generator: ``generator.step(t)`` alone (``controller.generator``: sine, phase_oscillator,
+  hopf, matsuoka), for B robots at once;
+- controller: the whole ``Controller.step`` (sensor filter, open-loop high level,
+  behaviour adapter, generator) on zero pad forces;
+- physics: ``mujoco.mj_step(model, data, substeps)`` (25 substeps of 2 ms) for each of the
+  B worlds in turn, one thread, on the default scenario ``climb``'s model; with threads the
+  batch's physics is faster by at most the number of cores.
+The goal (issue 13): the controller stays under 10 % of the physics of a control step.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import platform
+import statistics
+import time
+
+import mujoco
+import numpy as np
+
+from proleg.config import load_config
+from proleg.control import GENERATOR_NAMES, Controller, OpenLoop
+from proleg.world.episode import EpisodeRunner
+
+
+def generator_seconds(controller: Controller, steps: int) -> float:
+    """Per step: ``steps`` calls of the controller's generator from step 0."""
+    generator = controller.generator
+    generator.reset()
+    start = time.perf_counter()
+    for t in range(steps):
+        generator.step(t)
+    return (time.perf_counter() - start) / steps
+
+
+def controller_seconds(controller: Controller, steps: int) -> float:
+    """Per step: ``steps`` whole controller steps on zero forces."""
+    force = np.zeros((controller.batch_size, controller.n_modules))
+    controller.reset()
+    start = time.perf_counter()
+    for _ in range(steps):
+        controller.step(force)
+    return (time.perf_counter() - start) / steps
+
+
+def physics_seconds(model: mujoco.MjModel, batch: int, steps: int, substeps: int) -> float:
+    """Per control step: ``mj_step`` of ``substeps`` for each of ``batch`` worlds, in turn."""
+    datas = [mujoco.MjData(model) for _ in range(batch)]
+    ctrl = np.zeros(model.nu)
+    start = time.perf_counter()
+    for t in range(steps):
+        ctrl[:] = 0.35 * np.sin(2 * np.pi * t / 20 + np.arange(1, model.nu + 1) * 2.094)
+        for data in datas:
+            data.ctrl[:] = ctrl
+            mujoco.mj_step(model, data, substeps)
+    return (time.perf_counter() - start) / steps
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=2000, help="control steps per repeat")
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args()
+    config = load_config("climb")
+    runner = EpisodeRunner(config, 1, 1)
+    model, substeps = runner.simulation.model, config.physics.substeps
+    n_joints, n_modules = config.robot.n_joints, config.robot.n_segments
+    physics_steps = max(1, args.steps // 10)
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"load {os.getloadavg()[0]:.2f}, mujoco {mujoco.__version__}, numpy {np.__version__}"
+    )
+    print(
+        f"command: python benchmarks/bench_generators.py --steps {args.steps} "
+        f"--repeats {args.repeats}"
+    )
+    print("per control step, medians of the repeats (µs); % of the physics of that batch")
+    print(
+        f"{'B':>2} {'generator':<17} {'generator µs':>12} {'controller µs':>13} "
+        f"{'physics µs':>10} {'generator %':>11} {'controller %':>12}"
+    )
+    for batch in (1, 8):
+        controllers = {
+            kind: Controller(
+                dataclasses.replace(config.controller, generator=kind),
+                n_joints,
+                n_modules,
+                OpenLoop(n_joints),
+                batch,
+            )
+            for kind in GENERATOR_NAMES
+        }
+        times: dict[str, list[float]] = {"physics": []}
+        for kind in GENERATOR_NAMES:
+            times[f"{kind} generator"], times[f"{kind} controller"] = [], []
+        for _ in range(args.repeats):
+            times["physics"].append(physics_seconds(model, batch, physics_steps, substeps))
+            for kind, controller in controllers.items():
+                times[f"{kind} generator"].append(generator_seconds(controller, args.steps))
+                times[f"{kind} controller"].append(controller_seconds(controller, args.steps))
+        physics = statistics.median(times["physics"])
+        for kind in GENERATOR_NAMES:
+            generator = statistics.median(times[f"{kind} generator"])
+            whole = statistics.median(times[f"{kind} controller"])
+            print(
+                f"{batch:>2} {kind:<17} {generator * 1e6:>12.1f} {whole * 1e6:>13.1f} "
+                f"{physics * 1e6:>10.0f} {100 * generator / physics:>10.1f}% "
+                f"{100 * whole / physics:>11.1f}%"
+            )
+
+
+if __name__ == "__main__":
+    main()
