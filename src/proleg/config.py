@@ -132,10 +132,34 @@ class Config:
                 "policy.antithetic needs an even training.episodes_per_update (each update "
                 f"takes whole +/- pairs), got {self.training.episodes_per_update}"
             )
-        if self.learner.std_learning_rate > 0 and self.policy.exploration != "parameter":
+        kind = self.learner.kind
+        if kind == "reinforce":
+            if self.learner.std_learning_rate > 0 and self.policy.exploration != "parameter":
+                raise ValueError(
+                    "learner.std_learning_rate > 0 needs policy.exploration = 'parameter' "
+                    "(it adapts the σ of the weight perturbations)"
+                )
+            return
+        # the population learners draw their own perturbations, a population per update
+        for key, value, default in (
+            ("policy.exploration", self.policy.exploration, "output"),
+            ("policy.antithetic", self.policy.antithetic, False),
+            ("training.episodes_per_update", self.training.episodes_per_update, 1),
+        ):
+            if value != default:
+                raise ValueError(
+                    f"{key} = {value!r} is an option of learner.kind = 'reinforce'; "
+                    f"learner.kind = '{kind}' perturbs the weights itself, "
+                    f"learner.population ({self.learner.population}) episodes per update "
+                    f"(leave {key} at {default!r})"
+                )
+        if kind == "ars" and self.learner.std_learning_rate > 0:
+            raise ValueError("learner.std_learning_rate: ARS keeps its noise ν fixed (set 0)")
+        if self.training.episodes % self.learner.population:
             raise ValueError(
-                "learner.std_learning_rate > 0 needs policy.exploration = 'parameter' "
-                "(it adapts the σ of the weight perturbations)"
+                f"training.episodes ({self.training.episodes}) must be a multiple of "
+                f"learner.population ({self.learner.population}) for learner.kind = "
+                f"'{kind}': every episode of an update counts, none is hidden"
             )
 
     def replace(self, **sections: Any) -> Config:

@@ -5,6 +5,13 @@ from __future__ import annotations
 import numpy as np
 
 
+class MissingOptionalPackage(ImportError):
+    """An optional package that a chosen option needs is missing; the message says how.
+
+    The shell prints it in one line and exits with status 2.
+    """
+
+
 def positive(name: str, value: float) -> float:
     """Return ``value`` as a float if it is finite and > 0, else raise ``ValueError``."""
     value = float(value)

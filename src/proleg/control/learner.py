@@ -17,12 +17,14 @@ from typing import Literal
 
 import numpy as np
 
-from proleg.control._checks import positive
+from proleg.control._checks import in_range, positive
 from proleg.control.controller import ControlStep
 from proleg.control.policy import GaussianPolicy
 
 BaselineKind = Literal["zero", "moving_average"]
 EligibilityKind = Literal["sum", "mean"]
+LearnerKind = Literal["reinforce", "pgpe", "ars", "cmaes"]
+FitnessShaping = Literal["none", "std", "centered_rank"]
 
 
 def eligibility_increment(
@@ -46,10 +48,19 @@ def eligibility_increment(
 
 @dataclass(frozen=True)
 class LearnerConfig:
-    """The episodic update of eq. 9.
+    """The learner: the episodic update of eq. 9, or a population learner.
 
     Attributes:
-        learning_rate: α' of eq. 9 (the paper: 0.1).
+        kind: "reinforce", the paper's eq. 9 (the default; with ``policy.exploration``,
+            ``policy.antithetic`` and ``training.episodes_per_update`` as its options), or
+            a population learner of ``proleg.control.population``: "pgpe" (symmetric
+            PGPE, Sehnke et al. 2010), "ars" (augmented random search, Mania et al. 2018)
+            or "cmaes" (CMA-ES through the ``cma`` package). These three draw their own
+            weight perturbations and run ``population`` deterministic episodes per update,
+            side by side in one batch; ``policy.exploration``, ``policy.antithetic`` and
+            ``training.episodes_per_update`` belong to "reinforce" and must stay at
+            their defaults with them.
+        learning_rate: α' of eq. 9 (the paper: 0.1); α of PGPE's and ARS's mean update.
         baseline: "zero" for the paper's b = 0, or "moving_average" of past rewards.
         baseline_decay: weight of the old baseline in the moving average.
         eligibility: "sum" over the episode's steps (the paper's Σ_t) or their "mean".
@@ -58,17 +69,43 @@ class LearnerConfig:
             (the default). Needs ``policy.exploration = "parameter"`` and a
             moving-average baseline.
         std_min: the least σ the update may leave.
+        population: candidates per update of the population learners (PGPE's and ARS's
+            must be even: ± pairs); unused by "reinforce".
+        fitness_shaping: how PGPE shapes a population's rewards before its update:
+            "std" (divided by their standard deviation), "centered_rank" or "none".
+        top_directions: ARS's b, the best directions an update uses (0: all of them).
     """
 
+    kind: LearnerKind = "reinforce"
     learning_rate: float = 0.1
     baseline: BaselineKind = "zero"
     baseline_decay: float = 0.9
     eligibility: EligibilityKind = "sum"
     std_learning_rate: float = 0.0
     std_min: float = 0.01
+    population: int = 8
+    fitness_shaping: FitnessShaping = "std"
+    top_directions: int = 0
 
     def __post_init__(self) -> None:
+        if self.kind not in ("reinforce", "pgpe", "ars", "cmaes"):
+            raise ValueError(
+                "learner.kind must be 'reinforce', 'pgpe', 'ars' or 'cmaes', "
+                f"got {self.kind!r}"
+            )
         positive("learner.learning_rate", self.learning_rate)
+        in_range("learner.population", self.population, 2, 4096)
+        if self.kind in ("pgpe", "ars") and self.population % 2:
+            raise ValueError(
+                f"learner.population must be even for learner.kind = '{self.kind}' "
+                f"(symmetric ± pairs), got {self.population}"
+            )
+        if self.fitness_shaping not in ("none", "std", "centered_rank"):
+            raise ValueError(
+                "learner.fitness_shaping must be 'none', 'std' or 'centered_rank', "
+                f"got {self.fitness_shaping!r}"
+            )
+        in_range("learner.top_directions", self.top_directions, 0, self.population // 2)
         if self.baseline not in ("zero", "moving_average"):
             raise ValueError(
                 f"learner.baseline must be 'zero' or 'moving_average', got {self.baseline!r}"
@@ -84,7 +121,9 @@ class LearnerConfig:
                 f"learner.std_learning_rate must be >= 0, got {self.std_learning_rate}"
             )
         positive("learner.std_min", self.std_min)
-        if self.std_learning_rate > 0 and self.baseline != "moving_average":
+        if self.std_learning_rate > 0 and self.kind == "reinforce" and (
+            self.baseline != "moving_average"
+        ):
             raise ValueError(
                 "learner.std_learning_rate > 0 needs learner.baseline = 'moving_average'"
             )

@@ -35,7 +35,8 @@ class Checkpoint:
     Attributes:
         episode: episodes finished.
         weights: w, shape (I', J).
-        learner: ``EpisodicReinforce.state_dict()`` of this seed.
+        learner: the learner's state of this seed (``EpisodicReinforce.state_dict()``
+            sliced to its row, or a population learner's ``seed_state``).
         rng_state: the exploration generator's ``bit_generator.state``.
         exploration_std: the per-weight σ of parameter exploration, shape (I', J), or
             None (checkpoints written before σ could adapt: the configured σ applies).
@@ -59,15 +60,38 @@ def _digest(arrays: dict[str, np.ndarray]) -> str:
     return sha.hexdigest()
 
 
+#: The prefix of the learner's entries in the file: ``learner_<key>`` for each key of its
+#: state (REINFORCE: eligibility, steps, baseline, episodes; the population learners their
+#: own, CMA-ES its pickled strategy as bytes).
+LEARNER_PREFIX = "learner_"
+
+
+def _learner_array(value: Any) -> np.ndarray:
+    if isinstance(value, bool):
+        return np.array(value)
+    if isinstance(value, int):
+        return np.array(value, dtype=np.int64)
+    array = np.asarray(value)
+    return array if array.dtype == np.uint8 else np.asarray(value, dtype=np.float64)
+
+
+def _learner_value(array: np.ndarray) -> Any:
+    """An entry as the learner wrote it: 0-d integers as int, 0-d floats as float."""
+    if array.ndim == 0 and np.issubdtype(array.dtype, np.integer):
+        return int(array)
+    if array.ndim == 0 and np.issubdtype(array.dtype, np.floating):
+        return float(array)
+    return array
+
+
 def _arrays(checkpoint: Checkpoint) -> dict[str, np.ndarray]:
-    learner = {k: v for k, v in checkpoint.learner.items()}
     arrays = {
         "episode": np.array(checkpoint.episode),
         "weights": np.asarray(checkpoint.weights, dtype=np.float64),
-        "learner_eligibility": np.asarray(learner["eligibility"], dtype=np.float64),
-        "learner_steps": np.array(int(learner["steps"])),
-        "learner_baseline": np.asarray(learner["baseline"], dtype=np.float64),
-        "learner_episodes": np.array(int(learner["episodes"])),
+        **{
+            LEARNER_PREFIX + key: _learner_array(value)
+            for key, value in checkpoint.learner.items()
+        },
         "rng_state": np.array(json.dumps(checkpoint.rng_state)),
     }
     if checkpoint.exploration_std is not None:
@@ -113,10 +137,9 @@ def load_checkpoint(path: Path) -> Checkpoint:
         episode=int(arrays["episode"]),
         weights=arrays["weights"],
         learner={
-            "eligibility": arrays["learner_eligibility"],
-            "steps": int(arrays["learner_steps"]),
-            "baseline": arrays["learner_baseline"],
-            "episodes": int(arrays["learner_episodes"]),
+            name[len(LEARNER_PREFIX) :]: _learner_value(value)
+            for name, value in arrays.items()
+            if name.startswith(LEARNER_PREFIX)
         },
         rng_state=json.loads(str(arrays["rng_state"])),
         exploration_std=arrays.get("exploration_std"),

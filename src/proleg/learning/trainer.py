@@ -23,6 +23,7 @@ import numpy as np
 from proleg.config import Config, dumps, read_config
 from proleg.control import EpisodicLearner, EpisodicReinforce, GaussianPolicy, NeuralFeedback
 from proleg.control.policy_file import PolicyFile, save_policy
+from proleg.control.population import PopulationLearner, make_population_learner
 from proleg.learning.checkpoint import (
     Checkpoint,
     CheckpointError,
@@ -159,7 +160,13 @@ def seed_generators(seed: int) -> tuple[np.random.Generator, np.random.Generator
 
 
 class Trainer:
-    """Episodic REINFORCE on one scenario for the seeds of ``run_dirs``.
+    """Training on one scenario for the seeds of ``run_dirs``: eq. 9, or a population learner.
+
+    With ``learner.kind = "reinforce"`` (the paper's) the B seeds run one episode each per
+    iteration, in lockstep. With a population learner (``proleg.control.population``)
+    each iteration is one update: the P candidates of every seed run side by side, B x P
+    worlds in one batch, and each of them is an episode of the run (P rows of
+    metrics.csv): the budget and the first crossing count every simulated episode.
 
     Use ``Trainer.create`` for a new run and ``Trainer.resume`` to continue one.
 
@@ -184,14 +191,29 @@ class Trainer:
         self.config = config
         self.seeds = list(seeds)
         self.run_dirs = [Path(p) for p in run_dirs]
-        batch = len(self.seeds)
-        self.runner = EpisodeRunner(config, batch, nthread, self.seeds)
+        population = config.learner.kind != "reinforce"
+        #: episodes per seed in one iteration: 1, or the population P
+        self.members = config.learner.population if population else 1
+        worlds = [seed for seed in self.seeds for _ in range(self.members)]
+        self.runner = EpisodeRunner(config, len(worlds), nthread, worlds)
         n_joints, n_modules = config.robot.n_joints, config.robot.n_segments
         generators = [seed_generators(seed) for seed in self.seeds]
         self.noise_rngs = [noise for _, noise in generators]
         init = GaussianPolicy.random(n_modules, n_joints, config.policy, [g for g, _ in generators])
-        self.policy = GaussianPolicy(init.weights, config.policy, self.noise_rngs)
-        self.learner: EpisodicLearner = EpisodicReinforce(config.learner, self.policy.weights.shape)
+        self.learner: EpisodicLearner | PopulationLearner
+        if population:
+            self.policy = GaussianPolicy(
+                np.repeat(init.weights, self.members, axis=0), config.policy, deterministic=True
+            )
+            self.learner = make_population_learner(
+                config.learner,
+                init.weights.reshape(len(self.seeds), -1),
+                config.policy.exploration_std,
+                self.noise_rngs,
+            )
+        else:
+            self.policy = GaussianPolicy(init.weights, config.policy, self.noise_rngs)
+            self.learner = EpisodicReinforce(config.learner, self.policy.weights.shape)
         self.controller = self.runner.controller(NeuralFeedback(self.policy))
         self.episode = 0
         self._metrics: list[MetricsLog] = []
@@ -344,6 +366,11 @@ class Trainer:
 
     def _restore(self, checkpoints: Sequence[Checkpoint]) -> None:
         """Weights, learner, generators and σ of every seed from its checkpoint."""
+        if isinstance(self.learner, PopulationLearner):
+            for rng, c in zip(self.noise_rngs, checkpoints, strict=True):
+                rng.bit_generator.state = c.rng_state
+            self.learner.load_seed_states([c.learner for c in checkpoints])
+            return
         self.policy.weights = np.stack([c.weights for c in checkpoints])
         self.learner.load_state_dict(
             {
@@ -361,6 +388,17 @@ class Trainer:
     # -- training ------------------------------------------------------------------------------
     def _snapshot(self) -> list[Checkpoint]:
         """Each seed's state now, copied; taken between updates only."""
+        if isinstance(self.learner, PopulationLearner):
+            shape = self.policy.weights.shape[1:]
+            return [
+                Checkpoint(
+                    episode=self.episode,
+                    weights=self.learner.mean[b].reshape(shape).copy(),
+                    learner=self.learner.seed_state(b),
+                    rng_state=self.noise_rngs[b].bit_generator.state,
+                )
+                for b in range(len(self.run_dirs))
+            ]
         state = self.learner.state_dict()
         return [
             Checkpoint(
@@ -387,12 +425,19 @@ class Trainer:
             document.update(status=status, episodes_done=done)
             write_json(run_dir / "run.json", document)
 
+    def final_weights(self) -> np.ndarray:
+        """Each seed's trained weights w, (B, I', J): a population learner's mean θ."""
+        if isinstance(self.learner, PopulationLearner):
+            return self.learner.mean.reshape(len(self.seeds), *self.policy.weights.shape[1:])
+        return self.policy.weights
+
     def _save_policies(self) -> None:
+        weights = self.final_weights()
         for b, (seed, run_dir) in enumerate(zip(self.seeds, self.run_dirs, strict=True)):
             save_policy(
                 run_dir / "policy.json",
                 PolicyFile(
-                    self.policy.weights[b],
+                    weights[b],
                     self.config.policy,
                     self.config.controller,
                     {"scenario": self.config.scenario.name, "seed": seed, "episodes": self.episode},
@@ -423,10 +468,14 @@ class Trainer:
         self._status("running")  # a resumed run too: run.json says what happens now
         try:
             while self.episode < total:
-                results = self._episode()
-                if self.learner.pending_episodes == 0:  # an update: a state to resume from
+                before = self.episode
+                if isinstance(self.learner, PopulationLearner):
+                    results = self._generation()
+                else:
+                    results = self._episode()
+                if self._between_updates():  # an update: a state to resume from
                     self.boundary = self._snapshot()
-                    if self.episode % every == 0 or self.episode == total:
+                    if self.episode // every > before // every or self.episode == total:
                         self._save(self.boundary)
                         self._saved = self.episode
                 if progress is not None:
@@ -450,6 +499,47 @@ class Trainer:
         self.close()
         return self.episode
 
+    def _between_updates(self) -> bool:
+        """True right after an update (a population learner's iteration is one)."""
+        return isinstance(self.learner, PopulationLearner) or self.learner.pending_episodes == 0
+
+    def _generation(self) -> list[EpisodeResult]:
+        """One update of a population learner: P episodes of every seed in one batch.
+
+        Returns:
+            Per seed, the result of its best candidate (for the progress display).
+        """
+        assert isinstance(self.learner, PopulationLearner)
+        seeds, members = len(self.seeds), self.members
+        tick = time.perf_counter()
+        candidates = self.learner.ask()
+        self.policy.weights = candidates.reshape(seeds * members, *self.policy.weights.shape[1:])
+        results, _ = self.runner.run(self.controller, flat_speed_m_per_s=self.v0)
+        reward = np.array([r.reward for r in results]).reshape(seeds, members)
+        std_used = self.learner.exploration_std
+        self.learner.tell(reward)
+        wall_s = (time.perf_counter() - tick) / members
+        for b, log in enumerate(self._metrics):
+            for k in range(members):
+                self._log(log, self.episode + k + 1, wall_s, results[b * members + k], std_used[b])
+        self.episode += members
+        return [results[b * members + int(np.argmax(reward[b]))] for b in range(seeds)]
+
+    @staticmethod
+    def _log(
+        log: MetricsLog, episode: int, wall_s: float, result: EpisodeResult, std: float
+    ) -> None:
+        """One row of metrics.csv."""
+        log.append(
+            {
+                "episode": episode,
+                "wall_s": f"{wall_s:.3f}",
+                "steps_to_fall": result.steps_to_fall,
+                "exploration_std": f"{std:.6g}",
+                **{k: v for k, v in result.as_dict().items() if k != "speed_m_per_s"},
+            }
+        )
+
     def _episode(self) -> list[EpisodeResult]:
         """One episode of every seed, the learner's update if one is due, its metrics row."""
         total = self.config.training.episodes
@@ -465,15 +555,7 @@ class Trainer:
         self.episode += 1
         wall_s = time.perf_counter() - tick
         for log, result, std in zip(self._metrics, results, std_used, strict=True):
-            log.append(
-                {
-                    "episode": self.episode,
-                    "wall_s": f"{wall_s:.3f}",
-                    "steps_to_fall": result.steps_to_fall,
-                    "exploration_std": f"{std:.6g}",
-                    **{k: v for k, v in result.as_dict().items() if k != "speed_m_per_s"},
-                }
-            )
+            self._log(log, self.episode, wall_s, result, std)
         return results
 
     @property

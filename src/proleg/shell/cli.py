@@ -82,13 +82,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 0
     from proleg.config import ConfigError
+    from proleg.control._checks import MissingOptionalPackage
     from proleg.shell.interrupts import Terminated, terminate_as_interrupt
     from proleg.world.simulation import SimulationDiverged
 
     try:
         with terminate_as_interrupt():
             return int(args.func(args) or 0)
-    except (ConfigError, UsageError) as error:
+    except (ConfigError, UsageError, MissingOptionalPackage) as error:
         print(f"proleg {args.command}: error: {error}", file=sys.stderr)
         return EXIT_USAGE
     except SimulationDiverged as error:

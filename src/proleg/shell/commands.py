@@ -78,6 +78,10 @@ def make_run_folders(run_dirs: list[Path]) -> None:
 
 
 # -- proleg train -------------------------------------------------------------------------------
+#: ``--learner``'s choices: ``learner.kind`` (proleg.control.learner.LearnerKind).
+LEARNERS = ("reinforce", "pgpe", "ars", "cmaes")
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     """Train the paper's policy (or continue a run with --resume)."""
     from proleg.shell.progress import TrainingProgress
@@ -149,6 +153,8 @@ def _new_trainer(args: argparse.Namespace) -> Trainer:
     from proleg.learning.trainer import Trainer
 
     overrides = list(args.overrides)
+    if args.learner is not None:
+        overrides.append(f'learner.kind="{args.learner}"')
     if args.episodes is not None:
         overrides.append(f"training.episodes={args.episodes}")
     if args.seed is not None:
@@ -156,6 +162,10 @@ def _new_trainer(args: argparse.Namespace) -> Trainer:
     config = arguments.load_config_from(
         argparse.Namespace(scenario=args.scenario, config=args.config, overrides=overrides)
     )
+    if config.learner.kind == "cmaes":  # before any folder is made
+        from proleg.control.population import import_cma
+
+        import_cma()
     seeds = parse_seeds(args.seeds) if args.seeds else [config.training.seed]
     root = Path(args.out) if args.out else Path("runs")
     if args.out and len(seeds) == 1:
@@ -359,6 +369,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--seeds", metavar="LIST", help="train several seeds in lockstep, e.g. 0-9 or 0,3,5"
     )
     train.add_argument("--episodes", type=int, help="episodes (default: training.episodes)")
+    train.add_argument(
+        "--learner",
+        choices=LEARNERS,
+        help="the learner (learner.kind; default: the configuration's, 'reinforce': eq. 9)",
+    )
     train.add_argument(
         "--out",
         metavar="DIR",

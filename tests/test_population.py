@@ -1,0 +1,195 @@
+"""The population learners (PGPE, ARS, CMA-ES): their updates, their state, their runs."""
+
+import shutil
+import sys
+
+import numpy as np
+import pytest
+
+from proleg.config import ConfigError, load_config
+from proleg.control.learner import LearnerConfig
+from proleg.control.population import (
+    AugmentedRandomSearch,
+    CovarianceMatrixAdaptation,
+    SymmetricPGPE,
+    make_population_learner,
+    shape_fitness,
+)
+from proleg.learning.checkpoint import list_checkpoints, load_checkpoint
+from proleg.learning.run_folder import read_metrics
+from proleg.shell.cli import main
+
+
+def _rngs(*seeds):
+    return [np.random.default_rng(s) for s in seeds]
+
+
+def test_fitness_shaping():
+    reward = np.array([[3.0, 1.0, 2.0, 2.0]])
+    np.testing.assert_array_equal(shape_fitness(reward, "none"), reward)
+    np.testing.assert_allclose(shape_fitness(reward, "std"), reward / reward.std())
+    ranks = shape_fitness(reward, "centered_rank")
+    np.testing.assert_allclose(ranks, [[0.5, -0.5, -1 / 6, 1 / 6]])
+    np.testing.assert_array_equal(shape_fitness(np.ones((1, 4)), "std"), np.ones((1, 4)))
+
+
+def test_pgpe_step_is_the_pairs_reward_difference_along_their_perturbation():
+    config = LearnerConfig(kind="pgpe", population=4, learning_rate=0.5, fitness_shaping="none")
+    learner = SymmetricPGPE(config, np.zeros((1, 3)), 0.2, _rngs(0))
+    candidates = learner.ask()
+    epsilon = candidates[0, :2]
+    np.testing.assert_allclose(candidates[0, 2:], -epsilon)  # symmetric: μ ± ε
+    reward = np.array([[1.0, 0.0, 0.5, 0.0]])  # pair 1: r+ 1, r- 0.5; pair 2: 0, 0
+    learner.tell(reward)
+    expected = 0.5 * np.mean([epsilon[0] * 0.25, epsilon[1] * 0.0], axis=0)
+    np.testing.assert_allclose(learner.mean[0], expected)
+    np.testing.assert_array_equal(learner.std, np.full((1, 3), 0.2))  # α_σ = 0: fixed
+
+
+def test_pgpe_sigma_grows_where_wider_draws_paid():
+    config = LearnerConfig(
+        kind="pgpe", population=2, std_learning_rate=0.1, fitness_shaping="none", std_min=0.01
+    )
+    learner = SymmetricPGPE(config, np.zeros((1, 2)), 0.1, _rngs(1))
+    learner.ask()
+    learner.tell(np.array([[1.0, 1.0]]))  # the first update sets b to the mean: no σ step
+    candidates = learner.ask()
+    epsilon = candidates[0, 0]
+    std_before = learner.std.copy()
+    learner.tell(np.array([[2.0, 2.0]]))  # better than b = 1
+    b = 0.9 * 1.0 + 0.1 * 2.0
+    expected = std_before + 0.1 * (2.0 - b) * (epsilon**2 - std_before**2) / std_before
+    np.testing.assert_allclose(learner.std, np.maximum(expected, 0.01))
+
+
+def test_ars_uses_the_best_directions_over_their_reward_spread():
+    config = LearnerConfig(kind="ars", population=6, learning_rate=0.3, top_directions=2)
+    learner = AugmentedRandomSearch(config, np.ones((1, 2)), 0.05, _rngs(2))
+    candidates = learner.ask()
+    delta = (candidates[0, :3] - 1.0) / 0.05
+    plus, minus = np.array([0.9, 0.1, 0.5]), np.array([0.2, 0.3, 0.6])
+    learner.tell(np.concatenate([plus, minus])[None])
+    best = [0, 2]  # max(r+, r-): 0.9, 0.3, 0.6
+    spread = np.concatenate([plus[best], minus[best]]).std()
+    step = sum((plus[k] - minus[k]) * delta[k] for k in best)
+    np.testing.assert_allclose(learner.mean[0], 1.0 + 0.3 / (2 * spread) * step)
+
+
+def test_cmaes_maximises_a_quadratic_and_leaves_numpy_global_state_alone():
+    before = np.random.get_state()[1].copy()
+    config = LearnerConfig(kind="cmaes", population=8)
+    learner = CovarianceMatrixAdaptation(config, np.zeros((1, 4)), 0.5, _rngs(3))
+    target = np.array([1.0, -2.0, 0.5, 3.0])
+    for _ in range(60):
+        candidates = learner.ask()
+        learner.tell(-np.sum((candidates - target) ** 2, axis=2))
+    np.testing.assert_allclose(learner.mean[0], target, atol=0.05)
+    np.testing.assert_array_equal(np.random.get_state()[1], before)
+
+
+@pytest.mark.parametrize("kind", ["pgpe", "ars", "cmaes"])
+def test_a_seed_alone_equals_the_seed_in_a_batch_and_a_restored_state_goes_on_alike(kind):
+    config = LearnerConfig(kind=kind, population=4, std_learning_rate=0.1 * (kind == "pgpe"))
+    start = np.random.default_rng(9).normal(size=(2, 5))
+
+    def drive(learner, updates):
+        asked = []
+        for _ in range(updates):
+            candidates = learner.ask()
+            asked.append(candidates)
+            learner.tell(-np.sum(candidates**2, axis=2))
+        return asked
+
+    pair = make_population_learner(config, start, 0.3, _rngs(10, 11))
+    alone = make_population_learner(config, start[1:], 0.3, _rngs(11))
+    both, single = drive(pair, 3), drive(alone, 3)
+    for b, s in zip(both, single, strict=True):
+        np.testing.assert_array_equal(b[1], s[0])
+    # a restored learner (state and generators) asks exactly what the original asks next
+    rngs = _rngs(0, 0)
+    copy = make_population_learner(config, start, 0.3, rngs)
+    for rng, original in zip(rngs, pair.rngs, strict=True):
+        rng.bit_generator.state = original.bit_generator.state
+    copy.load_seed_states([pair.seed_state(0), pair.seed_state(1)])
+    np.testing.assert_array_equal(copy.ask(), pair.ask())
+
+
+def test_wrong_reward_shapes_and_order_are_refused():
+    learner = SymmetricPGPE(
+        LearnerConfig(kind="pgpe", population=2), np.zeros((1, 2)), 0.1, _rngs(0)
+    )
+    with pytest.raises(ValueError, match="before ask"):
+        learner.tell(np.zeros((1, 2)))
+    learner.ask()
+    with pytest.raises(ValueError, match="finite"):
+        learner.tell(np.array([[np.nan, 0.0]]))
+
+
+# -- configuration --------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        (["learner.kind='pgpe'", "learner.population=7"], "must be even"),
+        (["learner.kind='ars'", "training.episodes=1001"], "multiple of learner.population"),
+        (["learner.kind='cmaes'", "policy.exploration='parameter'"], "option of learner.kind"),
+        (["learner.kind='pgpe'", "training.episodes_per_update=2"], "option of learner.kind"),
+        (["learner.kind='ars'", "learner.top_directions=5"], "top_directions must be <= 4"),
+        (["learner.kind='sgd'"], "must be one of 'reinforce', 'pgpe', 'ars', 'cmaes'"),
+    ],
+)
+def test_bad_learner_settings_name_the_key(overrides, message):
+    with pytest.raises(ConfigError, match=message):
+        load_config("climb", overrides=overrides)
+
+
+SHORT = [
+    "--set", "episode.steps=60",
+    "--set", "reward.flat_steps=60",
+    "--set", "learner.population=4",
+    "--set", "training.checkpoint_every=4",
+]  # fmt: skip
+
+
+def _rows(run):
+    rows = read_metrics(run / "metrics.csv")
+    for row in rows:
+        row.pop("wall_s")
+    return rows
+
+
+@pytest.mark.parametrize("kind", ["pgpe", "ars", "cmaes"])
+def test_training_counts_every_candidate_and_resumes_bit_for_bit(tmp_path, kind):
+    """8 episodes = 2 updates of 4 candidates; a run cut after the first update and resumed
+    equals the uninterrupted one; a seed in lockstep equals the seed alone."""
+    full, cut, pair = tmp_path / "full", tmp_path / "cut", tmp_path / "pair"
+    args = ["train", "--quiet", "--learner", kind, *SHORT]
+    assert main([*args, "--episodes", "8", "--seed", "1", "--out", str(full)]) == 0
+    rows = _rows(full)
+    assert [int(r["episode"]) for r in rows] == list(range(1, 9))
+    assert len({r["reward"] for r in rows}) > 1  # the candidates differ
+    assert [load_checkpoint(p).episode for p in list_checkpoints(full)] == [4, 8]
+    assert main([*args, "--episodes", "4", "--seed", "1", "--out", str(cut)]) == 0
+    assert main(["train", "--quiet", "--resume", str(cut), "--episodes", "8"]) == 0
+    assert _rows(cut) == rows
+    assert (cut / "policy.json").read_text() == (full / "policy.json").read_text()
+    assert main([*args, "--episodes", "8", "--seeds", "0,1", "--out", str(pair)]) == 0
+    (seed1,) = pair.glob("climb__1__*")
+    assert _rows(seed1) == rows
+
+
+def test_a_missing_cma_is_one_line_and_leaves_no_folder(tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "cma", None)  # import cma raises ImportError
+    out = tmp_path / "run"
+    assert main(["train", "--quiet", "--learner", "cmaes", *SHORT, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "pip install" in err and "Traceback" not in err and len(err.splitlines()) == 1
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_a_policy_trained_by_a_population_learner_evaluates(tmp_path, capsys):
+    run = tmp_path / "run"
+    assert main(["train", "--quiet", "--learner", "ars", *SHORT, "--episodes", "4",
+                 "--out", str(run)]) == 0  # fmt: skip
+    shutil.copy(run / "policy.json", tmp_path / "p.json")
+    assert main(["evaluate", str(run), "--steps", "30", "--json"]) == 0
+    assert '"policy"' in capsys.readouterr().out
