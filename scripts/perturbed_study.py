@@ -1,0 +1,118 @@
+"""Crossing rates over perturbed worlds: a study's policies and the reference controllers.
+
+Run:  python scripts/perturbed_study.py [RUN ...] --scenario climb --episodes 20 \
+          [--friction-spread 0.1 --mass-spread 0.1 --armature-max 0.003 --jitter 0.1]
+          [--seed 0] [--references] [--csv OUT.csv]
+
+The worlds are ``proleg evaluate``'s (``proleg.world.perturbation.perturbed_worlds``,
+seed 0): the nominal world first, then N - 1 with the start shifted by up to ±jitter,
+friction and masses scaled by 1 ± spread and the servo armature raised by up to
+``--armature-max``. In each world the deterministic policies of all RUNs (one study: the
+same controller settings) run in one lockstep batch, and with ``--references`` the open
+loop and the touch reflex run too. Rewards use the nominal world's v0. A world whose
+simulation diverges is counted as diverged, not crossed. One CSV row per (controller,
+world); the summary per controller on standard error: crossing rate, median steps to
+cross.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import statistics
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from proleg.config import load_config, read_config
+from proleg.control import GaussianPolicy, NeuralFeedback
+from proleg.control.policy_file import load_policy
+from proleg.world.episode import EpisodeRunner, flat_speed, make_feedback
+from proleg.world.perturbation import PerturbationRanges, perturbed_worlds
+from proleg.world.simulation import SimulationDiverged
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("runs", nargs="*", type=Path, help="run folders of one study")
+    parser.add_argument("--scenario", help="default: the first run's (or climb)")
+    parser.add_argument("--episodes", type=int, default=20)
+    parser.add_argument("--jitter", type=float, default=0.1)
+    parser.add_argument("--friction-spread", type=float, default=0.1)
+    parser.add_argument("--mass-spread", type=float, default=0.1)
+    parser.add_argument("--armature-max", type=float, default=0.003)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--references", action="store_true", help="open loop and reflex too")
+    parser.add_argument("--csv", help="write the per-world rows here")
+    args = parser.parse_args()
+    if args.runs:
+        config = read_config(args.runs[0] / "config.toml")
+        if args.scenario:
+            config = load_config(args.scenario).replace(
+                robot=config.robot, controller=config.controller, policy=config.policy
+            )
+    else:
+        config = load_config(args.scenario or "climb")
+    files = [load_policy(run / "policy.json") for run in args.runs]
+    controller_config = files[0].controller if files else config.controller
+    ranges = PerturbationRanges(
+        args.jitter, args.friction_spread, args.mass_spread, args.armature_max
+    )
+    worlds = perturbed_worlds(config.robot, ranges, args.episodes, np.random.default_rng(args.seed))
+    v0 = flat_speed(config.robot, config.physics, controller_config, config.reward.flat_steps)
+    rows: list[dict] = []
+    for index, world in enumerate(worlds):
+        world_config = config.replace(robot=world.robot)
+        shift = world.start_shift_m
+        batches: list[tuple[list[str], object, int]] = []
+        if files:
+            policy = GaussianPolicy(
+                np.stack([f.weights for f in files]), files[0].policy, deterministic=True
+            )
+            names = [str(run) for run in args.runs]
+            batches.append((names, NeuralFeedback(policy), len(files)))
+        if args.references:
+            for name in ("open-loop", "reflex"):
+                batches.append(([name], make_feedback(name, config.robot.n_joints, 1)[0], 1))
+        for names, feedback, size in batches:
+            runner = EpisodeRunner(world_config, size)
+            controller = runner.controller(feedback, controller_config)
+            try:
+                results = runner.run(
+                    controller, flat_speed_m_per_s=v0, start_shift_m=np.full(size, shift)
+                )[0]
+            except SimulationDiverged:
+                results = [None] * size
+            for name, result in zip(names, results, strict=True):
+                rows.append(
+                    {
+                        "controller": name,
+                        "world": index,
+                        **world.as_dict(),
+                        "diverged": result is None,
+                        "crossed": bool(result and result.crossed),
+                        "steps_to_cross": (result.steps_to_cross if result else None) or "",
+                        "distance_m": f"{result.distance_m:.4f}" if result else "",
+                        "reward": f"{result.reward:.4f}" if result else "",
+                    }
+                )
+        print(f"world {index + 1}/{len(worlds)} done", file=sys.stderr)
+    if args.csv:
+        with open(args.csv, "w", newline="") as handle:
+            writer = csv.DictWriter(handle, list(rows[0]), lineterminator="\n")
+            writer.writeheader()
+            writer.writerows(rows)
+    for name in dict.fromkeys(row["controller"] for row in rows):
+        mine = [row for row in rows if row["controller"] == name]
+        steps = [int(row["steps_to_cross"]) for row in mine if row["crossed"]]
+        median = statistics.median(steps) if steps else "-"
+        print(
+            f"{name}: crosses {len(steps)}/{len(mine)}, median steps to cross {median}, "
+            f"diverged {sum(row['diverged'] for row in mine)}",
+            file=sys.stderr,
+        )
+
+
+if __name__ == "__main__":
+    main()
