@@ -3,6 +3,10 @@
 Run:  python scripts/reference_controllers.py --scenario paper \
           --set robot.pad_adhesion_per_contact_n=0,0.5,1,2 --episodes 20 --csv OUT.csv
 
+``--controllers`` picks the high levels (default: open-loop,reflex; also the local rules on
+the generator, ``tegotae`` (with ``--set controller.generator=phase_oscillator``) and
+``touch-amplitude``, see ``proleg.world.episode.make_feedback``).
+
 Each setting runs N episodes of each controller in one lockstep batch: the first from the
 training start, the others shifted along x by up to ±0.1 m (seed 0), as ``proleg evaluate
 --episodes N`` does. Prints and writes one row per (setting, controller): the crossing
@@ -30,6 +34,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--jitter", type=float, default=0.1)
     parser.add_argument("--csv", help="also write the rows here")
+    parser.add_argument("--controllers", default="open-loop,reflex", help="comma-separated")
     args = parser.parse_args()
     key, values = args.setting.split("=", 1)
     n = args.episodes
@@ -39,8 +44,9 @@ def main() -> None:
     for value in values.split(","):
         config = load_config(args.scenario, overrides=[f"{key}={value}"])
         runner = EpisodeRunner(config, batch_size=n)
-        for name in ("open-loop", "reflex"):
-            controller = runner.controller(make_feedback(name, config.robot.n_joints, n)[0])
+        for name in args.controllers.split(","):
+            feedback = make_feedback(name, config.robot.n_joints, n, robot=config.robot)[0]
+            controller = runner.controller(feedback)
             results = runner.run(controller, start_shift_m=shifts)[0]
             crossed = [r.steps_to_cross for r in results if r.crossed]
             rows.append(

@@ -1,6 +1,7 @@
 """The rhythm generators (``proleg.control.generators``): each against a closed form or a
 known property, the batch axis, determinism, and ``controller.generator`` in the config,
-the policy files and the command line. Numpy only, except the last CLI test."""
+the policy files and the command line; the local rules on the generator (tegotae,
+touch-to-amplitude). No simulation is stepped."""
 
 import json
 import math
@@ -21,6 +22,7 @@ from proleg.control import (
     SinusoidalGenerator,
     make_generator,
 )
+from proleg.control.feedback import Tegotae, TouchAmplitude, joint_load
 from proleg.control.generators import (
     MatsuokaFlow,
     expm,
@@ -30,6 +32,7 @@ from proleg.control.generators import (
 )
 from proleg.control.policy_file import load_policy
 from proleg.shell.cli import main
+from proleg.world.episode import GENERATOR_RULES, make_feedback
 
 A = np.deg2rad(20.0)
 T = 20
@@ -289,3 +292,72 @@ def test_generator_key_in_the_config_policy_files_and_the_command_line(tmp_path,
     assert main(["run", "--steps", "5", "--set", "controller.generator=kuramoto"]) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "'phase_oscillator', 'hopf'" in err
+
+
+# -- the local rules on the generator: tegotae and touch-to-amplitude -------------------------
+def test_joint_load_is_the_mean_of_the_two_pads_over_the_rest_force():
+    force = np.array([[2.0, 0.0, 4.0]])
+    np.testing.assert_array_equal(joint_load(force, 2.0), [[0.5, 1.0]])
+
+
+def test_tegotae_phase_follows_adlers_equation():
+    # one uncoupled oscillator under a constant load: dφ/dt = ω - σN cos φ
+    omega = 2 * np.pi / T
+    slow = PhaseOscillatorChain(np.array([A]), T, THETA)
+    load = np.array([[0.6 * omega]])
+    phases = [slow.phase_rad[0, 0]]
+    for t in range(2000):
+        slow.step(t, load)
+        phases.append(slow.phase_rad[0, 0])
+    laps = np.floor((np.array(phases) - phases[0]) / (2 * np.pi))
+    lap_steps = np.diff(np.nonzero(np.diff(laps))[0])
+    # σN < ω: it still runs, at the period 2π / √(ω² - (σN)²)
+    assert lap_steps.mean() == pytest.approx(
+        2 * np.pi / np.sqrt(omega**2 - load[0, 0] ** 2), rel=2e-2
+    )
+    # σN > ω: it stops where cos φ = ω/(σN), on the side where sin φ < 0 (the stable one)
+    held = PhaseOscillatorChain(np.array([A]), T, THETA)
+    for t in range(300):
+        held.step(t, np.array([[2 * omega]]))
+    assert wrapped(held.phase_rad[0, 0]) == pytest.approx(-np.arccos(0.5), abs=1e-6)
+
+
+def test_tegotae_without_load_is_the_locked_chain_and_needs_the_phase_oscillator():
+    rule = Tegotae(J, rest_force_n=1.5)
+    config = ControllerConfig(generator="phase_oscillator")
+    controller = Controller(config, J, J + 1, rule, 2)
+    targets = np.stack([controller.step(np.zeros((2, J + 1))) for _ in range(40)])
+    np.testing.assert_allclose(targets[:, 0], eq1(40), atol=1e-9)
+    loaded = Controller(config, J, J + 1, rule, 2)
+    force = np.full((2, J + 1), 1.5)
+    assert not np.allclose(np.stack([loaded.step(force) for _ in range(40)]), targets)
+    assert np.allclose(loaded.generator.phase_rad[0], loaded.generator.phase_rad[1])
+    with pytest.raises(ValueError, match="needs controller.generator = 'phase_oscillator'"):
+        Controller(ControllerConfig(), J, J + 1, rule, 1)
+
+
+def test_touch_amplitude_scales_the_oscillation_of_joints_off_the_ground():
+    rule = TouchAmplitude(J, 1, gain=1.0, tau_steps=5.0)
+    controller = Controller(ControllerConfig(), J, J + 1, rule, 1)
+    touching = np.full((1, J + 1), 1.0)
+    first = controller.step(touching)
+    np.testing.assert_allclose(first, eq1(1), atol=1e-15)  # all pads down: eq. 1
+    lifted = touching.copy()
+    lifted[0, :2] = 0.0  # pads 1 and 2 in the air: joint 1 all, joint 2 half
+    second = controller.step(lifted)
+    g = 1 - np.exp(-1 / 5)
+    scale = np.ones(J)
+    scale[:2] = 1 + np.array([1.0, 0.5]) * g
+    np.testing.assert_allclose(second[0], eq1(2)[1] * scale, rtol=1e-12)
+    rule.reset()
+    assert not rule.share.any()
+
+
+def test_make_feedback_names_the_local_rules():
+    config = load_config("climb", overrides=["controller.generator=phase_oscillator"])
+    assert set(GENERATOR_RULES) == {"tegotae", "touch-amplitude"}
+    rule, _ = make_feedback("tegotae", J, 1, robot=config.robot)
+    assert rule.rest_force_n == pytest.approx(config.robot.total_mass_kg * 9.81 / (J + 1))
+    with pytest.raises(ValueError, match="needs the robot"):
+        make_feedback("tegotae", J, 1)
+    assert isinstance(make_feedback("touch-amplitude", J, 2)[0], TouchAmplitude)

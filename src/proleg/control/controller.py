@@ -12,7 +12,7 @@ import numpy as np
 
 from proleg.control._checks import batch_array, positive
 from proleg.control.behaviour_adapter import BehaviourAdapter
-from proleg.control.feedback import SensoryFeedback
+from proleg.control.feedback import GeneratorInput, SensoryFeedback
 from proleg.control.generators import GENERATOR_NAMES, GeneratorKind, make_generator
 from proleg.control.sensor_filter import SensorFilter
 
@@ -130,7 +130,13 @@ class Controller:
             n_modules, config.touch_threshold_n, config.period_steps, config.filter_k, batch_size
         )
         self.adapter = BehaviourAdapter(self.generator.amplitude_rad, config.tau_steps, batch_size)
+        if getattr(feedback, "needs_phase", False) and config.generator != "phase_oscillator":
+            raise ValueError(
+                f"{type(feedback).__name__} feeds the oscillators' phases: it needs "
+                f"controller.generator = 'phase_oscillator', got {config.generator!r}"
+            )
         self.feedback = feedback
+        self._modulate = getattr(feedback, "modulate", None)
         self.t = 0
         self.last: ControlStep | None = None
 
@@ -163,11 +169,15 @@ class Controller:
         force = batch_array("force_n", force_n, self.n_modules, self.batch_size)
         return self.sensor_filter.update(force)
 
-    def act(self, sensory_input: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def act(
+        self, sensory_input: np.ndarray, generator_input: GeneratorInput | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """The behaviour adapter (eq. 4) and the generator (eq. 1) under λ; t advances.
 
         Args:
             sensory_input: λ, shape (B, J), clipped to [-1, 1].
+            generator_input: a local rule's phase load and amplitude factor for this
+                step (``feedback.GeneratorInput``), or None (the paper's controller).
 
         Returns:
             (Ω, φ): the offsets and the joint targets in radians, each (B, J).
@@ -182,7 +192,16 @@ class Controller:
                 f"shape (expected {self.adapter.offset_rad.shape}, finite)"
             )
         offset = self.adapter.update(lam)
-        target = self.generator.step(self.t) + offset  # eq. 1: oscillation + Ω
+        if generator_input is None:
+            target = self.generator.step(self.t) + offset  # eq. 1: oscillation + Ω
+        else:
+            if generator_input.phase_load is None:
+                oscillation = self.generator.step(self.t)
+            else:
+                oscillation = self.generator.step(self.t, generator_input.phase_load)
+            if generator_input.amplitude_scale is not None:
+                oscillation = oscillation * generator_input.amplitude_scale
+            target = oscillation + offset
         self.t += 1
         return offset, target
 
@@ -198,7 +217,8 @@ class Controller:
         force = batch_array("force_n", force_n, self.n_modules, self.batch_size)
         contact, state = self.sensor_filter.update(force)
         network_input, mean, lam = self.feedback.respond(contact, state)
+        drive = None if self._modulate is None else self._modulate(force, contact, state)
         t = self.t
-        offset, target = self.act(lam)
+        offset, target = self.act(lam, drive)
         self.last = ControlStep(t, force, contact, state, network_input, mean, lam, offset, target)
         return target

@@ -6,6 +6,15 @@ Each maps what the sensor filter computed this step (s and S, shape (B, I)) to a
 - ``OpenLoop``: λ = 0, the plain linear gait (Ω stays 0);
 - ``TouchReflex``: a hand-made reflex on the raw contacts s, the reference of NOTES.md;
 - ``NeuralFeedback``: the paper's learned network (eqs. 5-7) on the module states S.
+
+Two local rules act on the generator instead of the offset (λ = 0), through
+``modulate``, which the controller calls after ``respond`` with the raw pad forces
+(reference controllers beside the reflex, issue 13; they learn nothing):
+
+- ``Tegotae``: each phase oscillator's own load slows or speeds its phase,
+  dφ_i/dt = ω + (coupling) - σ N_i cos φ_i (Owaki et al. 2013);
+- ``TouchAmplitude``: a joint next to a pad that lost touch swings wider,
+  A_i (1 + κ_A a_i), a_i a leaky integrator of the share of its two pads off the ground.
 """
 
 from __future__ import annotations
@@ -29,6 +38,19 @@ class FeedbackOutput(NamedTuple):
     network_input: np.ndarray
     mean: np.ndarray
     sensory_input: np.ndarray
+
+
+class GeneratorInput(NamedTuple):
+    """What a local rule gives the generator for one control step (None: nothing).
+
+    Attributes:
+        phase_load: σ N_i, (B, J), rad per control step: the tegotae term -σ N_i cos φ_i
+            of the phase-oscillator chain (``PhaseOscillatorChain.step``).
+        amplitude_scale: 1 + κ_A a_i, (B, J): the factor on each joint's oscillation.
+    """
+
+    phase_load: np.ndarray | None = None
+    amplitude_scale: np.ndarray | None = None
 
 
 class SensoryFeedback(Protocol):
@@ -107,3 +129,107 @@ class NeuralFeedback:
         if kind == "loss_of_touch":
             return FeedbackOutput(*self.policy.act(1.0 - module_state))
         return FeedbackOutput(*self.policy.act(module_state))
+
+
+def joint_load(force_n: np.ndarray, rest_force_n: float) -> np.ndarray:
+    """N_i, the load of joint i: its two pads' mean force (pads i, i+1) over the rest force.
+
+    1 for the robot at rest on flat ground (``rest_force_n`` = its weight over the I pads).
+
+    Args:
+        force_n: raw pad forces R, (B, I).
+        rest_force_n: the force of one pad at rest, newtons (> 0).
+
+    Returns:
+        N, (B, I - 1).
+    """
+    return (force_n[:, :-1] + force_n[:, 1:]) / (2.0 * rest_force_n)
+
+
+class Tegotae:
+    """Tegotae phase feedback (Owaki et al. 2013) on the phase-oscillator chain.
+
+        dφ_i/dt = ω + Σ_j w sin(φ_j - φ_i - θ_ij) - σ N_i cos φ_i,
+
+    N_i = ``joint_load``: the mean force of the two pads next to joint i over a pad's rest
+    force (1 at rest on flat ground, 0 in the air). A loaded joint is held near the phase
+    where cos φ_i = 0 that its load pushes it to (φ_i → π/2 for σ N_i > 0 near φ = 0); a
+    joint in the air runs at ω. Offsets stay 0 (λ = 0). Needs ``controller.generator =
+    "phase_oscillator"``.
+
+    Args:
+        n_outputs: J.
+        rest_force_n: a pad's force at rest (the robot's weight over its pads), newtons.
+        gain_per_step: σ in rad per control step at N = 1 (0.1: 2 rad/s at 0.05 s a step,
+            a third of ω = 2π/T for T = 20).
+    """
+
+    needs_phase = True
+
+    def __init__(self, n_outputs: int, rest_force_n: float, gain_per_step: float = 0.1) -> None:
+        self.n_outputs = int(n_outputs)
+        self.rest_force_n = float(rest_force_n)
+        if not np.isfinite(self.rest_force_n) or self.rest_force_n <= 0:
+            raise ValueError(f"rest_force_n must be > 0, got {rest_force_n}")
+        self.gain = float(gain_per_step)
+
+    def reset(self) -> None:
+        """Nothing to reset: it has no state."""
+
+    def respond(self, contact: np.ndarray, module_state: np.ndarray) -> FeedbackOutput:
+        """λ = 0: the rule acts on the phase, not the offset."""
+        zeros = np.zeros((contact.shape[0], self.n_outputs))
+        return FeedbackOutput(contact, zeros, zeros.copy())
+
+    def modulate(
+        self, force_n: np.ndarray, contact: np.ndarray, module_state: np.ndarray
+    ) -> GeneratorInput:
+        """σ N_i from this step's raw pad forces."""
+        return GeneratorInput(phase_load=self.gain * joint_load(force_n, self.rest_force_n))
+
+
+class TouchAmplitude:
+    """A touch-to-amplitude rule: joints next to a pad off the ground swing wider.
+
+        a_i ← a_i + (1 - e^(-1/τ)) ((2 - s_i - s_(i+1))/2 - a_i),   A_i ← A_i (1 + κ_A a_i),
+
+    a_i the share of joint i's two pads without contact (s of eq. 2), smoothed like eq. 4
+    (τ in control steps). With κ_A = 1 a joint whose pads are both in the air swings at
+    2 A (40° for Table II); on flat ground (all pads touching) the gait is eq. 1's.
+    Offsets stay 0 (λ = 0). Works with every generator (it scales the oscillation).
+
+    Args:
+        n_outputs: J.
+        batch_size: B.
+        gain: κ_A (>= 0; 1 went farthest of 0.25, 0.5 and 1 on one climb episode).
+        tau_steps: τ of the smoothing, control steps (> 0).
+    """
+
+    def __init__(
+        self, n_outputs: int, batch_size: int, gain: float = 1.0, tau_steps: float = 5.0
+    ) -> None:
+        self.n_outputs = int(n_outputs)
+        if not np.isfinite(gain) or gain < 0:
+            raise ValueError(f"gain must be >= 0, got {gain}")
+        if not np.isfinite(tau_steps) or tau_steps <= 0:
+            raise ValueError(f"tau_steps must be > 0, got {tau_steps}")
+        self.gain = float(gain)
+        self.smoothing = float(-np.expm1(-1.0 / tau_steps))
+        self.share = np.zeros((int(batch_size), self.n_outputs))
+
+    def reset(self) -> None:
+        """Back to a = 0: the plain gait."""
+        self.share[...] = 0.0
+
+    def respond(self, contact: np.ndarray, module_state: np.ndarray) -> FeedbackOutput:
+        """λ = 0: the rule acts on the amplitude, not the offset."""
+        zeros = np.zeros((contact.shape[0], self.n_outputs))
+        return FeedbackOutput(contact, zeros, zeros.copy())
+
+    def modulate(
+        self, force_n: np.ndarray, contact: np.ndarray, module_state: np.ndarray
+    ) -> GeneratorInput:
+        """1 + κ_A a_i after this step's contacts s."""
+        off = 1.0 - 0.5 * (contact[:, :-1] + contact[:, 1:])
+        self.share += self.smoothing * (off - self.share)
+        return GeneratorInput(amplitude_scale=1.0 + self.gain * self.share)

@@ -171,6 +171,10 @@ class PhaseOscillatorChain(_OdeGenerator):
     Scheme: the explicit midpoint rule, φ ← φ + h f(φ + h/2 f(φ)), ``substeps`` times per
     control step; exact while the chain is locked (f = ω there).
 
+    Phase feedback (tegotae, Owaki et al. 2013): ``step(t, phase_load)`` adds
+    -σ N_i cos φ_i to dφ_i/dt for that step, ``phase_load`` = σ N_i (B, J) in rad per
+    control step, held over the step while φ moves.
+
     Args:
         amplitude_rad: A_i per joint, (J,).
         period_steps: T, control steps per period.
@@ -198,17 +202,34 @@ class PhaseOscillatorChain(_OdeGenerator):
             raise ValueError(f"coupling_per_step must be >= 0, got {coupling_per_step}")
         # the coupling on i is w (c_i - c_(i-1)), c_k = sin(φ_(k+1) - φ_k - θ), c_0 = c_J = 0
         self._edge = np.zeros((int(batch_size), 1))
+        self._load: np.ndarray | None = None  # σ N_i of this step, or None
         initial = np.arange(1, n + 1) * self.theta
         super().__init__(amplitude, initial, batch_size, substeps)
 
     def derivative(self, phase: np.ndarray) -> np.ndarray:
-        """dφ/dt of a (B, J) state, in rad per control step."""
+        """dφ/dt of a (B, J) state, in rad per control step (with this step's σ N_i)."""
         c = np.sin(phase[:, 1:] - phase[:, :-1] - self.theta)
         padded = np.concatenate((self._edge[: phase.shape[0]], c, self._edge[: phase.shape[0]]), 1)
-        return (padded[:, 1:] - padded[:, :-1]) * self.coupling + self.omega
+        rate = (padded[:, 1:] - padded[:, :-1]) * self.coupling + self.omega
+        if self._load is not None:
+            rate = rate - self._load * np.cos(phase)
+        return rate
 
     def _substep(self, phase: np.ndarray) -> np.ndarray:
         return phase + self.h * self.derivative(phase + (0.5 * self.h) * self.derivative(phase))
+
+    def step(self, t: int, phase_load: np.ndarray | None = None) -> np.ndarray:
+        """The oscillation at step t, (B, J); then on to t + 1 under σ N_i = ``phase_load``.
+
+        Args:
+            t: the control step the generator is at.
+            phase_load: σ N_i, (B, J), rad per control step (tegotae), or None.
+        """
+        self._load = None if phase_load is None else np.asarray(phase_load, dtype=np.float64)
+        try:
+            return super().step(t)
+        finally:
+            self._load = None
 
     def _output(self, phase: np.ndarray) -> np.ndarray:
         return self.amplitude_rad * np.sin(phase)

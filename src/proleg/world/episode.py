@@ -26,6 +26,7 @@ from proleg.control import (
     SensoryFeedback,
     TouchReflex,
 )
+from proleg.control.feedback import Tegotae, TouchAmplitude
 from proleg.control.policy_file import load_policy
 from proleg.world.physics import PhysicsConfig
 from proleg.world.reward import EpisodeResult
@@ -89,14 +90,22 @@ class Recording:
         return out
 
 
+#: The local rules that act on the generator (``make_feedback`` names, beside "reflex").
+GENERATOR_RULES = ("tegotae", "touch-amplitude")
+
+
 def make_feedback(
     controller: str,
     n_outputs: int,
     batch_size: int,
     rngs: Sequence[np.random.Generator] | None = None,
+    robot: RobotConfig | None = None,
 ) -> tuple[SensoryFeedback, ControllerConfig | None]:
     """The high level named by ``controller``: "open-loop", "reflex" or a policy file path.
 
+    Also the local rules on the generator (``GENERATOR_RULES``): "tegotae" (needs
+    ``controller.generator = "phase_oscillator"`` and ``robot``, for a pad's rest force,
+    the weight over the pads at 9.81 m/s²) and "touch-amplitude".
     A policy file runs deterministically (the paper's evaluation), unless ``rngs`` is given.
 
     Returns:
@@ -106,6 +115,13 @@ def make_feedback(
         return OpenLoop(n_outputs), None
     if controller == "reflex":
         return TouchReflex(n_outputs), None
+    if controller == "tegotae":
+        if robot is None:
+            raise ValueError("the tegotae rule needs the robot (its pads' rest force)")
+        rest_force_n = robot.total_mass_kg * 9.81 / robot.n_segments
+        return Tegotae(n_outputs, rest_force_n), None
+    if controller == "touch-amplitude":
+        return TouchAmplitude(n_outputs, batch_size), None
     policy_file = load_policy(controller)
     if policy_file.n_outputs != n_outputs:
         raise ValueError(
