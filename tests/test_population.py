@@ -193,3 +193,54 @@ def test_a_policy_trained_by_a_population_learner_evaluates(tmp_path, capsys):
     shutil.copy(run / "policy.json", tmp_path / "p.json")
     assert main(["evaluate", str(run), "--steps", "30", "--json"]) == 0
     assert '"policy"' in capsys.readouterr().out
+
+
+SWEEP = """
+[sweep]
+name = "learners"
+seeds = "0-1"
+
+[set]
+"training.episodes" = 4
+"episode.steps" = 40
+"reward.flat_steps" = 40
+"training.checkpoint_every" = 4
+
+[cells.reinforce]
+
+[cells.pgpe]
+"learner.kind" = "pgpe"
+"learner.population" = 4
+"""
+
+
+def test_a_sweep_of_named_cells_compares_learners_in_one_figure(tmp_path):
+    sweep = tmp_path / "learners.toml"
+    sweep.write_text(SWEEP)
+    out = tmp_path / "out"
+    assert main(["sweep", str(sweep), "--quiet", "--no-evaluate", "--out", str(out)]) == 0
+    summary = (out / "summary.csv").read_text()
+    assert summary.splitlines()[1].startswith("reinforce,") and "\npgpe," in summary
+    assert [len(read_metrics(p / "metrics.csv")) for p in sorted(out.glob("*/climb__*"))] == [4] * 4
+    assert (out / "comparison.png").stat().st_size > 10_000
+    assert load_config("climb").learner.kind == "reinforce"
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        ('[cells.pgpe2]\n"training.episodes" = 8\n', "in both \\[cells.pgpe2\\] and \\[set\\]"),
+        ('[cells."a b"]\n"learner.kind" = "ars"\n', "must be a folder name"),
+        ('[cells.odd]\n"learner.kind" = "ars"\n"learner.population" = 3\n',
+         "\\[cells.odd\\] 'learner.population' = 3: learner.population must be even"),
+    ],
+)  # fmt: skip
+def test_bad_named_cells_name_the_table(tmp_path, capsys, extra, message):
+    sweep = tmp_path / "s.toml"
+    sweep.write_text(SWEEP + extra)
+    assert main(["sweep", str(sweep), "--quiet", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1
+    import re
+
+    assert re.search(message, err), err

@@ -312,6 +312,64 @@ def _draw_seeds(axes, curves: Sequence[LearningCurve], window: int) -> str:
     return f"reward of the episodic learning: {n} seeds, moving average ({window} episodes)"
 
 
+def plot_cell_comparison(
+    cells: dict[str, Sequence[PathLike]], out_png: PathLike, window: int = 20
+) -> Path:
+    """All cells' learning curves in one figure: against episodes, and against wall time.
+
+    Per cell: the mean over its seeds of each seed's trailing moving average (``window``
+    episodes) with a 95 % confidence band of that mean (Student's t; a cell of one seed
+    has no band), over the episodes every seed of the cell has finished. On the right the
+    same curves against the cumulative wall time of training (the median over the cell's
+    seeds of the sum of ``wall_s`` up to each episode), so a learner that is faster per
+    episode (population batches) shows it.
+
+    Args:
+        cells: cell name -> its run folders.
+        out_png: the PNG to write.
+        window: the moving average's length in episodes.
+
+    Raises:
+        ValueError: no cell, or a run folder without finished episodes.
+    """
+    if not cells:
+        raise ValueError("no cell given")
+    figure = _figure(13.0, 5.0)
+    by_episode, by_time = figure.subplots(1, 2, sharey=True)
+    for i, (name, run_dirs) in enumerate(cells.items()):
+        curves = [LearningCurve.read(run_dir) for run_dir in run_dirs]
+        walls = [_cumulative_wall_s(run_dir) for run_dir in run_dirs]
+        n_common = min(len(curve.episode) for curve in curves)
+        stacked = np.stack([moving_average(c.reward, window)[:n_common] for c in curves])
+        mean = stacked.mean(axis=0)
+        n = stacked.shape[0]
+        half = (
+            t_quantile_975(n - 1) * stacked.std(axis=0, ddof=1) / math.sqrt(n)
+            if n > 1
+            else np.zeros_like(mean)
+        )
+        episodes = curves[0].episode[:n_common]
+        minutes = np.median(np.stack([w[:n_common] for w in walls]), axis=0) / 60.0
+        color = f"C{i % 10}"
+        for axes, x in ((by_episode, episodes), (by_time, minutes)):
+            axes.fill_between(x, mean - half, mean + half, color=color, alpha=0.2, lw=0)
+            axes.plot(x, mean, color=color, lw=1.8, label=f"{name} ({n} seeds)")
+    by_episode.set_xlabel("episode (every simulated episode counts)")
+    by_time.set_xlabel("wall time of training (minutes, median over seeds)")
+    by_episode.set_ylabel(f"reward (eq. 10), moving average over {window} episodes")
+    for axes in (by_episode, by_time):
+        axes.grid(alpha=0.3)
+    by_episode.legend(loc="best", fontsize="small")
+    figure.suptitle("Learners side by side: mean and 95 % CI over seeds")
+    return _save(figure, out_png)
+
+
+def _cumulative_wall_s(run_dir: PathLike) -> np.ndarray:
+    """The wall time of training up to each episode of a run (s), from ``metrics.csv``."""
+    rows = read_metrics(Path(run_dir) / "metrics.csv")
+    return np.cumsum([float(row.get("wall_s") or 0.0) for row in rows])
+
+
 # -- Fig. 8 -------------------------------------------------------------------------------------
 def plot_module_signals(
     recording: Recording, out_png: PathLike, module: int = 4, world: int = 0

@@ -151,8 +151,12 @@ def summary_table(cells: Sequence[CellSummary]) -> Table:
 
 
 def write_learning_curves(result: SweepResult, warn: SweepListener) -> list[Path]:
-    """``OUT/<cell>/learning_curve.png`` for every cell with a finished seed (Fig. 6)."""
-    from proleg.shell.plots import plot_learning_curves
+    """Fig. 6 of every cell with a finished seed, and the cells side by side.
+
+    ``OUT/<cell>/learning_curve.png`` per cell; ``OUT/comparison.png`` of all cells
+    (against episodes and against wall time) when two or more have finished seeds.
+    """
+    from proleg.shell.plots import plot_cell_comparison, plot_learning_curves
 
     written = []
     for cell in result.cells:
@@ -165,6 +169,16 @@ def write_learning_curves(result: SweepResult, warn: SweepListener) -> list[Path
             )
         except ValueError as error:
             warn.warn(f"{cell.name}: no learning curve ({error})")
+    finished = {
+        cell.name: [result.out / s.run_dir for s in cell.finished]
+        for cell in result.cells
+        if cell.finished
+    }
+    if len(finished) > 1:
+        try:
+            written.append(plot_cell_comparison(finished, result.out / "comparison.png"))
+        except ValueError as error:
+            warn.warn(f"no comparison figure ({error})")
     return written
 
 

@@ -28,7 +28,7 @@ from proleg.config import parse_seeds as parse_seed_list
 #: Keys of the ``[sweep]`` table.
 SWEEP_KEYS = ("name", "scenario", "seeds", "backend", "address")
 #: Tables of a sweep file.
-TABLES = ("sweep", "set", "grid")
+TABLES = ("sweep", "set", "grid", "cells")
 BACKENDS = ("local", "ray")
 #: Where sweeps go unless ``--out``: ``runs/sweeps/<name>``.
 DEFAULT_ROOT = Path("runs") / "sweeps"
@@ -78,7 +78,8 @@ class Sweep:
         address: the Ray cluster to join (e.g. "auto"), or None for a local instance.
         fixed: the ``[set]`` overrides, by dotted key.
         grid: the ``[grid]`` values, by dotted key.
-        cells: the cartesian product of the grid (one cell for an empty grid).
+        cells: the cartesian product of the grid (one cell for an empty grid), for each
+            named cell of ``[cells]`` if the file has that table (``NAME,grid-values``).
     """
 
     path: Path
@@ -195,7 +196,12 @@ def _refuse_empty(data: dict[str, Any], header: dict[str, Any], path: Path) -> N
     ``address``, would run one seed of the default configuration (1000 episodes): surely
     a file saved too early, or the wrong file.
     """
-    if data.get("set") or data.get("grid") or any(k in header for k in WHAT_KEYS):
+    if (
+        data.get("set")
+        or data.get("grid")
+        or data.get("cells")
+        or any(k in header for k in WHAT_KEYS)
+    ):
         return
     raise SweepError(
         f"{path}: an empty sweep (no [grid] or [set] values and no sweep.scenario or "
@@ -222,6 +228,35 @@ def _grid_table(data: dict[str, Any], path: Path, fixed: dict[str, Any]) -> dict
         if key in fixed:
             raise SweepError(f"{path}: '{key}' is in both [set] and [grid]")
     return grid
+
+
+def _named_cells(data: dict[str, Any], path: Path, fixed: dict[str, Any], grid: dict) -> dict:
+    """``[cells.NAME]`` tables: NAME -> its dotted keys (``{"": {}}`` without the table).
+
+    Each named cell is a set of values that belong together (e.g. a learner and its step
+    sizes), where a grid would cross them with every other.
+    """
+    if "cells" not in data:
+        return {"": {}}
+    named: dict[str, dict[str, Any]] = {}
+    for name, table in data["cells"].items():
+        if not isinstance(table, dict):
+            raise SweepError(f"{path}: [cells] '{name}' must be a table ([cells.{name}])")
+        if not _SAFE_NAME.match(name) or len(name) > MAX_NAME_LENGTH:
+            raise SweepError(
+                f"{path}: [cells.{name}]: a cell name must be a folder name "
+                "(letters, digits, . _ = , + -)"
+            )
+        values = _flatten(table)
+        for key in values:
+            _check_key(key, f"cells.{name}", str(path))
+            if key in fixed or key in grid:
+                where = "[set]" if key in fixed else "[grid]"
+                raise SweepError(f"{path}: '{key}' is in both [cells.{name}] and {where}")
+        named[name] = values
+    if not named:
+        raise SweepError(f"{path}: [cells] names no cell (add [cells.NAME] tables)")
+    return named
 
 
 def _scenario(header: dict[str, Any], path: Path) -> str:
@@ -313,13 +348,23 @@ def load_sweep(path: str | Path) -> Sweep:
     keys = list(grid)
     combos = list(itertools.product(*grid.values()))
     cells = []
-    for cell_name, combo in zip(cell_names(keys, combos), combos, strict=True):
-        sources = {f"{k}={toml_literal(v)}": ("set", k, v) for k, v in fixed.items()}
-        sources.update(
-            {f"{k}={toml_literal(v)}": ("grid", k, v) for k, v in zip(keys, combo, strict=True)}
-        )
-        config = _cell_config(path, scenario, cell_name, sources)
-        cells.append(Cell(cell_name, dict(zip(keys, combo, strict=True)), tuple(sources), config))
+    for prefix, own in _named_cells(data, path, fixed, grid).items():
+        for grid_name, combo in zip(cell_names(keys, combos), combos, strict=True):
+            cell_name = (
+                prefix
+                if prefix and not keys
+                else (f"{prefix},{grid_name}" if prefix else grid_name)
+            )
+            sources = {f"{k}={toml_literal(v)}": ("set", k, v) for k, v in fixed.items()}
+            sources.update(
+                {f"{k}={toml_literal(v)}": (f"cells.{prefix}", k, v) for k, v in own.items()}
+            )
+            sources.update(
+                {f"{k}={toml_literal(v)}": ("grid", k, v) for k, v in zip(keys, combo, strict=True)}
+            )
+            config = _cell_config(path, scenario, cell_name, sources)
+            values = {**own, **dict(zip(keys, combo, strict=True))}
+            cells.append(Cell(cell_name, values, tuple(sources), config))
     return Sweep(
         path=path,
         name=name,
