@@ -244,3 +244,10 @@ def test_bad_named_cells_name_the_table(tmp_path, capsys, extra, message):
     import re
 
     assert re.search(message, err), err
+
+
+def test_resume_refuses_another_learner(tmp_path, capsys):
+    run = tmp_path / "run"
+    assert main(["train", "--quiet", *SHORT, "--episodes", "1", "--out", str(run)]) == 0
+    assert main(["train", "--quiet", "--resume", str(run), "--learner", "pgpe"]) == 2
+    assert "its own configuration" in capsys.readouterr().err

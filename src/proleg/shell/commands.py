@@ -127,7 +127,14 @@ def _resumed_trainer(args: argparse.Namespace) -> Trainer:
     from proleg.learning.checkpoint import CheckpointError
     from proleg.learning.trainer import Trainer
 
-    if args.scenario or args.config or args.overrides or args.seeds or args.seed is not None:
+    if (
+        args.scenario
+        or args.config
+        or args.overrides
+        or args.seeds
+        or args.seed is not None
+        or args.learner
+    ):
         raise UsageError(
             "--resume continues a run with its own configuration; "
             "give no other configuration options"
