@@ -6,7 +6,9 @@ Side by side in one process, alternating, medians of the repeats, per control st
 - generator: ``generator.step(t)`` alone (``controller.generator``: sine, phase_oscillator,
   hopf, matsuoka), for B robots at once;
 - controller: the whole ``Controller.step`` (sensor filter, open-loop high level,
-  behaviour adapter, generator) on zero pad forces;
+  behaviour adapter, generator) on every pad at its rest force; also with the local rules
+  on the generator as the high level (``tegotae`` on the phase oscillators,
+  ``touch-amplitude`` on the sine), whose generator column is their generator alone;
 - physics: ``mujoco.mj_step(model, data, substeps)`` (25 substeps of 2 ms) for each of the
   B worlds in turn, one thread, on the default scenario ``climb``'s model; with threads the
   batch's physics is faster by at most the number of cores.
@@ -26,8 +28,8 @@ import mujoco
 import numpy as np
 
 from proleg.config import load_config
-from proleg.control import GENERATOR_NAMES, Controller, OpenLoop
-from proleg.world.episode import EpisodeRunner
+from proleg.control import GENERATOR_NAMES, Controller
+from proleg.world.episode import EpisodeRunner, make_feedback
 
 
 def generator_seconds(controller: Controller, steps: int) -> float:
@@ -40,9 +42,9 @@ def generator_seconds(controller: Controller, steps: int) -> float:
     return (time.perf_counter() - start) / steps
 
 
-def controller_seconds(controller: Controller, steps: int) -> float:
-    """Per step: ``steps`` whole controller steps on zero forces."""
-    force = np.zeros((controller.batch_size, controller.n_modules))
+def controller_seconds(controller: Controller, steps: int, force_n: float) -> float:
+    """Per step: ``steps`` whole controller steps, every pad at ``force_n``."""
+    force = np.full((controller.batch_size, controller.n_modules), force_n)
     controller.reset()
     start = time.perf_counter()
     for _ in range(steps):
@@ -86,27 +88,35 @@ def main() -> None:
         f"{'B':>2} {'generator':<17} {'generator µs':>12} {'controller µs':>13} "
         f"{'physics µs':>10} {'generator %':>11} {'controller %':>12}"
     )
+    rest_force_n = config.robot.total_mass_kg * 9.81 / n_modules
+    rows = [(kind, kind, "open-loop") for kind in GENERATOR_NAMES]
+    rows += [
+        ("tegotae", "phase_oscillator", "tegotae"),
+        ("touch-amplitude", "sine", "touch-amplitude"),
+    ]
     for batch in (1, 8):
         controllers = {
-            kind: Controller(
+            label: Controller(
                 dataclasses.replace(config.controller, generator=kind),
                 n_joints,
                 n_modules,
-                OpenLoop(n_joints),
+                make_feedback(rule, n_joints, batch, robot=config.robot)[0],
                 batch,
             )
-            for kind in GENERATOR_NAMES
+            for label, kind, rule in rows
         }
         times: dict[str, list[float]] = {"physics": []}
-        for kind in GENERATOR_NAMES:
+        for kind in controllers:
             times[f"{kind} generator"], times[f"{kind} controller"] = [], []
         for _ in range(args.repeats):
             times["physics"].append(physics_seconds(model, batch, physics_steps, substeps))
             for kind, controller in controllers.items():
                 times[f"{kind} generator"].append(generator_seconds(controller, args.steps))
-                times[f"{kind} controller"].append(controller_seconds(controller, args.steps))
+                times[f"{kind} controller"].append(
+                    controller_seconds(controller, args.steps, rest_force_n)
+                )
         physics = statistics.median(times["physics"])
-        for kind in GENERATOR_NAMES:
+        for kind in controllers:
             generator = statistics.median(times[f"{kind} generator"])
             whole = statistics.median(times[f"{kind} controller"])
             print(

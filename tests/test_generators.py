@@ -211,7 +211,7 @@ def test_matsuoka_peak_amplitude_is_A_and_bad_parameters_are_refused():
 
 @pytest.mark.parametrize(
     ("cls", "tolerance"),
-    [(PhaseOscillatorChain, 1e-2), (HopfChain, 1e-2), (MatsuokaOscillators, 5e-2)],
+    [(PhaseOscillatorChain, 1e-2), (HopfChain, 1e-2), (MatsuokaOscillators, 8e-2)],
 )
 def test_each_scheme_follows_its_ode_written_out(cls, tolerance):
     # from the same perturbed state, over one period: the scheme at its default substeps

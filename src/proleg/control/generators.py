@@ -531,7 +531,7 @@ class MatsuokaOscillators(_OdeGenerator):
     It oscillates for 1 + τ_r/τ_a < a < 1 + b. Its frequency is near Matsuoka's (2011)
     natural frequency ω_n = (1/τ_a) √(((τ_r + τ_a) b - τ_r a)/(τ_r a)): τ_a is chosen from
     it so that ω_n = 2π/T (τ_r = τ_a / ``time_ratio``), then both are scaled by T over
-    the measured period (the formula is 0.5 % off for the defaults) so that the period is
+    the measured period (the formula is 0.4 % off for the defaults) so that the period is
     T (``matsuoka_cycle``). The gain g_i = A_i / max|y_1 - y_2| over the cycle gives eq. 1's
     peak amplitude. The joints are not coupled: joint i starts on the limit cycle at the
     phase i θ past an upward zero crossing (the cycle followed on by (i θ mod 2π)/2π of a
@@ -565,7 +565,7 @@ class MatsuokaOscillators(_OdeGenerator):
         b: float = 3.0,
         c: float = 1.0,
         time_ratio: float = 3.0,
-        substeps: int = 4,
+        substeps: int = 3,
     ) -> None:
         amplitude = _amplitudes(amplitude_rad)
         n = amplitude.shape[0]
