@@ -63,7 +63,7 @@ def fundamental_deg(signal: np.ndarray, period: int) -> float:
     return float(np.rad2deg(2 * np.abs(spectrum[n // period]) / n))
 
 
-def measure(generator: str) -> dict[str, object]:
+def measure(generator: str, label: str) -> dict[str, object]:
     """v0 and the flat episode's numbers for one generator."""
     config = load_config("flat", overrides=[f"controller.generator={generator}"])
     v0 = flat_speed(config.robot, config.physics, config.controller, config.reward.flat_steps)
@@ -83,17 +83,22 @@ def measure(generator: str) -> dict[str, object]:
         "target_fundamental_deg": f"{np.mean([fundamental_deg(t, period) for t in target.T]):.2f}",
         "target_period_steps": f"{np.mean([period_steps(t) for t in target.T]):.3f}",
         "joint_amplitude_deg": f"{np.rad2deg(np.ptp(joint, axis=0).mean() / 2):.2f}",
-        "commit": commit(),
+        "commit": label,
     }
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--csv", default=str(ROOT / "docs" / "generator_flat_speed.csv"))
+    parser.add_argument(
+        "--commit",
+        help="the commit column (default: this repository's HEAD, +changes if src differs)",
+    )
     args = parser.parse_args()
+    label = args.commit or commit()
     rows = []
     for generator in GENERATOR_NAMES:
-        rows.append(measure(generator))
+        rows.append(measure(generator, label))
         print(rows[-1], flush=True)
     sine = float(rows[0]["v0_m_per_s"])
     for row in rows:
