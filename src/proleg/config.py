@@ -29,6 +29,7 @@ import tomli_w
 
 from proleg.control._checks import in_range
 from proleg.control.controller import ControllerConfig
+from proleg.control.imu import ImuConfig
 from proleg.control.learner import LearnerConfig
 from proleg.control.policy import PolicyConfig
 from proleg.world.physics import PhysicsConfig
@@ -125,8 +126,15 @@ class Config:
     learner: LearnerConfig = field(default_factory=LearnerConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
     training: TrainingConfig = field(default_factory=TrainingConfig)
+    imu: ImuConfig = field(default_factory=ImuConfig)
 
     def __post_init__(self) -> None:
+        sensed = self.policy.sensor_inputs
+        if sensed and not self.robot.imu:
+            raise ValueError(
+                f"policy.inputs lists {', '.join(map(repr, sensed))}, read from the inertial "
+                "sensor, but robot.imu = false (set robot.imu = true)"
+            )
         if self.policy.antithetic and self.training.episodes_per_update % 2:
             raise ValueError(
                 "policy.antithetic needs an even training.episodes_per_update (each update "

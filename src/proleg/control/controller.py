@@ -14,6 +14,7 @@ from proleg.control._checks import batch_array, positive
 from proleg.control.behaviour_adapter import BehaviourAdapter
 from proleg.control.feedback import GeneratorInput, SensoryFeedback
 from proleg.control.generators import GENERATOR_NAMES, GeneratorKind, make_generator
+from proleg.control.imu import ImuFilter, ImuStep
 from proleg.control.sensor_filter import SensorFilter
 
 
@@ -81,6 +82,8 @@ class ControlStep:
         sensory_input: λ of eq. 7 (B, J).
         offset_rad: Ω of eq. 4 (B, J).
         target_rad: φ of eq. 1 (B, J): the generator's oscillation plus Ω.
+        imu: the inertial sensor's noisy readings and filtered pitch (``ImuStep``), or
+            None for a controller without IMU filter.
     """
 
     step: int
@@ -92,6 +95,7 @@ class ControlStep:
     sensory_input: np.ndarray
     offset_rad: np.ndarray
     target_rad: np.ndarray
+    imu: ImuStep | None = None
 
 
 class Controller:
@@ -103,6 +107,9 @@ class Controller:
         n_modules: I, the number of touch pads.
         feedback: the high level producing λ (open loop, reflex or the learned policy).
         batch_size: B.
+        imu: the inertial sensor's noise and pitch filter (``proleg.control.imu``), for a
+            robot with IMUs (``robot.imu``); ``step`` then takes their readings. A
+            feedback whose ``sensor_inputs`` name the IMU's pitch needs it.
     """
 
     def __init__(
@@ -112,6 +119,7 @@ class Controller:
         n_modules: int,
         feedback: SensoryFeedback,
         batch_size: int = 1,
+        imu: ImuFilter | None = None,
     ) -> None:
         if feedback.n_outputs != n_joints:
             raise ValueError(f"feedback has {feedback.n_outputs} outputs for {n_joints} joints")
@@ -137,6 +145,18 @@ class Controller:
             )
         self.feedback = feedback
         self._modulate = getattr(feedback, "modulate", None)
+        self._sensor_inputs = tuple(getattr(feedback, "sensor_inputs", ()))
+        if self._sensor_inputs and imu is None:
+            raise ValueError(
+                f"policy.inputs lists {', '.join(map(repr, self._sensor_inputs))}, read from "
+                "the inertial sensor, but the robot has none (set robot.imu = true)"
+            )
+        if imu is not None and (imu.batch_size, imu.n_modules) != (batch_size, n_modules):
+            raise ValueError(
+                f"the IMU filter is for {imu.batch_size} robots of {imu.n_modules} modules, "
+                f"the controller for {batch_size} of {n_modules}"
+            )
+        self.imu = imu
         self.t = 0
         self.last: ControlStep | None = None
 
@@ -151,6 +171,8 @@ class Controller:
         self.generator.reset()
         self.adapter.reset()
         self.feedback.reset()
+        if self.imu is not None:
+            self.imu.reset()
         self.t = 0
         self.last = None
 
@@ -205,20 +227,46 @@ class Controller:
         self.t += 1
         return offset, target
 
-    def step(self, force_n: np.ndarray) -> np.ndarray:
+    def sense_imu(self, imu_reading: tuple[np.ndarray, np.ndarray] | None) -> ImuStep | None:
+        """The IMU filter on step t's readings (accelerometers, gyros), each (B, I, 3).
+
+        Returns:
+            The ``ImuStep``, or None for a controller without IMU filter.
+
+        Raises:
+            ValueError: the controller has an IMU filter and no readings were given.
+        """
+        if self.imu is None:
+            return None
+        if imu_reading is None:
+            raise ValueError("the controller filters an IMU: step needs its readings")
+        return self.imu.update(*imu_reading)
+
+    def step(
+        self, force_n: np.ndarray, imu_reading: tuple[np.ndarray, np.ndarray] | None = None
+    ) -> np.ndarray:
         """One control step of Fig. 1: ``sense``, the high level's λ, ``act``.
 
         Args:
             force_n: raw pad forces R, shape (B, I), newtons.
+            imu_reading: the accelerometers (m/s²) and gyros (rad/s) of the I segments,
+                each (B, I, 3), for a controller with an IMU filter (else ignored).
 
         Returns:
             Joint targets φ in radians, shape (B, J). ``self.last`` holds every quantity.
         """
         force = batch_array("force_n", force_n, self.n_modules, self.batch_size)
         contact, state = self.sensor_filter.update(force)
-        network_input, mean, lam = self.feedback.respond(contact, state)
+        inertial = self.sense_imu(imu_reading) if self.imu is not None else None
+        if self._sensor_inputs:
+            assert inertial is not None  # checked in __init__
+            network_input, mean, lam = self.feedback.respond(contact, state, inertial.pitch_input)
+        else:
+            network_input, mean, lam = self.feedback.respond(contact, state)
         drive = None if self._modulate is None else self._modulate(force, contact, state)
         t = self.t
         offset, target = self.act(lam, drive)
-        self.last = ControlStep(t, force, contact, state, network_input, mean, lam, offset, target)
+        self.last = ControlStep(
+            t, force, contact, state, network_input, mean, lam, offset, target, inertial
+        )
         return target

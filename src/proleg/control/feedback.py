@@ -111,24 +111,56 @@ class TouchReflex:
 
 
 class NeuralFeedback:
-    """The paper's learned policy on the filtered module states S (eqs. 5-7)."""
+    """The paper's learned policy on the filtered module states S (eqs. 5-7).
+
+    Attributes:
+        sensor_inputs: the inputs it reads from the inertial sensor (``policy.inputs``:
+            "pitch"), which the controller passes to ``respond``; () for the paper's.
+    """
 
     def __init__(self, policy: GaussianPolicy) -> None:
         self.policy = policy
         self.n_outputs = policy.n_outputs
+        self.sensor_inputs = policy.config.sensor_inputs
 
     def reset(self) -> None:
         """Start an episode (the held exploration noise is drawn anew)."""
         self.policy.reset()
 
-    def respond(self, contact: np.ndarray, module_state: np.ndarray) -> FeedbackOutput:
-        """(x, y, λ) of the network for S (or s, or 1 - S: ``policy.inputs``)."""
+    def respond(
+        self,
+        contact: np.ndarray,
+        module_state: np.ndarray,
+        pitch_input: np.ndarray | None = None,
+    ) -> FeedbackOutput:
+        """(x, y, λ) of the network for S (or s, or 1 - S, or a list: ``policy.inputs``).
+
+        Args:
+            contact: s of eq. 2, (B, I).
+            module_state: S of eq. 3, (B, I).
+            pitch_input: the IMU's scaled pitch, (B, I) (``proleg.control.imu``); needed
+                when ``policy.inputs`` lists "pitch".
+        """
         kind = self.policy.config.inputs
         if kind == "contact":
             return FeedbackOutput(*self.policy.act(contact))
         if kind == "loss_of_touch":
             return FeedbackOutput(*self.policy.act(1.0 - module_state))
-        return FeedbackOutput(*self.policy.act(module_state))
+        if kind == "module_state":
+            return FeedbackOutput(*self.policy.act(module_state))
+        parts = []
+        for name in self.policy.config.input_names:  # concatenated in the listed order
+            if name == "module_state":
+                parts.append(module_state)
+            elif name == "contact":
+                parts.append(contact)
+            elif name == "loss_of_touch":
+                parts.append(1.0 - module_state)
+            else:  # "pitch"
+                if pitch_input is None:
+                    raise ValueError("policy.inputs lists 'pitch' but no IMU pitch was given")
+                parts.append(pitch_input)
+        return FeedbackOutput(*self.policy.act(np.concatenate(parts, axis=1)))
 
 
 def joint_load(force_n: np.ndarray, rest_force_n: float) -> np.ndarray:

@@ -33,6 +33,14 @@ from proleg.control._checks import batch_array, positive
 
 ExplorationKind = Literal["output", "parameter"]
 InputKind = Literal["module_state", "contact", "loss_of_touch"]
+InputName = Literal["module_state", "contact", "loss_of_touch", "pitch"]
+
+#: The touch inputs (eqs. 2-3), one of which a plain-string ``policy.inputs`` names.
+TOUCH_INPUTS = ("module_state", "contact", "loss_of_touch")
+#: The inputs that read the inertial sensor (``robot.imu``, ``proleg.control.imu``).
+SENSOR_INPUTS = ("pitch",)
+#: Every name ``policy.inputs`` may list; each is I values (one per module).
+INPUT_NAMES = TOUCH_INPUTS + SENSOR_INPUTS
 
 
 def with_bias(module_state: np.ndarray, use_bias: bool) -> np.ndarray:
@@ -85,7 +93,12 @@ class PolicyConfig:
             that a module in "loss of touch" is the active unit and on flat ground (all
             S = 1, all x = 0) the net outputs y = 0 for any weights: the linear gait of
             the paper's Section III-C, which the feedback only distorts where touch is
-            lost (a deviation, off by default; see docs/reproduction.md).
+            lost (a deviation, off by default; see docs/reproduction.md). A list names
+            several inputs, concatenated in its order, each I values (one per module):
+            the three above and "pitch", each module's body pitch from its inertial
+            sensor (``proleg.control.imu``: clip(θ / θ_max, -1, 1); needs ``robot.imu =
+            true``), e.g. ``["module_state", "pitch"]`` (2I inputs). A list of one touch
+            input is that plain string (the same policy, policy file and export).
         antithetic: with "parameter" exploration, every second episode uses the mirrored
             perturbation -σε of the one before (symmetric sampling, Sehnke et al. 2010).
             With ``training.episodes_per_update = 2`` the update averages
@@ -98,7 +111,7 @@ class PolicyConfig:
     init_weight_std: float = 0.1
     noise_hold_steps: int = 1
     exploration: ExplorationKind = "output"
-    inputs: InputKind = "module_state"
+    inputs: InputKind | tuple[InputName, ...] = "module_state"
     antithetic: bool = False
 
     def __post_init__(self) -> None:
@@ -111,13 +124,41 @@ class PolicyConfig:
             raise ValueError(
                 f"policy.exploration must be 'output' or 'parameter', got {self.exploration!r}"
             )
-        if self.inputs not in ("module_state", "contact", "loss_of_touch"):
+        if isinstance(self.inputs, list | tuple):
+            names = tuple(self.inputs)
+            if (
+                not names
+                or any(not isinstance(n, str) or n not in INPUT_NAMES for n in names)
+                or len(set(names)) != len(names)
+            ):
+                raise ValueError(
+                    f"policy.inputs must list distinct names of {', '.join(INPUT_NAMES)} "
+                    f"(at least one), got {list(names)!r}"
+                )
+            # one touch input is its plain string: the same policy file and export
+            canonical = names[0] if len(names) == 1 and names[0] in TOUCH_INPUTS else names
+            object.__setattr__(self, "inputs", canonical)
+        elif self.inputs not in ("module_state", "contact", "loss_of_touch"):
             raise ValueError(
                 "policy.inputs must be 'module_state', 'contact' or 'loss_of_touch', "
                 f"got {self.inputs!r}"
             )
         if self.antithetic and self.exploration != "parameter":
             raise ValueError("policy.antithetic needs policy.exploration = 'parameter'")
+
+    @property
+    def input_names(self) -> tuple[str, ...]:
+        """The network's inputs in order (``policy.inputs`` as a tuple), I values each."""
+        return (self.inputs,) if isinstance(self.inputs, str) else tuple(self.inputs)
+
+    @property
+    def sensor_inputs(self) -> tuple[str, ...]:
+        """The inputs that read the inertial sensor (``robot.imu``), in order."""
+        return tuple(n for n in self.input_names if n in SENSOR_INPUTS)
+
+    def n_network_inputs(self, n_modules: int) -> int:
+        """The network's inputs for I = ``n_modules`` modules, the bias unit not counted."""
+        return int(n_modules) * len(self.input_names)
 
 
 class GaussianPolicy:

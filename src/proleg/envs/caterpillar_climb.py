@@ -19,7 +19,11 @@ halves ``Controller.sense`` and ``Controller.act`` around the agent:
 - ``offset``: Ω / A of eq. 4, J values in [-1, 1] (J = I - 1 joints; the adapter's state,
   which the action only steers, so without it the observation would not be Markov);
 - ``phase``: (sin, cos) of 2π t / T, where t is the control step at which the next action
-  is applied and T the gait period (the clock of eq. 1).
+  is applied and T the gait period (the clock of eq. 1);
+- ``pitch``, only with ``robot.imu = true`` (``IMU_OBSERVATION``, appended last): each
+  module's pitch from its accelerometer and gyro, noisy and filtered as for a policy
+  (``proleg.control.imu``), θ / θ_max clipped to [-1, 1], I values. Without the IMU the
+  observation is the four parts above, unchanged.
 
 After ``reset`` the observation holds S_0, the module states computed from the pad forces of
 the initial pose; after step t it holds S_(t+1), from the forces at the end of that step.
@@ -51,9 +55,10 @@ length whose per-step rewards sum to eq. 10, whether the environment comes from
 or from ``make_env`` (which also sets ``max_episode_steps = n`` on the spec).
 Stepping past n is allowed and keeps adding the same per-step terms.
 
-**Seeding**: the world and the controller are deterministic; ``reset(seed=...)`` only seeds
-``self.np_random`` (used by nothing here), so every reset gives the same trajectory for the
-same actions.
+**Seeding**: the world and the controller are deterministic; ``reset(seed=...)`` seeds
+``self.np_random`` (used by nothing here) and, with the IMU, picks its noise stream
+(``imu_generators([seed])``, 0 until a seed is given), drawn anew from its start at every
+reset; so every reset gives the same trajectory for the same actions (and the same seed).
 
 **Registration**: gymnasium 1.x no longer loads the ``gymnasium.envs`` entry points that
 gym 0.26 did (its plugin system, ``load_env_plugins``, was removed in 1.0), so
@@ -92,10 +97,11 @@ from proleg.config import (
     to_dict,
 )
 from proleg.control import Controller, OpenLoop
+from proleg.control.imu import ImuFilter, imu_generators
 from proleg.envs.flat_speed_cache import cached_flat_speed
 from proleg.world.rendering import make_renderer
 from proleg.world.simulation import Simulation
-from proleg.world.task import OBSERVATION, StepKernel, Task
+from proleg.world.task import IMU_OBSERVATION, OBSERVATION, StepKernel, Task
 
 ENV_ID = GYM_ENV_ID
 CAMERA = "track"
@@ -225,9 +231,18 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         n_joints = n_modules - 1
         control = config.controller
         # Fig. 1 without its high level: the agent's action is λ.
-        self._controller = Controller(
-            control, n_joints, n_modules, OpenLoop(n_joints), batch_size=1
+        imu = (
+            ImuFilter(config.imu, n_modules, config.physics.control_step_s, imu_generators([0]))
+            if config.robot.imu
+            else None
         )
+        self._controller = Controller(
+            control, n_joints, n_modules, OpenLoop(n_joints), batch_size=1, imu=imu
+        )
+        self._imu_seed = 0
+        #: the parts of this environment's observation: ``OBSERVATION_LAYOUT``, and the
+        #: pitch with the IMU (``IMU_OBSERVATION``)
+        self.observation_layout = OBSERVATION_LAYOUT + (IMU_OBSERVATION if imu else ())
         self.episode_steps = config.episode.steps
         self.flat_speed_m_per_s = (
             cached_flat_speed(config.robot, config.physics, control, config.reward.flat_steps)
@@ -248,10 +263,16 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
 
     def _make_spaces(self, n_modules: int, n_joints: int) -> None:
         """The observation space (``OBSERVATION_LAYOUT``) and the action space (λ, float32)."""
-        sizes = {"module_state": n_modules, "contact": n_modules, "offset": n_joints, "phase": 2}
+        sizes = {
+            "module_state": n_modules,
+            "contact": n_modules,
+            "offset": n_joints,
+            "phase": 2,
+            "pitch": n_modules,
+        }
         self.observation_slices: dict[str, slice] = {}
         start = 0
-        for name, _ in OBSERVATION_LAYOUT:
+        for name, _ in self.observation_layout:
             self.observation_slices[name] = slice(start, start + sizes[name])
             start += sizes[name]
         low = np.full(start, -1.0)
@@ -273,6 +294,8 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             The observation (S_0 first) and the info of the module docstring (zeros).
         """
         super().reset(seed=seed)
+        if seed is not None:
+            self._imu_seed = int(seed)
         self._reset_world()
         return self._observation(), self._info(0.0, 0.0)
 
@@ -292,6 +315,7 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         lam = np.asarray(action, dtype=np.float64).reshape(1, -1)
         terms = self._kernel.act(lam, self._module_state)
         self._contact, self._module_state = self._kernel.sense()
+        self._pitch = self._kernel.sense_imu()
         fell = not bool(self.task.active[0])  # left the track, now or before
         ended = self.task.steps == self.episode_steps  # n of eq. 10: the episode's length
         info = self._info(float(terms.speed[0]), float(terms.touch[0]))
@@ -316,11 +340,17 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
 
     # -- internals ---------------------------------------------------------------------------
     def _reset_world(self) -> None:
+        imu = self._controller.imu
+        if imu is not None:
+            imu.reseed(imu_generators([self._imu_seed]))
         self._kernel.reset()
         self._contact, self._module_state = self._kernel.sense()
+        self._pitch = self._kernel.sense_imu()
 
     def _observation(self) -> np.ndarray:
-        return self.task.observation(self._controller, self._contact, self._module_state)[0]
+        return self.task.observation(
+            self._controller, self._contact, self._module_state, self._pitch
+        )[0]
 
     def _info(self, reward_speed: float, reward_touch: float) -> dict[str, Any]:
         task = self.task

@@ -21,7 +21,14 @@ from pathlib import Path
 import numpy as np
 
 from proleg.config import Config, dumps, read_config
-from proleg.control import EpisodicLearner, EpisodicReinforce, GaussianPolicy, NeuralFeedback
+from proleg.control import (
+    Controller,
+    EpisodicLearner,
+    EpisodicReinforce,
+    GaussianPolicy,
+    NeuralFeedback,
+)
+from proleg.control.imu import imu_generators
 from proleg.control.policy_file import PolicyFile, save_policy
 from proleg.control.population import PopulationLearner, make_population_learner
 from proleg.learning.checkpoint import (
@@ -199,7 +206,8 @@ class Trainer:
         n_joints, n_modules = config.robot.n_joints, config.robot.n_segments
         generators = [seed_generators(seed) for seed in self.seeds]
         self.noise_rngs = [noise for _, noise in generators]
-        init = GaussianPolicy.random(n_modules, n_joints, config.policy, [g for g, _ in generators])
+        n_inputs = config.policy.n_network_inputs(n_modules)  # I per input of policy.inputs
+        init = GaussianPolicy.random(n_inputs, n_joints, config.policy, [g for g, _ in generators])
         self.learner: EpisodicLearner | PopulationLearner
         if population:
             self.policy = GaussianPolicy(
@@ -514,6 +522,9 @@ class Trainer:
         tick = time.perf_counter()
         candidates = self.learner.ask()
         self.policy.weights = candidates.reshape(seeds * members, *self.policy.weights.shape[1:])
+        worlds = [seed for seed in self.seeds for _ in range(members)]
+        numbers = [self.episode + k + 1 for _ in self.seeds for k in range(members)]
+        self._reseed_imu(self.controller, worlds, numbers)
         results, _ = self.runner.run(self.controller, flat_speed_m_per_s=self.v0)
         reward = np.array([r.reward for r in results]).reshape(seeds, members)
         std_used = self.learner.exploration_std
@@ -524,6 +535,18 @@ class Trainer:
                 self._log(log, self.episode + k + 1, wall_s, results[b * members + k], std_used[b])
         self.episode += members
         return [results[b * members + int(np.argmax(reward[b]))] for b in range(seeds)]
+
+    @staticmethod
+    def _reseed_imu(controller: Controller, seeds: Sequence[int], episodes: Sequence[int]) -> None:
+        """World b's IMU noise for episode ``episodes[b]`` of seed ``seeds[b]`` (if any).
+
+        The noise of an episode depends on its seed and number only (``imu_generators``),
+        so that a resumed run, and a candidate rerun alone, draw what they drew before.
+        """
+        if controller.imu is not None:
+            controller.imu.reseed(
+                [imu_generators([s], e)[0] for s, e in zip(seeds, episodes, strict=True)]
+            )
 
     @staticmethod
     def _log(
@@ -544,6 +567,7 @@ class Trainer:
         """One episode of every seed, the learner's update if one is due, its metrics row."""
         total = self.config.training.episodes
         tick = time.perf_counter()
+        self._reseed_imu(self.controller, self.seeds, [self.episode + 1] * len(self.seeds))
         results, _ = self.runner.run(
             self.controller, flat_speed_m_per_s=self.v0, on_step=self.learner.observe_step
         )

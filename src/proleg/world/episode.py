@@ -27,6 +27,7 @@ from proleg.control import (
     TouchReflex,
 )
 from proleg.control.feedback import Tegotae, TouchAmplitude
+from proleg.control.imu import ImuFilter, accelerometer_pitch_rad, imu_generators
 from proleg.control.policy_file import load_policy
 from proleg.world.physics import PhysicsConfig
 from proleg.world.reward import EpisodeResult
@@ -65,6 +66,13 @@ class Recording:
         mean, sensory_input, offset_rad, target_rad: y, λ, Ω, φ, (B, steps, J).
         crossed_at: (B,) the control step count at which the tail passed the success line
             (``Task.crossed_at``), or -1.
+        segment_pitch_rad: with an IMU filter (``robot.imu``), each segment's true pitch
+            when its IMU was read for the step, (B, steps, I); else None, as the rest:
+        accel_m_per_s2, gyro_rad_per_s: the IMUs' true readings a and ω, (B, steps, I, 3).
+        accel_noisy_m_per_s2, gyro_noisy_rad_per_s: ã and ω̃ (noise and bias added).
+        accel_pitch_raw_rad: θ_a of the true a, (B, steps, I).
+        accel_pitch_rad: θ_a of the noisy ã, (B, steps, I).
+        pitch_rad: θ, the complementary filter's pitch, (B, steps, I).
     """
 
     time_s: np.ndarray
@@ -80,12 +88,25 @@ class Recording:
     offset_rad: np.ndarray
     target_rad: np.ndarray
     crossed_at: np.ndarray
+    segment_pitch_rad: np.ndarray | None = None
+    accel_m_per_s2: np.ndarray | None = None
+    gyro_rad_per_s: np.ndarray | None = None
+    accel_noisy_m_per_s2: np.ndarray | None = None
+    gyro_noisy_rad_per_s: np.ndarray | None = None
+    accel_pitch_raw_rad: np.ndarray | None = None
+    accel_pitch_rad: np.ndarray | None = None
+    pitch_rad: np.ndarray | None = None
+
+    @property
+    def has_imu(self) -> bool:
+        """Whether the episode recorded the inertial sensors."""
+        return self.pitch_rad is not None
 
     def world(self, b: int) -> dict[str, np.ndarray]:
         """World b's arrays (time first), for saving with ``numpy.savez``."""
         out = {"time_s": self.time_s}
         for name, value in self.__dict__.items():
-            if name != "time_s":
+            if name != "time_s" and value is not None:
                 out[name] = value[b]
         return out
 
@@ -177,6 +198,20 @@ class EpisodeRunner:
             self.config.robot.n_segments,
             feedback,
             self.batch_size,
+            self.imu_filter() if self.config.robot.imu else None,
+        )
+
+    def imu_filter(self) -> ImuFilter:
+        """The IMU's noise and filter for these worlds (``[imu]``), each world its own noise.
+
+        World b draws from its seed's IMU stream (``imu_generators``, episode 0) and keeps
+        drawing from it episode after episode; the trainer reseeds it for each episode.
+        """
+        return ImuFilter(
+            self.config.imu,
+            self.config.robot.n_segments,
+            self.config.physics.control_step_s,
+            imu_generators(self.simulation.seeds),
         )
 
     def run(
@@ -218,8 +253,10 @@ class EpisodeRunner:
         sim = self.simulation
         kernel = StepKernel(sim, controller, self.task(flat_speed_m_per_s, steps))
         kernel.reset(start_shift_m)
-        log = _Log(self.batch_size, steps, sim) if record else None
+        log = _Log(self.batch_size, steps, sim, controller.imu is not None) if record else None
         for t in range(steps):
+            if log is not None:
+                log.before(t, sim)
             kernel.step()
             if log is not None:
                 log.add(t, sim, controller.last)
@@ -232,8 +269,22 @@ class EpisodeRunner:
 class _Log:
     """Preallocated per-step arrays for ``Recording``."""
 
-    def __init__(self, batch: int, steps: int, sim: Simulation) -> None:
+    def __init__(self, batch: int, steps: int, sim: Simulation, imu: bool = False) -> None:
         n_seg = sim.index.n_segments
+        self.imu = imu
+        if imu:
+            self.imu_arrays = {
+                name: np.zeros((batch, steps, n_seg, 3))
+                for name in (
+                    "accel_m_per_s2",
+                    "gyro_rad_per_s",
+                    "accel_noisy_m_per_s2",
+                    "gyro_noisy_rad_per_s",
+                )
+            }
+            for name in ("segment_pitch_rad", "accel_pitch_raw_rad", "accel_pitch_rad"):
+                self.imu_arrays[name] = np.zeros((batch, steps, n_seg))
+            self.imu_arrays["pitch_rad"] = np.zeros((batch, steps, n_seg))
         self.arrays = {
             "com_m": np.zeros((batch, steps, 3)),
             "segment_pos_m": np.zeros((batch, steps, n_seg, 3)),
@@ -246,7 +297,21 @@ class _Log:
             self.arrays[name] = np.zeros((batch, steps, n_seg - 1))
         self.steps = steps
 
+    def before(self, t: int, sim: Simulation) -> None:
+        """The segments' true pitch in the state whose IMU readings step t reads."""
+        if self.imu:
+            self.imu_arrays["segment_pitch_rad"][:, t] = sim.segment_pitch_rad()
+
     def add(self, t: int, sim: Simulation, last: ControlStep) -> None:
+        if self.imu and last.imu is not None:
+            imu, a = last.imu, self.imu_arrays
+            a["accel_m_per_s2"][:, t] = imu.true_accel_m_per_s2
+            a["gyro_rad_per_s"][:, t] = imu.true_gyro_rad_per_s
+            a["accel_noisy_m_per_s2"][:, t] = imu.accel_m_per_s2
+            a["gyro_noisy_rad_per_s"][:, t] = imu.gyro_rad_per_s
+            a["accel_pitch_raw_rad"][:, t] = accelerometer_pitch_rad(imu.true_accel_m_per_s2)
+            a["accel_pitch_rad"][:, t] = imu.accel_pitch_rad
+            a["pitch_rad"][:, t] = imu.pitch_rad
         a = self.arrays
         a["com_m"][:, t] = sim.com_m()
         segments = sim.segment_pos_m()
@@ -261,7 +326,8 @@ class _Log:
 
     def finish(self, sim: Simulation, crossed_at: np.ndarray) -> Recording:
         time_s = (np.arange(self.steps) + 1) * sim.control_step_s
-        return Recording(time_s=time_s, crossed_at=crossed_at, **self.arrays)
+        extra = self.imu_arrays if self.imu else {}
+        return Recording(time_s=time_s, crossed_at=crossed_at, **self.arrays, **extra)
 
 
 def evaluate_policy_files(

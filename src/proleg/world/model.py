@@ -92,6 +92,14 @@ def _ids(model: mujoco.MjModel, obj: mujoco.mjtObj, prefix: str, n: int) -> np.n
     return ids.astype(np.intp)
 
 
+def _vector_adr(model: mujoco.MjModel, prefix: str, n: int) -> np.ndarray:
+    """The sensordata addresses of the 3-vector sensors ``{prefix}1..n``, ``(n, 3)``."""
+    ids = _ids(model, mujoco.mjtObj.mjOBJ_SENSOR, prefix, n)
+    if np.any(model.sensor_dim[ids] != 3):
+        raise KeyError(f"sensors {prefix}1..{n} must have 3 values each")
+    return (model.sensor_adr[ids][:, None] + np.arange(3)).astype(np.intp)
+
+
 @dataclass(frozen=True, eq=False)
 class RobotIndex:
     """Where the robot's quantities live in ``MjModel``/``MjData`` arrays, found by name.
@@ -112,6 +120,10 @@ class RobotIndex:
         touch_adr: sensordata addresses of ``touch_1..n``; ``(n_pads,)``.
         pad_geom_ids: Geom ids of ``pad_1..n``; ``(n_pads,)``.
         segment_geom_ids: Geom ids of ``segment_geom_1..n``; ``(n_segments,)``.
+        accel_adr: sensordata addresses of the accelerometers ``accel_1..n`` (x, y, z of
+            each), ``(n_segments, 3)``; None for a robot without IMU (``robot.imu``).
+        gyro_adr: sensordata addresses of the gyros ``gyro_1..n``, ``(n_segments, 3)``, or
+            None.
     """
 
     n_segments: int
@@ -125,6 +137,8 @@ class RobotIndex:
     touch_adr: np.ndarray
     pad_geom_ids: np.ndarray
     segment_geom_ids: np.ndarray
+    accel_adr: np.ndarray | None = None
+    gyro_adr: np.ndarray | None = None
 
     @classmethod
     def from_model(cls, model: mujoco.MjModel) -> RobotIndex:
@@ -143,6 +157,7 @@ class RobotIndex:
         if root_joint < 0:
             raise KeyError("model lacks the free joint 'root'")
         segment_body_ids = _ids(model, obj.mjOBJ_BODY, "segment_", n)
+        imu = mujoco.mj_name2id(model, obj.mjOBJ_SENSOR, "accel_1") >= 0
         return cls(
             n_segments=n,
             segment_body_ids=segment_body_ids,
@@ -155,6 +170,8 @@ class RobotIndex:
             touch_adr=model.sensor_adr[touch_ids].astype(np.intp),
             pad_geom_ids=_ids(model, obj.mjOBJ_GEOM, "pad_", n),
             segment_geom_ids=_ids(model, obj.mjOBJ_GEOM, "segment_geom_", n),
+            accel_adr=_vector_adr(model, "accel_", n) if imu else None,
+            gyro_adr=_vector_adr(model, "gyro_", n) if imu else None,
         )
 
     @property

@@ -14,6 +14,14 @@ Frame and names (1-based, as in the paper):
 * Bodies ``segment_i``, box geoms ``segment_geom_i``, pad geoms ``pad_i``, sites
   ``pad_site_i``, touch sensors ``touch_i``, position actuators ``servo_i``; the head carries
   the free joint ``root`` and the tracking camera ``track``.
+* With ``robot.imu = true``, each segment also carries an inertial sensor at its centre:
+  site ``imu_site_i`` (axes those of the segment: x forward, y the joint axis, z up out of
+  the segment's top), MuJoCo's accelerometer ``accel_i`` and gyro ``gyro_i`` on it (3
+  values each, in the site's frame; the accelerometer reads the specific force, +9.81 m/s²
+  along z for a segment lying still on flat ground). One per segment, not one on the
+  head: each module of the modular robot carries its own board (the paper's modules are
+  identical), so every module has its own pitch, an input as wide as the module states
+  S; the head's IMU alone could not tell a bent body from a tilted one.
 """
 
 from __future__ import annotations
@@ -36,6 +44,10 @@ CAMERA_OFFSET_M = (0.0, -0.8, 0.25)
 _SEGMENT_RGBA = (0.85, 0.55, 0.15, 1.0)
 _PAD_RGBA = (0.15, 0.15, 0.15, 1.0)
 _SITE_RGBA = (0.2, 0.8, 0.2, 0.3)
+_IMU_RGBA = (0.2, 0.3, 0.9, 0.6)
+
+#: Radius of the (invisible by default, group 4) sphere that marks an IMU site (m).
+IMU_SITE_RADIUS_M = 0.005
 
 
 @dataclass(frozen=True)
@@ -74,6 +86,12 @@ class RobotConfig:
             issue 11, ``examples/world_v1.toml``).
         joint_damping_nms_per_rad: Passive viscous damping of each joint (0: none).
         joint_frictionloss_nm: Dry friction of each joint's gear train (0: none).
+        imu: An accelerometer and a gyro on every segment (MuJoCo's own sensors on the
+            sites ``imu_site_i``; see the module docstring). Off by default: the model
+            then has no such site or sensor and is the model without this key. Their
+            noise, bias and filter are the configuration's ``[imu]`` section
+            (``proleg.control.imu``), added in numpy: MuJoCo's sensor ``noise``
+            attribute adds nothing in simulation.
     """
 
     n_segments: int = 7
@@ -96,6 +114,7 @@ class RobotConfig:
     joint_armature_kgm2: float = 0.003
     joint_damping_nms_per_rad: float = 0.0
     joint_frictionloss_nm: float = 0.0
+    imu: bool = False
 
     def __post_init__(self) -> None:
         if isinstance(self.n_segments, bool) or not isinstance(self.n_segments, int):
@@ -138,6 +157,8 @@ class RobotConfig:
             raise ValueError(
                 f"robot.joint_range_deg must be in (0, 180], got {self.joint_range_deg}"
             )
+        if not isinstance(self.imu, bool):
+            raise ValueError(f"robot.imu must be true or false, got {self.imu!r}")
         if self.pad_length_m > self.segment_length_m:
             raise ValueError(
                 f"robot.pad_length_m must be <= segment_length_m ({self.segment_length_m}), "
@@ -238,8 +259,12 @@ def add_robot(spec: mujoco.MjSpec, config: RobotConfig, head_x_m: float, ground_
             )
             _add_servo_inertia(joint, config)
         _add_segment_geoms(body, i, config)
+        if config.imu:
+            _add_imu_site(body, i)
         parent = body
     _add_touch_sensors(spec, config)
+    if config.imu:
+        _add_imu_sensors(spec, config)
     _add_servos(spec, config)
 
 
@@ -319,6 +344,33 @@ def _add_touch_sensors(spec: mujoco.MjSpec, config: RobotConfig) -> None:
             objtype=mujoco.mjtObj.mjOBJ_SITE,
             objname=f"pad_site_{i}",
         )
+
+
+def _add_imu_site(body: mujoco.MjsBody, i: int) -> None:
+    """Segment i's inertial sensor site, at its centre, with the segment's axes."""
+    body.add_site(
+        name=f"imu_site_{i}",
+        type=mujoco.mjtGeom.mjGEOM_SPHERE,
+        size=[IMU_SITE_RADIUS_M, 0.0, 0.0],
+        pos=[0.0, 0.0, 0.0],
+        rgba=_IMU_RGBA,
+        group=4,
+    )
+
+
+def _add_imu_sensors(spec: mujoco.MjSpec, config: RobotConfig) -> None:
+    """An accelerometer and a gyro on each segment's IMU site, head first."""
+    for kind, prefix in (
+        (mujoco.mjtSensor.mjSENS_ACCELEROMETER, "accel_"),
+        (mujoco.mjtSensor.mjSENS_GYRO, "gyro_"),
+    ):
+        for i in range(1, config.n_segments + 1):
+            spec.add_sensor(
+                name=f"{prefix}{i}",
+                type=kind,
+                objtype=mujoco.mjtObj.mjOBJ_SITE,
+                objname=f"imu_site_{i}",
+            )
 
 
 def _add_servos(spec: mujoco.MjSpec, config: RobotConfig) -> None:

@@ -125,6 +125,36 @@ class Simulation:
         """X of the tail segment's centre, (B,)."""
         return self._tail_x_view.copy()
 
+    @property
+    def has_imu(self) -> bool:
+        """Whether the robot carries the inertial sensors (``robot.imu``)."""
+        return self.index.accel_adr is not None
+
+    def imu(self) -> tuple[np.ndarray, np.ndarray]:
+        """The accelerometers and gyros of every segment, head first, each (B, n_segments, 3).
+
+        Read after the control step's physics substeps, as the pads are: MuJoCo computed
+        them in the last substep (before its integration), in each segment's site frame.
+        The accelerometer gives the specific force in m/s² (gravity included: +9.81 along
+        z lying still on flat ground), the gyro the angular velocity in rad/s.
+
+        Raises:
+            ValueError: the robot has no IMU (``robot.imu = false``).
+        """
+        index = self.index
+        if index.accel_adr is None or index.gyro_adr is None:
+            raise ValueError("the robot has no inertial sensors (set robot.imu = true)")
+        return self._sensordata[:, index.accel_adr], self._sensordata[:, index.gyro_adr]
+
+    def segment_pitch_rad(self) -> np.ndarray:
+        """Each segment's true pitch, nose (+x end) up positive, head first, (B, n_segments).
+
+        The elevation of the segment's x axis: atan2(x_z, sqrt(x_x² + x_y²)) from its
+        orientation matrix (the reference that the IMU's filtered pitch estimates).
+        """
+        xmat = self.batch.bind("xmat")[:, self.index.segment_body_ids]
+        return np.arctan2(xmat[..., 6], np.hypot(xmat[..., 0], xmat[..., 3]))
+
     def joint_angles_rad(self) -> np.ndarray:
         """Hinge angles, joint 1 first, (B, n_joints)."""
         return self._qpos[:, self.index.joint_qpos_adr].copy()

@@ -23,6 +23,7 @@ import numpy as np
 from proleg import DEFAULT_EPISODE_STEPS
 from proleg.control import Controller, ControllerConfig
 from proleg.control._checks import in_range
+from proleg.control.imu import ImuConfig
 from proleg.world.physics import PhysicsConfig
 from proleg.world.reward import EpisodeResult, eq10_reward
 from proleg.world.robot import RobotConfig
@@ -111,6 +112,10 @@ class WorldConfig(Protocol):
     @property
     def controller(self) -> ControllerConfig:
         """Table II."""
+
+    @property
+    def imu(self) -> ImuConfig:
+        """The inertial sensor's noise and filter (read where ``robot.imu`` is on)."""
 
 
 def success_line_m(success_x_m: float, terrain: TerrainConfig) -> float:
@@ -308,7 +313,11 @@ class Task:
         return results
 
     def observation(
-        self, controller: Controller, contact: np.ndarray, module_state: np.ndarray
+        self,
+        controller: Controller,
+        contact: np.ndarray,
+        module_state: np.ndarray,
+        pitch_input: np.ndarray | None = None,
     ) -> np.ndarray:
         """What an agent that gives λ sees before step t: (B, 2I + J + 2), ``OBSERVATION``.
 
@@ -316,6 +325,8 @@ class Task:
             controller: the controller at step t (its adapter's Ω and its clock).
             contact: s_t of eq. 2, (B, I).
             module_state: S_t of eq. 3, (B, I).
+            pitch_input: the IMU's scaled pitch at step t, (B, I), appended last
+                (``IMU_OBSERVATION``: then (B, 3I + J + 2)); None without IMU.
         """
         amplitude = controller.generator.amplitude_rad
         moving = amplitude > 0  # a joint with A = 0 never moves: its Ω / A reads 0
@@ -323,7 +334,9 @@ class Task:
         angle = 2.0 * np.pi * controller.t / float(controller.config.period_steps)
         phase = np.broadcast_to([np.sin(angle), np.cos(angle)], (controller.batch_size, 2))
         offset = controller.adapter.offset_rad * inverse
-        return np.concatenate([module_state, contact, offset, phase], axis=1)
+        if pitch_input is None:
+            return np.concatenate([module_state, contact, offset, phase], axis=1)
+        return np.concatenate([module_state, contact, offset, phase, pitch_input], axis=1)
 
 
 #: The parts of ``Task.observation``, in order: (name, what it is).
@@ -332,6 +345,11 @@ OBSERVATION = (
     ("contact", "s of eq. 2, I values in {0, 1}"),
     ("offset", "Ω / A of eq. 4, J values in [-1, 1]"),
     ("phase", "(sin, cos) of 2π t / T, t the next action's control step"),
+)
+
+#: What ``Task.observation`` appends for a robot with IMUs (``robot.imu``).
+IMU_OBSERVATION = (
+    ("pitch", "each module's filtered pitch θ / θ_max (proleg.control.imu), I values in [-1, 1]"),
 )
 
 
@@ -368,13 +386,24 @@ class StepKernel:
             terms: return the step's terms of eq. 10 (``Task.after_step``).
         """
         sim = self.simulation
-        target = self.controller.step(sim.pad_forces_n())
+        if self.controller.imu is None:
+            target = self.controller.step(sim.pad_forces_n())
+        else:  # the IMUs are read once per control step, after its substeps, as the pads
+            target = self.controller.step(sim.pad_forces_n(), sim.imu())
         sim.step(target, self.task.active)
         return self.task.after_step(sim, self.controller.last.module_state, terms)
 
     def sense(self) -> tuple[np.ndarray, np.ndarray]:
         """The sensor filter on the pads now: (s_t, S_t), each (B, I) (for ``act``)."""
         return self.controller.sense(self.simulation.pad_forces_n())
+
+    def sense_imu(self) -> np.ndarray | None:
+        """The IMU filter on the readings now: the scaled pitch (B, I), or None without IMU."""
+        if self.controller.imu is None:
+            return None
+        inertial = self.controller.sense_imu(self.simulation.imu())
+        assert inertial is not None
+        return inertial.pitch_input
 
     def act(self, sensory_input: np.ndarray, module_state: np.ndarray) -> StepTerms:
         """One control step under an agent's λ, after ``sense`` gave S_t = ``module_state``."""
