@@ -251,3 +251,39 @@ def test_resume_refuses_another_learner(tmp_path, capsys):
     assert main(["train", "--quiet", *SHORT, "--episodes", "1", "--out", str(run)]) == 0
     assert main(["train", "--quiet", "--resume", str(run), "--learner", "pgpe"]) == 2
     assert "its own configuration" in capsys.readouterr().err
+
+
+def test_a_diverged_candidate_is_that_candidates_failure_not_a_crash(tmp_path, monkeypatch):
+    import json
+
+    from proleg.learning.trainer import Trainer
+    from proleg.world.episode import EpisodeRunner
+    from proleg.world.simulation import SimulationDiverged
+
+    overrides = [
+        "learner.kind='pgpe'", "learner.population=4", "training.episodes=4",
+        "episode.steps=40", "reward.flat_steps=40",
+    ]  # fmt: skip
+    config = load_config("climb", overrides=overrides)
+    Trainer.create(config, [0], [tmp_path / "plain"]).train()
+    trainer = Trainer.create(config, [0], [tmp_path / "diverged"])
+    real_run, singles = EpisodeRunner.run, []
+
+    def diverging(self, controller, *args, **kwargs):
+        if self.batch_size > 1:
+            raise SimulationDiverged("MuJoCo warning in world 1 (seed 0) at control step 7")
+        singles.append(1)
+        if len(singles) == 2:
+            raise SimulationDiverged("MuJoCo warning in world 0 (seed 0) at control step 7")
+        return real_run(self, controller, *args, **kwargs)
+
+    monkeypatch.setattr(EpisodeRunner, "run", diverging)
+    warnings: list[str] = []
+    trainer.warn = warnings.append
+    assert trainer.train() == 4
+    plain, diverged = _rows(tmp_path / "plain"), _rows(tmp_path / "diverged")
+    assert float(diverged[1]["reward"]) == 0.0 and diverged[1]["crossed"] == "False"
+    assert [diverged[i] for i in (0, 2, 3)] == [plain[i] for i in (0, 2, 3)]  # alone == batch
+    assert len(warnings) == 1 and "candidate 2 of episode 2" in warnings[0]
+    run = json.loads((tmp_path / "diverged" / "run.json").read_text())
+    assert run["diverged_episodes"] == 1 and run["status"] == "finished"

@@ -48,6 +48,7 @@ from proleg.learning.run_folder import (
 )
 from proleg.world.episode import EpisodeRunner, flat_speed
 from proleg.world.reward import EpisodeResult
+from proleg.world.simulation import SimulationDiverged
 
 
 @dataclass(frozen=True)
@@ -228,6 +229,10 @@ class Trainer:
         self._locks: list[RunLock] = []
         self.boundary: list[Checkpoint] | None = None
         self._saved = 0
+        #: per seed, the population episodes whose simulation diverged (counted failures)
+        self.diverged = [0] * len(self.seeds)
+        #: told about each diverged candidate (the shell prints it as a warning)
+        self.warn: Callable[[str], None] = print
         self.v0 = flat_speed(
             config.robot, config.physics, config.controller, config.reward.flat_steps
         )
@@ -428,10 +433,15 @@ class Trainer:
 
     def _status(self, status: str, episodes_done: int | None = None) -> None:
         done = self.episode if episodes_done is None else episodes_done
-        for run_dir in self.run_dirs:
+        for b, run_dir in enumerate(self.run_dirs):
             document = read_json(run_dir / "run.json")
             document.update(status=status, episodes_done=done)
+            if self.diverged[b]:
+                document["diverged_episodes"] = (
+                    document.get("diverged_episodes", 0) + (self.diverged[b])
+                )
             write_json(run_dir / "run.json", document)
+        self.diverged = [0] * len(self.seeds)
 
     def final_weights(self) -> np.ndarray:
         """Each seed's trained weights w, (B, I', J): a population learner's mean θ."""
@@ -525,7 +535,10 @@ class Trainer:
         worlds = [seed for seed in self.seeds for _ in range(members)]
         numbers = [self.episode + k + 1 for _ in self.seeds for k in range(members)]
         self._reseed_imu(self.controller, worlds, numbers)
-        results, _ = self.runner.run(self.controller, flat_speed_m_per_s=self.v0)
+        try:
+            results, _ = self.runner.run(self.controller, flat_speed_m_per_s=self.v0)
+        except SimulationDiverged:
+            results = self._one_by_one(self.policy.weights)
         reward = np.array([r.reward for r in results]).reshape(seeds, members)
         std_used = self.learner.exploration_std
         self.learner.tell(reward)
@@ -535,6 +548,37 @@ class Trainer:
                 self._log(log, self.episode + k + 1, wall_s, results[b * members + k], std_used[b])
         self.episode += members
         return [results[b * members + int(np.argmax(reward[b]))] for b in range(seeds)]
+
+    def _one_by_one(self, weights: np.ndarray) -> list[EpisodeResult]:
+        """The population's episodes one world at a time, after the batch diverged.
+
+        A world alone gives the bits it gives in a batch (``tests/test_episode.py``), so
+        the candidates that do not diverge keep their results; each one that does is that
+        candidate's failure: reward 0 (eq. 10 of a robot that did not move or touch),
+        counted in run.json's ``diverged_episodes`` and reported through ``warn``.
+        """
+        results = []
+        members = self.members
+        for index, row in enumerate(weights):
+            seed = self.seeds[index // members]
+            runner = EpisodeRunner(self.config, 1, 1, [seed])
+            policy = GaussianPolicy(row[None], self.config.policy, deterministic=True)
+            controller = runner.controller(NeuralFeedback(policy))
+            self._reseed_imu(controller, [seed], [self.episode + index % members + 1])
+            try:
+                results.extend(runner.run(controller, flat_speed_m_per_s=self.v0)[0])
+            except SimulationDiverged as error:
+                self.diverged[index // members] += 1
+                self.warn(
+                    f"seed {seed}, candidate {index % members + 1} of episode "
+                    f"{self.episode + index % members + 1}: {error}; counted as a failure "
+                    "(reward 0)"
+                )
+                failure = EpisodeResult(
+                    0.0, 0.0, 0.0, 0.0, 0.0, False, None, self.config.reward.eta
+                )
+                results.append(failure)
+        return results
 
     @staticmethod
     def _reseed_imu(controller: Controller, seeds: Sequence[int], episodes: Sequence[int]) -> None:

@@ -88,6 +88,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     check_train_options(args)
     trainer = _resumed_trainer(args) if args.resume else _new_trainer(args)
+    trainer.warn = lambda message: print(f"proleg train: warning: {message}", file=sys.stderr)
     total = trainer.config.training.episodes
     folders = ", ".join(str(d) for d in trainer.run_dirs)
     if not args.quiet and trainer.episode < total:
