@@ -286,3 +286,16 @@ def test_the_gym_observation_appends_the_pitch_with_the_imu():
     np.testing.assert_array_equal([env.step(np.zeros(6))[0] for _ in range(5)], first)
     env.reset(seed=4)
     assert not np.array_equal(env.step(np.zeros(6))[0], first[0])
+
+
+def test_plot_draws_the_imu_figure_for_a_run_with_the_imu(tmp_path, capsys):
+    run = tmp_path / "run"
+    assert main(["train", "--quiet", "--episodes", "1", "--out", str(run), *SHORT]) == 0
+    assert main(["plot", str(run), "--steps", "40", "-o", str(tmp_path / "fig")]) == 0
+    written = capsys.readouterr().out.split()
+    assert str(tmp_path / "fig" / "imu.png") in written
+    assert (tmp_path / "fig" / "imu.png").stat().st_size > 10_000
+    plain = tmp_path / "plain"
+    assert main(["train", "--quiet", "--episodes", "1", "--out", str(plain), *SHORT[:4]]) == 0
+    assert main(["plot", str(plain), "--steps", "40", "-o", str(tmp_path / "f2")]) == 0
+    assert not (tmp_path / "f2" / "imu.png").exists()

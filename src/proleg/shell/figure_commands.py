@@ -187,6 +187,8 @@ def cmd_plot(args: argparse.Namespace) -> int:
             evaluation, out_dir / "sensor_filter.png", module=module, threshold_n=threshold_n
         )
     )
+    if evaluation.has_imu:  # robot.imu = true: Fig. 3 for the inertial sensor too
+        written.append(plots.plot_imu(evaluation, out_dir / "imu.png"))
     written.append(
         plots.plot_path(
             evaluation,
@@ -427,8 +429,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "plot",
         help="write Fig. 6 (learning curves), Fig. 8, Fig. 3 and the path of trained runs",
         description="Fig. 6 from every RUN's metrics.csv; Fig. 8 (module4.png), Fig. 3 "
-        "(sensor_filter.png) and path.png (policy vs open loop) from one deterministic "
-        "episode of the first RUN's policy.json on its config.toml (or --scenario).",
+        "(sensor_filter.png), with robot.imu its IMU version (imu.png) and path.png "
+        "(policy vs open loop) from one deterministic episode of the first RUN's "
+        "policy.json on its config.toml (or --scenario).",
     )
     plot.add_argument("runs", nargs="+", metavar="RUN", help="run folders (seeds of one study)")
     plot.add_argument("-o", "--output", metavar="DIR", help="folder (default: RUN/figures)")

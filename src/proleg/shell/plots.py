@@ -3,6 +3,8 @@
 - :func:`plot_learning_curves`: Fig. 6, reward per episode for one run or several seeds;
 - :func:`plot_module_signals`: Fig. 8, sensory input λ and output φ of one joint;
 - :func:`plot_sensor_filter`: Fig. 3, raw force R, contact s and module state S of one pad;
+- :func:`plot_imu`: Fig. 3 for the inertial sensor, each module's pitch from its raw and
+  noisy accelerometer, the filtered pitch and the true pitch;
 - :func:`plot_path`: the terrain and the centre-of-mass path of one or two controllers.
 
 Every function draws on its own ``matplotlib.figure.Figure`` with the Agg canvas (pyplot and
@@ -465,6 +467,70 @@ def plot_sensor_filter(
     for axes in (force, contact, state):
         axes.grid(alpha=0.3)
     figure.suptitle(f"Fig. 3: sensor data processing, pad {module}")
+    return _save(figure, out_png)
+
+
+# -- Fig. 3 for the IMU ------------------------------------------------------------------------
+def plot_imu(
+    recording: Recording,
+    out_png: PathLike,
+    world: int = 0,
+    window: tuple[int, int] | None = None,
+) -> Path:
+    """Fig. 3 for the inertial sensor: per module, raw, noisy and filtered pitch, and the truth.
+
+    One panel per module, head first: θ_a of the noise-free accelerometer ("raw"), θ_a of
+    the noisy one ("noisy", noise and bias added), the complementary filter's θ
+    ("filtered", ``proleg.control.imu``) and the segment's true pitch, in degrees, with the
+    filter's RMS error in each panel's title.
+
+    Args:
+        recording: an episode's recording with the IMU (``robot.imu = true``).
+        out_png: the PNG to write.
+        world: which of the recording's worlds.
+        window: draw control steps ``start + 1 .. stop`` only (0-based ``(start, stop)``
+            of the recording's steps); None: all.
+
+    Returns:
+        The path written.
+
+    Raises:
+        ValueError: the recording has no IMU data.
+    """
+    if not recording.has_imu:
+        raise ValueError("the recording has no IMU data (robot.imu = false)")
+    assert recording.pitch_rad is not None and recording.segment_pitch_rad is not None
+    assert recording.accel_pitch_raw_rad is not None and recording.accel_pitch_rad is not None
+    b = _world(recording, world)
+    n_modules = recording.pitch_rad.shape[2]
+    start, stop = window if window is not None else (0, len(recording.time_s))
+    if not 0 <= start < stop <= len(recording.time_s):
+        raise ValueError(f"window {window} is not within the {len(recording.time_s)} steps")
+    steps = np.arange(start + 1, stop + 1)
+    figure = _figure(9.0, 1.3 * n_modules + 1.2)
+    panels = figure.subplots(n_modules, 1, sharex=True, squeeze=False)[:, 0]
+    for i, axes in enumerate(panels):
+        true = np.degrees(recording.segment_pitch_rad[b, start:stop, i])
+        filtered = np.degrees(recording.pitch_rad[b, start:stop, i])
+        raw = np.degrees(recording.accel_pitch_raw_rad[b, start:stop, i])
+        noisy = np.degrees(recording.accel_pitch_rad[b, start:stop, i])
+        axes.plot(steps, noisy, color="C1", lw=0.6, alpha=0.7, label="noisy accelerometer")
+        axes.plot(steps, raw, color="0.35", lw=0.5, label="raw accelerometer")
+        axes.plot(steps, filtered, color="C0", lw=1.0, label="filtered θ")
+        axes.plot(steps, true, color="k", ls="--", lw=0.9, label="true pitch")
+        rms = float(np.sqrt(np.mean((filtered - true) ** 2)))
+        axes.set_title(f"module {i + 1}: filtered - true RMS {rms:.2f}°", fontsize="small")
+        axes.set_ylabel("pitch (°)")
+        low, high = np.min(true), np.max(true)
+        margin = max(10.0, 0.3 * (high - low))
+        axes.set_ylim(low - margin, high + margin)  # the accelerometer's jolts go beyond
+        axes.grid(alpha=0.3)
+    panels[-1].set_xlabel(f"control step ({recording.time_s[0]:.3g} s each)")
+    figure.legend(
+        *panels[0].get_legend_handles_labels(), loc="outside lower center", ncol=4,
+        fontsize="small",
+    )  # fmt: skip
+    figure.suptitle("Fig. 3 for the IMU: accelerometer pitch, complementary filter, truth")
     return _save(figure, out_png)
 
 
