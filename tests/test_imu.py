@@ -239,6 +239,10 @@ def test_a_sensor_input_the_robot_lacks_is_one_line_exit_2(tmp_path, capsys):
     # the export does not know the IMU yet: refused, one line naming the option
     assert main(["export", str(policy), "--target", "c", "-o", str(tmp_path / "c")]) == 2
     _one_line_error(capsys, r"policy\.inputs = \('module_state', 'pitch'\) is not covered")
+    # nor does the robot link (pad forces only)
+    log = tmp_path / "drive.csv"
+    assert main(["drive", str(policy), "--port", "/dev/ttyUSB0", "--log", str(log)]) == 2
+    _one_line_error(capsys, r"reads the inertial sensor, which the robot link does not carry")
 
 
 # -- training ----------------------------------------------------------------------------------

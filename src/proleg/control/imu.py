@@ -193,6 +193,7 @@ class ImuFilter:
         self.accel_bias_m_per_s2 = np.zeros(shape)
         self.gyro_bias_rad_per_s = np.zeros(shape)
         self._pitch_rad = np.zeros((self.batch_size, self.n_modules))
+        self._noise = np.zeros((self.batch_size, 2, self.n_modules, 3))
         self._started = False
 
     def reseed(self, rngs: Sequence[np.random.Generator]) -> None:
@@ -215,7 +216,9 @@ class ImuFilter:
     ) -> tuple[np.ndarray, np.ndarray]:
         """ã and ω̃ of one reading (each world draws one (2, I, 3) white noise), (B, I, 3)."""
         config = self.config
-        noise = np.stack([rng.standard_normal((2, self.n_modules, 3)) for rng in self.rngs])
+        noise = self._noise
+        for b, rng in enumerate(self.rngs):
+            rng.standard_normal(out=noise[b])  # the numbers of standard_normal((2, I, 3))
         accel = (
             accel_m_per_s2
             + self.accel_bias_m_per_s2
@@ -249,12 +252,12 @@ class ImuFilter:
         accel_pitch = accelerometer_pitch_rad(accel)
         if self._started:
             predicted = self._pitch_rad + pitch_rate_rad_per_s(gyro) * self.control_step_s
-            g_ratio = np.linalg.norm(accel, axis=-1) / STANDARD_GRAVITY_M_PER_S2
-            weight = np.where(np.abs(g_ratio - 1.0) < self.config.accel_gate, 1.0 - self.alpha, 0.0)
+            g_ratio = np.sqrt(np.einsum("bik,bik->bi", accel, accel)) / STANDARD_GRAVITY_M_PER_S2
+            weight = (1.0 - self.alpha) * (np.abs(g_ratio - 1.0) < self.config.accel_gate)
             self._pitch_rad = (1.0 - weight) * predicted + weight * accel_pitch
         else:
             self._pitch_rad = accel_pitch.copy()
             self._started = True
         pitch = self._pitch_rad.copy()
-        scaled = np.clip(pitch / self.pitch_range_rad, -1.0, 1.0)
+        scaled = np.minimum(np.maximum(pitch / self.pitch_range_rad, -1.0), 1.0)  # clip
         return ImuStep(accel, gyro, accel_pitch, pitch, scaled, accel_in, gyro_in)

@@ -377,6 +377,11 @@ def cmd_drive(args: argparse.Namespace) -> int:
     check_drive_options(args)
     policy_path, run_config = resolve_policy(args.target)
     policy_file = load_policy(policy_path)
+    if policy_file.policy.sensor_inputs:  # the link carries pad forces only (PL1)
+        raise UsageError(
+            f"{policy_path}: policy.inputs = {list(policy_file.policy.inputs)} reads the "
+            "inertial sensor, which the robot link does not carry (pad forces only)"
+        )
     reach_deg = 2 * policy_file.controller.amplitude_deg  # |φ| ≤ A + |Ω| ≤ 2A
     if reach_deg > math.degrees(wire.MAX_TARGET_URAD / wire.URAD_PER_RAD) + 1e-3:
         raise UsageError(
