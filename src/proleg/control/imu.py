@@ -74,9 +74,9 @@ class ImuConfig:
         gyro_noise_std_rad_per_s: σ_ω, white noise of each gyro axis per reading.
         gyro_bias_std_rad_per_s: σ_b,ω, std of each gyro axis's per-episode bias.
         filter_time_constant_s: τ of the complementary filter (> 0); α = τ / (τ + Δt).
-            1 s: on ``climb`` under the reflex (1500 steps) the filtered pitch's RMS error
-            was 2.6 / 2.5 / 2.9° at τ = 0.5 / 1 / 2 s (γ = 0.1), 7.5 / 6.0 / 5.0° without
-            the gate.
+            1 s: on ``climb`` under the reflex (4000 steps) the filtered pitch's RMS error
+            was 2.8 / 2.7 / 3.0° at τ = 0.5 / 1 / 2 s (γ = 0.1), 6.7° without the gate
+            (``docs/feedback.md``, "Inertial sensor").
         accel_gate: γ, the accelerometer corrects the pitch only in steps where its
             magnitude is within γ g of g (> 0; inf: always, the plain filter).
         pitch_range_deg: θ_max, the pitch that the network input reads as ±1 (clipped
