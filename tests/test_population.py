@@ -223,6 +223,10 @@ def test_a_sweep_of_named_cells_compares_learners_in_one_figure(tmp_path):
     assert summary.splitlines()[1].startswith("reinforce,") and "\npgpe," in summary
     assert [len(read_metrics(p / "metrics.csv")) for p in sorted(out.glob("*/climb__*"))] == [4] * 4
     assert (out / "comparison.png").stat().st_size > 10_000
+    import csv
+
+    rows = {row["cell"]: row for row in csv.DictReader(summary.splitlines())}
+    assert float(rows["pgpe"]["median_wall_s"]) > 0 and rows["pgpe"]["learner.kind"] == "pgpe"
     assert load_config("climb").learner.kind == "reinforce"
 
 

@@ -130,22 +130,31 @@ def summary_table(cells: Sequence[CellSummary]) -> Table:
     table = Table(
         title="sweep summary",
         caption="over finished seeds. crossed: fraction whose training crossed; first: median "
-        f"first-crossing episode; final: median of the last-{FINAL_EPISODES}-episode mean "
-        "reward; policy: median reward of the final deterministic policy",
+        "first-crossing episode [IQR]; final: median of the "
+        f"last-{FINAL_EPISODES}-episode mean reward; policy: median reward of the final "
+        "deterministic policy; p.cross: the fraction of those that cross @ the median "
+        "step; wall: median training time",
     )
     table.add_column("cell", no_wrap=True)
-    for column in ("done", "failed", "crossed", "first", "final", "policy"):
+    columns = ("done", "failed", "crossed", "first", "final", "policy", "p.cross", "wall")
+    for column in columns:
         table.add_column(column, justify="right")
     for cell in cells:
         first = cell.median_first_crossing
+        q1, q3 = cell.first_crossing_quartiles
+        steps = cell.row()["policy_median_steps_to_cross"]
+        rate = cell.policy_crossing_rate
+        wall = cell.median_wall_s
         table.add_row(
             cell.name,
             f"{len(cell.finished)}/{len(cell.seeds)}",
             str(len(cell.failed)) if cell.failed else "-",
             _number(cell.crossing_rate, 2),
-            "-" if first is None else f"{first:g}",
+            "-" if first is None else f"{first:g} [{q1:g}, {q3:g}]",
             _number(cell.final_reward),
             _number(cell.policy_reward),
+            "-" if rate is None else f"{rate:.2f}" + (f" @ {steps:g}" if steps else ""),
+            "-" if wall is None else (f"{wall / 60:.0f}m" if wall >= 60 else f"{wall:.0f}s"),
         )
     return table
 

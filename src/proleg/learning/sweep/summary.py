@@ -36,7 +36,9 @@ class SeedSummary:
         crossed: whether any training episode crossed the terrain.
         first_crossing: the first episode that crossed, or None.
         final_reward: mean reward of the last ``FINAL_EPISODES`` episodes.
+        wall_s: the training's wall time (the sum of metrics.csv's ``wall_s``).
         policy_reward: reward of one episode of the final deterministic policy.
+        policy_steps_to_cross: the control step at which that episode crossed, or None.
     """
 
     seed: int
@@ -47,7 +49,9 @@ class SeedSummary:
     crossed: bool | None = None
     first_crossing: int | None = None
     final_reward: float | None = None
+    wall_s: float | None = None
     policy_reward: float | None = None
+    policy_steps_to_cross: int | None = None
 
 
 def _median(values: Iterable[float | int | None]) -> float | None:
@@ -91,6 +95,28 @@ class CellSummary:
         return _median(s.first_crossing for s in self.finished)
 
     @property
+    def first_crossing_quartiles(self) -> tuple[float | None, float | None]:
+        """(Q1, Q3) of the first-crossing episodes of the seeds that crossed."""
+        present = [s.first_crossing for s in self.finished if s.first_crossing is not None]
+        if not present:
+            return None, None
+        q1, q3 = np.percentile(present, [25, 75])
+        return float(q1), float(q3)
+
+    @property
+    def median_wall_s(self) -> float | None:
+        """Median over finished seeds of their training's wall time."""
+        return _median(s.wall_s for s in self.finished)
+
+    @property
+    def policy_crossing_rate(self) -> float | None:
+        """Fraction of finished, evaluated seeds whose deterministic policy crossed."""
+        done = [s for s in self.finished if s.policy_reward is not None]
+        if not done:
+            return None
+        return sum(s.policy_steps_to_cross is not None for s in done) / len(done)
+
+    @property
     def final_reward(self) -> float | None:
         """Median over finished seeds of the mean reward of their last episodes."""
         return _median(s.final_reward for s in self.finished)
@@ -115,8 +141,13 @@ class CellSummary:
             "failed": len(self.failed),
             "crossing_rate": self.crossing_rate,
             "median_first_crossing_episode": self.median_first_crossing,
+            "first_crossing_q1": self.first_crossing_quartiles[0],
+            "first_crossing_q3": self.first_crossing_quartiles[1],
             "final_reward": self.final_reward,
             "policy_reward": self.policy_reward,
+            "policy_crossing_rate": self.policy_crossing_rate,
+            "policy_median_steps_to_cross": _median(s.policy_steps_to_cross for s in self.finished),
+            "median_wall_s": self.median_wall_s,
             "errors": "; ".join(f"seed {s.seed}: {s.error}" for s in self.failed),
         }
 
@@ -148,6 +179,7 @@ def training_numbers(run_dir: Path) -> dict[str, Any]:
         "crossed": bool(crossing),
         "first_crossing": crossing[0] if crossing else None,
         "final_reward": float(np.mean(rewards)),
+        "wall_s": float(sum(float(r.get("wall_s") or 0.0) for r in rows)),
     }
 
 
@@ -162,13 +194,14 @@ def summarise_cell(
     numbers = {u.seed: training_numbers(u.run_dir) for u in units}
     done = [u for u in units if status.get(cell.name, u.seed)["status"] == "finished"]
     rewards: dict[int, float] = {}
+    steps: dict[int, int | None] = {}
     if evaluate and done:
         try:
             results = evaluate_policy_files(
                 cell.config, [Path(u.run_dir) / "policy.json" for u in done]
             )
-            values = [r.reward for r in results]
-            rewards = {u.seed: value for u, value in zip(done, values, strict=True)}
+            rewards = {u.seed: r.reward for u, r in zip(done, results, strict=True)}
+            steps = {u.seed: r.steps_to_cross for u, r in zip(done, results, strict=True)}
         except Exception as error:  # noqa: BLE001  (the summary is still written)
             warn(f"{cell.name}: evaluating the final policies failed ({describe(error)})")
     seeds = []
@@ -181,6 +214,7 @@ def summarise_cell(
                 run_dir=entry["run_dir"],
                 error=entry.get("error"),
                 policy_reward=rewards.get(unit.seed),
+                policy_steps_to_cross=steps.get(unit.seed),
                 **numbers[unit.seed],
             )
         )
