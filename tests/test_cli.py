@@ -47,3 +47,12 @@ def test_export_xml_compiles(tmp_path):
     assert main(["export-xml", "--scenario", "climb", "-o", str(path)]) == 0
     model = mujoco.MjModel.from_xml_string(path.read_text())
     assert model.nu == 6 and model.nsensor == 7
+
+
+def test_the_local_rules_run_from_the_command_line(capsys):
+    phase = ["--set", 'controller.generator="phase_oscillator"']
+    assert main(["run", "--controller", "tegotae", *phase, "--steps", "30", "--json"]) == 0
+    assert main(["run", "--controller", "touch-amplitude", "--steps", "30", "--json"]) == 0
+    capsys.readouterr()
+    assert main(["run", "--controller", "tegotae", "--steps", "30"]) == 2  # sine has no phase
+    assert "phase_oscillator" in capsys.readouterr().err

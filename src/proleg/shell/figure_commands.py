@@ -65,7 +65,8 @@ class Source:
     """A controller to run and the configuration to run it on.
 
     Attributes:
-        controller: "open-loop", "reflex" or a policy file's path (for ``make_feedback``).
+        controller: a name of ``REFERENCE_CONTROLLERS`` or a policy file's path (for
+            ``make_feedback``).
         config: the resolved configuration.
         name: how to name it in messages and titles.
     """
@@ -85,7 +86,9 @@ def resolve_source(text: str, args: argparse.Namespace) -> Source:
     Raises:
         UsageError: the SOURCE is none of the four kinds, or a run folder lacks its policy.
     """
-    if text in ("open-loop", "reflex"):
+    from proleg.world.episode import REFERENCE_CONTROLLERS
+
+    if text in REFERENCE_CONTROLLERS:
         return Source(text, arguments.load_config_from(args), text)
     path = Path(text)
     if path.is_dir():
@@ -96,7 +99,8 @@ def resolve_source(text: str, args: argparse.Namespace) -> Source:
         return Source(str(policy), run_config(args, path), path.name)
     if path.is_file():
         return Source(str(path), arguments.load_config_from(args), path.stem)
-    raise UsageError(f"{text}: not a run folder, a policy file, 'open-loop' or 'reflex'")
+    names = ", ".join(f"'{name}'" for name in REFERENCE_CONTROLLERS)
+    raise UsageError(f"{text}: not a run folder, a policy file or one of {names}")
 
 
 def _positive(name: str, value: float | None, high: float | None = None) -> None:
@@ -266,7 +270,7 @@ def cmd_render(args: argparse.Namespace) -> int:
         raise UsageError(f"-o {out}: the video is written as H.264 MP4, give a .mp4 file")
     arguments.check_output_file(out, make_folder=True)
     source = resolve_source(args.source, args)
-    is_policy = source.controller not in ("open-loop", "reflex")
+    is_policy = Path(source.controller).is_file()
     arguments.note_policy_controller("render", args.overrides, is_policy)
     if args.frames is not None:
         total = source.config.episode.steps if args.steps is None else args.steps
@@ -390,7 +394,9 @@ def cmd_view(args: argparse.Namespace) -> int:
     config = source.config
     runner = EpisodeRunner(config, 1)
     sim = runner.simulation
-    feedback, trained_with = make_feedback(source.controller, config.robot.n_joints, 1)
+    feedback, trained_with = make_feedback(
+        source.controller, config.robot.n_joints, 1, robot=config.robot
+    )
     arguments.note_policy_controller("view", args.overrides, trained_with is not None)
     control = runner.controller(feedback, trained_with)
     v0 = flat_speed(config.robot, config.physics, control.config, config.reward.flat_steps)

@@ -23,10 +23,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from proleg.shell.report import print_results
-    from proleg.world.episode import EpisodeRunner, make_feedback
+    from proleg.world.episode import REFERENCE_CONTROLLERS, EpisodeRunner, make_feedback
 
     controller = args.controller
-    if controller not in ("open-loop", "reflex") and Path(controller).is_dir():
+    if controller not in REFERENCE_CONTROLLERS and Path(controller).is_dir():
         from proleg.shell.commands import evaluation_config, resolve_policy
 
         policy, run_config = resolve_policy(controller)  # a run folder: its policy and config
@@ -40,7 +40,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     check_range("--seed", args.seed, 0, MAX_SEED)
     runner = EpisodeRunner(config, seeds=[args.seed])
     rngs = [np.random.default_rng(args.seed)] if args.stochastic else None
-    feedback, trained_with = make_feedback(controller, config.robot.n_joints, 1, rngs)
+    feedback, trained_with = make_feedback(
+        controller, config.robot.n_joints, 1, rngs, robot=config.robot
+    )
     note_policy_controller("run", args.overrides, trained_with is not None)
     result = runner.run(runner.controller(feedback, trained_with), steps=args.steps)[0][0]
     if args.json:
@@ -87,9 +89,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     run.add_argument(
         "--controller",
         default="open-loop",
-        metavar="open-loop|reflex|RUN|POLICY",
-        help="the high level: open-loop (Ω = 0), reflex (raw-touch reflex), a policy file, or "
-        "a run folder (its policy.json, on its own config.toml unless --scenario/--config)",
+        metavar="open-loop|reflex|tegotae|touch-amplitude|RUN|POLICY",
+        help="the high level: open-loop (Ω = 0), reflex (raw-touch reflex), tegotae (phase "
+        "feedback on controller.generator = phase_oscillator), touch-amplitude, a policy "
+        "file, or a run folder (its policy.json, on its own config.toml unless "
+        "--scenario/--config)",
     )
     run.add_argument("--steps", type=int, help="control steps (default: the scenario's)")
     run.add_argument("--seed", type=int, default=0, help="seed of the exploration noise")

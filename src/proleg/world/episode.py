@@ -113,6 +113,9 @@ class Recording:
 
 #: The local rules that act on the generator (``make_feedback`` names, beside "reflex").
 GENERATOR_RULES = ("tegotae", "touch-amplitude")
+#: The high levels ``make_feedback`` knows by name (no learning): the open loop, the touch
+#: reflex and the local rules on the generator.
+REFERENCE_CONTROLLERS = ("open-loop", "reflex", *GENERATOR_RULES)
 
 
 def make_feedback(
