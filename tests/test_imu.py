@@ -303,3 +303,15 @@ def test_plot_draws_the_imu_figure_for_a_run_with_the_imu(tmp_path, capsys):
     assert main(["train", "--quiet", "--episodes", "1", "--out", str(plain), *SHORT[:4]]) == 0
     assert main(["plot", str(plain), "--steps", "40", "-o", str(tmp_path / "f2")]) == 0
     assert not (tmp_path / "f2" / "imu.png").exists()
+
+
+def test_the_example_is_the_adaptive_learner_on_s_and_the_pitch():
+    from pathlib import Path
+
+    examples = Path(__file__).resolve().parents[1] / "examples"
+    imu = load_config(None, examples / "imu_pitch.toml")
+    adaptive = load_config(None, examples / "adaptive_exploration.toml")
+    assert imu.robot.imu and imu.policy.inputs == ("module_state", "pitch")
+    assert imu.learner == adaptive.learner
+    assert imu.replace(robot=adaptive.robot, policy=adaptive.policy) == adaptive
+    assert imu.policy == PolicyConfig(**{**adaptive.policy.__dict__, "inputs": imu.policy.inputs})
