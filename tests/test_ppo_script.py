@@ -1,0 +1,28 @@
+"""scripts/train_ppo.py: PPO from stable-baselines3 on the Gymnasium env (an optional extra)."""
+
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+SCRIPT = Path(__file__).parents[1] / "scripts" / "train_ppo.py"
+
+
+def test_ppo_trains_logs_every_episode_and_saves_its_model(tmp_path):
+    pytest.importorskip("stable_baselines3", reason='the sb3 extra: pip install "proleg[sb3]"')
+    out = tmp_path / "ppo"
+    done = subprocess.run(
+        [sys.executable, str(SCRIPT), "--episodes", "2", "--steps", "100", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr
+    with open(out / "metrics.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    assert [row["episode"] for row in rows] == ["1", "2"]
+    assert all(0.0 < float(row["reward"]) < 2.0 for row in rows)
+    assert (out / "ppo.zip").stat().st_size > 0
+    assert "deterministic episode: reward" in done.stderr
