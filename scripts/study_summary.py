@@ -1,6 +1,6 @@
 """Medians and spreads of a multi-seed study, as a Markdown table for the report.
 
-Run:  python scripts/study_summary.py RUN [RUN ...] [--no-evaluate]
+Run:  python scripts/study_summary.py RUN [RUN ...] [--no-evaluate] [--csv OUT.csv]
 
 For each run folder: episodes done, the first training episode that crossed, how many
 training episodes crossed, the final reward (mean of the last 20 episodes), and one
@@ -34,6 +34,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", type=Path)
     parser.add_argument("--no-evaluate", action="store_true")
+    parser.add_argument("--csv", help="also write the per-seed table here (for docs/)")
     args = parser.parse_args()
     rows = []
     for run in args.runs:
@@ -48,6 +49,7 @@ def main() -> None:
                 "crossings": len(crossed),
                 "final": statistics.fmean(rewards[-FINAL:]),
                 "best": max(rewards),
+                "max_distance_m": max(float(m["distance_m"]) for m in metrics),
             }
         )
     evaluated = []
@@ -68,6 +70,8 @@ def main() -> None:
             f"{(ev.steps_to_cross or '-') if ev else '-'} | "
             f"{f'{ev.reward:.3f}' if ev else '-'} |"
         )
+    if args.csv:
+        _write_csv(args.csv, rows, evaluated)
     firsts = [r["first"] for r in rows if r["first"]]
     print()
     print(
@@ -82,6 +86,32 @@ def main() -> None:
             f"median [IQR]: {quartiles(steps)}; reward median [IQR]: "
             f"{quartiles([e.reward for e in evaluated])}"
         )
+
+
+def _write_csv(path: str, rows: list[dict], evaluated: list) -> None:
+    import csv
+
+    with open(path, "w", newline="") as handle:
+        writer = csv.writer(handle, lineterminator="\n")
+        writer.writerow(
+            [
+                "run", "episodes", "first_crossing", "crossing_episodes", "final_reward",
+                "best_reward", "max_distance_m", "policy_crossed", "policy_steps_to_cross",
+                "policy_reward", "policy_distance_m",
+            ]
+        )  # fmt: skip
+        for i, row in enumerate(rows):
+            ev = evaluated[i] if evaluated else None
+            writer.writerow(
+                [
+                    row["run"], row["episodes"], row["first"] or "", row["crossings"],
+                    f"{row['final']:.4f}", f"{row['best']:.4f}", f"{row['max_distance_m']:.3f}",
+                    "" if ev is None else ev.crossed,
+                    "" if ev is None else (ev.steps_to_cross or ""),
+                    "" if ev is None else f"{ev.reward:.4f}",
+                    "" if ev is None else f"{ev.distance_m:.3f}",
+                ]
+            )  # fmt: skip
 
 
 if __name__ == "__main__":
