@@ -2,11 +2,35 @@
 
 Data flows one way: sensor filter (eqs. 2-3) → high level (λ) → behaviour adapter (eq. 4)
 → rhythm generator (eq. 1's sine by default; ``generators`` for the others).
+
+**Feedback targets** (``controller.feedback``, issue 13): the high level's outputs drive
+the listed targets, J outputs each, in the listed order: λ = (λ^(1), ..., λ^(K)), (B, J K).
+Each block goes through its own leaky integrator (eq. 4's exact zero-order-hold step with
+its own τ, ``behaviour_adapter``), u_i ← u_i + (1 - e^(-1/τ)) (clip(λ_i, -1, 1) - u_i):
+
+- ``offset``: Ω_i → A_i λ_i, eq. 4 itself (the paper; the default, ``["offset"]``);
+- ``amplitude``: osc_i × (1 + κ_A u_i^A), κ_A = ``amplitude_gain`` in [0, 1]: a held
+  λ^A = 1 settles at the amplitude A (1 + κ_A); every generator;
+- ``phase_difference``: the lag between joints i and i+1 becomes θ + κ_θ u_i^θ (i = 1..J-1;
+  the J-th output of the block drives nothing), κ_θ = ``phase_difference_gain_deg`` in
+  [0°, 180°]: the sine's phases become 2πt/T + iθ + κ_θ Σ_(k<i) u_k^θ, the phase-oscillator
+  and Hopf chains' coupling biases θ + κ_θ u_i^θ (they lock to them at the coupling's rate);
+  not Matsuoka's (its joints are not coupled: refused);
+- ``phase``: each oscillator's frequency ω (1 + κ_φ u_i^φ), κ_φ = ``phase_gain`` in [0, 1)
+  (frequency feedback, like tegotae's phase term): phase_oscillator, hopf and matsuoka
+  (its time scaled); the sine's phase 2πt/T is a function of t alone: refused.
+
+Where the period is no longer fixed (``phase``, or the tegotae rule), the sensor filter's
+window kT and the gym observation's gait phase (sin, cos of 2πt/T) keep the nominal
+T = ``period_steps``: eq. 3's window stays k T control steps whatever the oscillators do.
+A high level with J outputs (the open loop, the reflex, the local rules) under several
+targets drives the offset (which must be listed); the other targets are held at λ = 0.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal, get_args
 
 import numpy as np
 
@@ -16,6 +40,15 @@ from proleg.control.feedback import GeneratorInput, SensoryFeedback
 from proleg.control.generators import GENERATOR_NAMES, GeneratorKind, make_generator
 from proleg.control.imu import ImuFilter, ImuStep
 from proleg.control.sensor_filter import SensorFilter
+from proleg.control.sinusoidal_generator import SinusoidalGenerator
+
+FeedbackTarget = Literal["offset", "amplitude", "phase_difference", "phase"]
+#: The targets ``controller.feedback`` may list, the paper's first.
+FEEDBACK_TARGETS: tuple[str, ...] = get_args(FeedbackTarget)
+#: The generators whose oscillators' frequency the ``phase`` target can drive.
+PHASE_GENERATORS = ("phase_oscillator", "hopf", "matsuoka")
+#: The generators whose neighbour lag the ``phase_difference`` target can drive.
+LAG_GENERATORS = ("sine", "phase_oscillator", "hopf")
 
 
 @dataclass(frozen=True)
@@ -32,6 +65,18 @@ class ControllerConfig:
         generator: the rhythm generator that Ω is added to: "sine" (eq. 1, the paper),
             "phase_oscillator", "hopf" or "matsuoka" (``proleg.control.generators``), each
             at amplitude A, period T and neighbour lag θ.
+        feedback: the targets the high level's outputs drive (module docstring), J
+            outputs each in this order: "offset" (eq. 4, the paper: the default),
+            "amplitude", "phase_difference", "phase"; a TOML list, e.g.
+            ``["offset", "amplitude"]`` (2J outputs).
+        amplitude_gain: κ_A of the amplitude target, in [0, 1]: A_i (1 + κ_A u_i^A).
+        amplitude_tau_steps: τ of the amplitude target's smoothing, control steps.
+        phase_difference_gain_deg: κ_θ of the phase_difference target, in [0, 180]°:
+            the neighbour lag θ + κ_θ u_i^θ.
+        phase_difference_tau_steps: τ of the phase_difference target's smoothing.
+        phase_gain: κ_φ of the phase target, in [0, 1): each oscillator's frequency
+            ω (1 + κ_φ u_i^φ).
+        phase_tau_steps: τ of the phase target's smoothing, control steps.
     """
 
     amplitude_deg: float = 20.0
@@ -41,6 +86,13 @@ class ControllerConfig:
     touch_threshold_n: float = 0.5
     filter_k: int = 1
     generator: GeneratorKind = "sine"
+    feedback: tuple[FeedbackTarget, ...] = ("offset",)
+    amplitude_gain: float = 0.5
+    amplitude_tau_steps: float = 5.0
+    phase_difference_gain_deg: float = 30.0
+    phase_difference_tau_steps: float = 5.0
+    phase_gain: float = 0.25
+    phase_tau_steps: float = 5.0
 
     def __post_init__(self) -> None:
         if not np.isfinite(self.amplitude_deg) or not 0 <= self.amplitude_deg <= 90:
@@ -65,6 +117,52 @@ class ControllerConfig:
                 f"controller.generator must be one of {', '.join(GENERATOR_NAMES)}, "
                 f"got {self.generator!r}"
             )
+        self._check_feedback()
+
+    def _check_feedback(self) -> None:
+        """The targets, their gains and τ's, and whether the generator can take them."""
+        targets = self.feedback
+        if isinstance(targets, str) or not isinstance(targets, list | tuple):
+            raise ValueError(
+                f"controller.feedback must be a list of {', '.join(FEEDBACK_TARGETS)}, "
+                f"got {targets!r}"
+            )
+        targets = tuple(targets)
+        if (
+            not targets
+            or any(t not in FEEDBACK_TARGETS for t in targets)
+            or len(set(targets)) != len(targets)
+        ):
+            raise ValueError(
+                f"controller.feedback must list distinct targets of "
+                f"{', '.join(FEEDBACK_TARGETS)} (at least one), got {list(targets)!r}"
+            )
+        object.__setattr__(self, "feedback", targets)
+        for key, high in (("amplitude_gain", 1.0), ("phase_difference_gain_deg", 180.0)):
+            value = getattr(self, key)
+            if not np.isfinite(value) or not 0 <= value <= high:
+                raise ValueError(f"controller.{key} must be in [0, {high:g}], got {value}")
+        if not np.isfinite(self.phase_gain) or not 0 <= self.phase_gain < 1:
+            raise ValueError(f"controller.phase_gain must be in [0, 1), got {self.phase_gain}")
+        for key in ("amplitude_tau_steps", "phase_difference_tau_steps", "phase_tau_steps"):
+            positive(f"controller.{key}", getattr(self, key))
+        if "phase" in targets and self.generator not in PHASE_GENERATORS:
+            raise ValueError(
+                f"controller.feedback lists 'phase' (each oscillator's frequency), but "
+                f"controller.generator = {self.generator!r} has no phase of its own (eq. 1's "
+                f"is 2πt/T): use {', '.join(map(repr, PHASE_GENERATORS))}"
+            )
+        if "phase_difference" in targets and self.generator not in LAG_GENERATORS:
+            raise ValueError(
+                f"controller.feedback lists 'phase_difference', but controller.generator = "
+                f"{self.generator!r} has no coupling between joints to shift: use "
+                f"{', '.join(map(repr, LAG_GENERATORS))}"
+            )
+
+    @property
+    def is_paper_feedback(self) -> bool:
+        """Whether the outputs drive the offset alone (eq. 4, the paper)."""
+        return self.feedback == ("offset",)
 
 
 @dataclass(slots=True)
@@ -84,6 +182,9 @@ class ControlStep:
         target_rad: φ of eq. 1 (B, J): the generator's oscillation plus Ω.
         imu: the inertial sensor's noisy readings and filtered pitch (``ImuStep``), or
             None for a controller without IMU filter.
+        targets: for a controller whose outputs drive more than the offset
+            (``controller.feedback``), each target's smoothed state u, (B, J), by name
+            (the offset's is Ω / A); None for the paper's ``["offset"]``.
     """
 
     step: int
@@ -96,6 +197,7 @@ class ControlStep:
     offset_rad: np.ndarray
     target_rad: np.ndarray
     imu: ImuStep | None = None
+    targets: dict[str, np.ndarray] | None = None
 
 
 class Controller:
@@ -105,7 +207,9 @@ class Controller:
         config: Table II's parameters.
         n_joints: J.
         n_modules: I, the number of touch pads.
-        feedback: the high level producing λ (open loop, reflex or the learned policy).
+        feedback: the high level producing λ (open loop, reflex or the learned policy):
+            J outputs per target of ``config.feedback`` (J K), or J (the offset alone,
+            the other targets held at λ = 0: the reference controllers).
         batch_size: B.
         imu: the inertial sensor's noise and pitch filter (``proleg.control.imu``), for a
             robot with IMUs (``robot.imu``); ``step`` then takes their readings. A
@@ -121,8 +225,22 @@ class Controller:
         batch_size: int = 1,
         imu: ImuFilter | None = None,
     ) -> None:
-        if feedback.n_outputs != n_joints:
-            raise ValueError(f"feedback has {feedback.n_outputs} outputs for {n_joints} joints")
+        targets = config.feedback
+        width = n_joints * len(targets)
+        if feedback.n_outputs != width and not (
+            feedback.n_outputs == n_joints and "offset" in targets
+        ):
+            message = f"feedback has {feedback.n_outputs} outputs for {n_joints} joints"
+            if not config.is_paper_feedback:
+                message += (
+                    f" and the {len(targets)} targets of controller.feedback "
+                    f"{list(targets)} (expected {width})"
+                )
+            raise ValueError(message)
+        #: λ's width: J outputs per target
+        self.n_outputs = width
+        #: the feedback's λ is padded with zeros to the targets' width (a J-output one)
+        self._pad = feedback.n_outputs != width
         self.config = config
         self.batch_size = int(batch_size)
         self.n_modules = int(n_modules)
@@ -138,6 +256,19 @@ class Controller:
             n_modules, config.touch_threshold_n, config.period_steps, config.filter_k, batch_size
         )
         self.adapter = BehaviourAdapter(self.generator.amplitude_rad, config.tau_steps, batch_size)
+        #: the non-offset targets' leaky integrators (eq. 4 with A = 1), by name
+        self.target_adapters: dict[str, BehaviourAdapter] = {}
+        if not config.is_paper_feedback:
+            taus = {
+                "amplitude": config.amplitude_tau_steps,
+                "phase_difference": config.phase_difference_tau_steps,
+                "phase": config.phase_tau_steps,
+            }
+            ones = np.ones(n_joints)
+            for name in targets:
+                if name != "offset":
+                    self.target_adapters[name] = BehaviourAdapter(ones, taus[name], batch_size)
+        self._lag_gain_rad = float(np.deg2rad(config.phase_difference_gain_deg))
         if getattr(feedback, "needs_phase", False) and config.generator != "phase_oscillator":
             raise ValueError(
                 f"{type(feedback).__name__} feeds the oscillators' phases: it needs "
@@ -159,6 +290,7 @@ class Controller:
         self.imu = imu
         self.t = 0
         self.last: ControlStep | None = None
+        self._target_state: dict[str, np.ndarray] = {}
 
     @property
     def n_joints(self) -> int:
@@ -170,6 +302,8 @@ class Controller:
         self.sensor_filter.reset()
         self.generator.reset()
         self.adapter.reset()
+        for adapter in self.target_adapters.values():
+            adapter.reset()
         self.feedback.reset()
         if self.imu is not None:
             self.imu.reset()
@@ -196,8 +330,11 @@ class Controller:
     ) -> tuple[np.ndarray, np.ndarray]:
         """The behaviour adapter (eq. 4) and the generator (eq. 1) under λ; t advances.
 
+        Under several targets (``controller.feedback``) λ is (B, J K), J per target in
+        the listed order, each block through its own adapter (module docstring).
+
         Args:
-            sensory_input: λ, shape (B, J), clipped to [-1, 1].
+            sensory_input: λ, shape (B, J) (B, J K under K targets), clipped to [-1, 1].
             generator_input: a local rule's phase load and amplitude factor for this
                 step (``feedback.GeneratorInput``), or None (the paper's controller).
 
@@ -208,11 +345,14 @@ class Controller:
             ValueError: λ of the wrong shape or with non-finite values.
         """
         lam = np.asarray(sensory_input, dtype=np.float64)
-        if lam.shape != self.adapter.offset_rad.shape or not np.isfinite(lam).all():
+        expected = (self.batch_size, self.n_outputs)
+        if lam.shape != expected or not np.isfinite(lam).all():
             raise ValueError(
                 f"sensory_input of shape {lam.shape} with non-finite values or the wrong "
-                f"shape (expected {self.adapter.offset_rad.shape}, finite)"
+                f"shape (expected {expected}, finite)"
             )
+        if self.target_adapters:
+            return self._act_targets(lam, generator_input)
         offset = self.adapter.update(lam)
         if generator_input is None:
             target = self.generator.step(self.t) + offset  # eq. 1: oscillation + Ω
@@ -226,6 +366,47 @@ class Controller:
             target = oscillation + offset
         self.t += 1
         return offset, target
+
+    def _act_targets(
+        self, lam: np.ndarray, generator_input: GeneratorInput | None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``act`` under several targets: each block of λ through its adapter."""
+        n = self.n_joints
+        state: dict[str, np.ndarray] = {}
+        offset = np.zeros_like(self.adapter.offset_rad)
+        for k, name in enumerate(self.config.feedback):
+            block = lam[:, k * n : (k + 1) * n]
+            if name == "offset":
+                offset = self.adapter.update(block)
+                amplitude = self.adapter.amplitude_rad
+                state[name] = offset / np.where(amplitude > 0, amplitude, 1.0)
+            else:
+                state[name] = self.target_adapters[name].update(block)
+        lag = state.get("phase_difference")
+        lag_shift = None if lag is None else self._lag_gain_rad * lag[:, : n - 1]
+        phase = state.get("phase")
+        frequency = None if phase is None else 1.0 + self.config.phase_gain * phase
+        load = None if generator_input is None else generator_input.phase_load
+        if isinstance(self.generator, SinusoidalGenerator):
+            if lag_shift is None:
+                oscillation = self.generator.step(self.t)
+            else:
+                oscillation = self.generator.shifted_oscillation_rad(self.t, lag_shift)
+        else:
+            if frequency is not None or lag_shift is not None:
+                self.generator.modulate(frequency, lag_shift)
+            if load is None:
+                oscillation = self.generator.step(self.t)
+            else:
+                oscillation = self.generator.step(self.t, load)
+        amplitude = state.get("amplitude")
+        if amplitude is not None:
+            oscillation = oscillation * (1.0 + self.config.amplitude_gain * amplitude)
+        if generator_input is not None and generator_input.amplitude_scale is not None:
+            oscillation = oscillation * generator_input.amplitude_scale
+        self.t += 1
+        self._target_state = state
+        return offset, oscillation + offset
 
     def sense_imu(self, imu_reading: tuple[np.ndarray, np.ndarray] | None) -> ImuStep | None:
         """The IMU filter on step t's readings (accelerometers, gyros), each (B, I, 3).
@@ -265,8 +446,16 @@ class Controller:
             network_input, mean, lam = self.feedback.respond(contact, state)
         drive = None if self._modulate is None else self._modulate(force, contact, state)
         t = self.t
-        offset, target = self.act(lam, drive)
+        if self._pad:  # a J-output high level drives the offset; the other targets rest
+            k = self.config.feedback.index("offset")
+            full = np.zeros((self.batch_size, self.n_outputs))
+            full[:, k * self.n_joints : (k + 1) * self.n_joints] = lam
+            offset, target = self.act(full, drive)
+        else:
+            offset, target = self.act(lam, drive)
         self.last = ControlStep(
             t, force, contact, state, network_input, mean, lam, offset, target, inertial
         )
+        if self.target_adapters:
+            self.last.targets = self._target_state
         return target

@@ -29,6 +29,12 @@ of step t, then it is advanced to t + 1. Every generator starts on its limit cyc
 joint i at eq. 1's phase i θ (i = 1..J), so it walks from step 0; the phase-oscillator
 and Hopf chains then equal eq. 1 (to rounding) while nothing perturbs them.
 
+Feedback targets (``controller.feedback``, ``proleg.control.controller``) reach the ODE
+generators through ``modulate(frequency_scale, lag_shift_rad)``, held over the next
+``step``: each oscillator's ω scaled by ``frequency_scale`` (B, J) (the ``phase`` target)
+and each neighbour lag θ shifted by ``lag_shift_rad`` (B, J - 1) (``phase_difference``).
+The sine takes the lag shift through ``SinusoidalGenerator.shifted_oscillation_rad``.
+
 All the per-step arithmetic is elementwise (no matrix products, whose summation order
 depends on the batch size in BLAS), so that a robot in a batch follows the same bits as
 the robot alone.
@@ -119,6 +125,12 @@ class _OdeGenerator:
         self._initial = initial.copy()
         self.state = self._initial.copy()
         self.t = 0
+        self._frequency: np.ndarray | None = None  # ω's factor for this step, (B, J)
+        self._lag: np.ndarray | None = None  # the neighbour lags' shift, (B, J - 1)
+
+    #: whether ``modulate`` takes a ``frequency_scale`` / a ``lag_shift_rad``
+    takes_frequency = True
+    takes_lag = True
 
     @property
     def n_joints(self) -> int:
@@ -129,6 +141,31 @@ class _OdeGenerator:
         """Back to the state of step 0 (on the limit cycle at eq. 1's phases)."""
         self.state = self._initial.copy()
         self.t = 0
+        self._frequency = self._lag = None
+
+    def modulate(
+        self, frequency_scale: np.ndarray | None = None, lag_shift_rad: np.ndarray | None = None
+    ) -> None:
+        """Feedback targets for the next ``step`` only (held over it, then dropped).
+
+        Args:
+            frequency_scale: each oscillator's ω factor, (B, J) (> 0), or None.
+            lag_shift_rad: the shift of the lag θ between joints i and i+1, (B, J - 1)
+                radians, or None.
+
+        Raises:
+            ValueError: a target the generator does not take.
+        """
+        if frequency_scale is not None and not self.takes_frequency:
+            raise ValueError(f"{type(self).__name__} takes no frequency feedback")
+        if lag_shift_rad is not None and not self.takes_lag:
+            raise ValueError(f"{type(self).__name__} takes no phase-difference feedback")
+        self._frequency = frequency_scale
+        self._lag = lag_shift_rad
+        self._modulated()
+
+    def _modulated(self) -> None:
+        """Hook: precompute what this step's modulation needs."""
 
     def _substep(self, state: np.ndarray) -> np.ndarray:
         raise NotImplementedError
@@ -151,7 +188,11 @@ class _OdeGenerator:
         if t != self.t:
             raise ValueError(f"the generator is at step {self.t}, asked for step {t}")
         output = self._output(self.state)
-        self.state = self.advance(self.state)
+        try:
+            self.state = self.advance(self.state)
+        finally:
+            self._frequency = self._lag = None
+            self._modulated()
         self.t += 1
         return output
 
@@ -207,10 +248,16 @@ class PhaseOscillatorChain(_OdeGenerator):
         super().__init__(amplitude, initial, batch_size, substeps)
 
     def derivative(self, phase: np.ndarray) -> np.ndarray:
-        """dφ/dt of a (B, J) state, in rad per control step (with this step's σ N_i)."""
-        c = np.sin(phase[:, 1:] - phase[:, :-1] - self.theta)
+        """dφ/dt of a (B, J) state, in rad per control step (with this step's σ N_i).
+
+        Under ``modulate``: ω_i = ω f_i (``frequency_scale``) and θ_(i,i+1) = θ + Δ_i
+        (``lag_shift_rad``) for this step.
+        """
+        theta = self.theta if self._lag is None else self.theta + self._lag
+        c = np.sin(phase[:, 1:] - phase[:, :-1] - theta)
         padded = np.concatenate((self._edge[: phase.shape[0]], c, self._edge[: phase.shape[0]]), 1)
-        rate = (padded[:, 1:] - padded[:, :-1]) * self.coupling + self.omega
+        omega = self.omega if self._frequency is None else self.omega * self._frequency
+        rate = (padded[:, 1:] - padded[:, :-1]) * self.coupling + omega
         if self._load is not None:
             rate = rate - self._load * np.cos(phase)
         return rate
@@ -261,7 +308,8 @@ class HopfChain(_OdeGenerator):
     the coupling, z ← z + h k Σ_j (e^(-iθ_ij) z_j - z_i), then the exact flow of the
     uncoupled oscillator over h, z ← z e^(iωh) / √(E + r² (1 - E)/μ) with E = e^(-2αμh)
     (r² obeys the logistic equation dr²/dt = 2α (μ - r²) r²). Exact while the chain is
-    locked (the coupling vanishes there); first order in h k in a transient.
+    locked (the coupling vanishes there); first order in h k in a transient. Feedback
+    (``modulate``) replaces e^(iωh) by e^(iω f_i h) and θ_ij by θ + Δ_i for that step.
 
     Args:
         amplitude_rad: A_i = √μ_i per joint, (J,).
@@ -308,22 +356,41 @@ class HopfChain(_OdeGenerator):
         self._growth = np.where(moving, -np.expm1(-rate) / np.where(moving, self.mu, 1.0), 0.0)
         self._growth = np.where(moving, self._growth, 2.0 * self.alpha * h)
         self._turn = np.exp(1j * self.omega * h)
+        self._base = (self._up, self._down, self._turn)
         self._edge = np.zeros((int(batch_size), 1), dtype=complex)
         initial = amplitude * np.exp(1j * np.arange(1, n + 1) * self.theta)
         super().__init__(amplitude, initial, batch_size, substeps)
 
+    def _modulated(self) -> None:
+        """This step's rotations: e^(iω f_i h) and the couplings' e^(∓i(θ + Δ_i))."""
+        self._up, self._down, self._turn = self._base
+        h, k = self.h, self.coupling
+        if self._frequency is not None:
+            self._turn = np.exp(1j * self.omega * h * self._frequency)
+        if self._lag is not None:
+            lag = self.theta + self._lag  # (B, J - 1)
+            zero = np.zeros((lag.shape[0], 1))
+            self._up = np.concatenate((h * k * np.exp(-1j * lag), zero), axis=1)
+            self._down = np.concatenate((zero, h * k * np.exp(1j * lag)), axis=1)
+
     def derivative(self, z: np.ndarray) -> np.ndarray:
-        """dz/dt of a (B, J) complex state, per control step (the ODE written out)."""
+        """dz/dt of a (B, J) complex state, per control step (the ODE written out).
+
+        Under ``modulate``: ω_i = ω f_i and θ_(i,i+1) = θ + Δ_i for this step.
+        """
         b = z.shape[0]
         padded = np.concatenate((self._edge[:b], z, self._edge[:b]), axis=1)
-        radial = self.alpha * (self.mu - np.abs(z) ** 2) + 1j * self.omega
+        omega = self.omega if self._frequency is None else self.omega * self._frequency
+        radial = self.alpha * (self.mu - np.abs(z) ** 2) + 1j * omega
         joint = np.arange(self.n_joints)
         neighbours = (joint < self.n_joints - 1).astype(float) + (joint > 0)
-        coupling = (
-            np.exp(-1j * self.theta) * padded[:, 2:]
-            + np.exp(1j * self.theta) * padded[:, :-2]
-            - neighbours * z
-        )
+        lag = np.full((b, self.n_joints - 1), self.theta)
+        if self._lag is not None:
+            lag = lag + self._lag
+        zero = np.zeros((b, 1))
+        up = np.exp(-1j * np.concatenate((lag, zero), axis=1)) * (joint < self.n_joints - 1)
+        down = np.exp(1j * np.concatenate((zero, lag), axis=1)) * (joint > 0)
+        coupling = up * padded[:, 2:] + down * padded[:, :-2] - neighbours * z
         return radial * z + self.coupling * coupling
 
     def _substep(self, z: np.ndarray) -> np.ndarray:
@@ -541,7 +608,9 @@ class MatsuokaOscillators(_OdeGenerator):
 
     Scheme: the ODE is linear between its kinks (x_k = 0); each substep is the exact flow
     of the piece the state starts in (``MatsuokaFlow``), ``substeps`` times per step. The
-    state is (x1, x2, v1, v2, 1) per joint, (B, J, 5).
+    state is (x1, x2, v1, v2, 1) per joint, (B, J, 5). Frequency feedback (``modulate``,
+    ω f_i: the ODE's time scaled by f_i) splits ds/dt = f F(s) into the exact flow of F
+    and an explicit Euler step of (f - 1) F over each substep (first order in (f - 1) h).
 
     Args:
         amplitude_rad: A_i per joint (peak), (J,).
@@ -600,8 +669,16 @@ class MatsuokaOscillators(_OdeGenerator):
                 starts[i] = MatsuokaFlow(*self.constants, lag - whole * h)(starts[i])
         super().__init__(amplitude, starts, batch_size, substeps)  # (B, J, 5)
 
+    takes_lag = False  # the joints are not coupled: no lag to shift
+
     def _substep(self, state: np.ndarray) -> np.ndarray:
-        return self._flow(state)
+        state = self._flow(state)
+        if self._frequency is None:
+            return state
+        # time scaled by f: ds/dt = f F(s), split as F (exact) then (f - 1) F (Euler)
+        rate = matsuoka_derivative(state[..., :4], *self.constants)
+        step = ((self._frequency - 1.0) * self.h)[..., None] * rate
+        return np.concatenate((state[..., :4] + step, state[..., 4:]), axis=-1)
 
     def _output(self, state: np.ndarray) -> np.ndarray:
         return (np.maximum(state[..., 0], 0.0) - np.maximum(state[..., 1], 0.0)) * self.gain

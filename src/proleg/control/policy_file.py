@@ -1,9 +1,10 @@
 """Trained weights on disk, with the controller parameters they were trained with.
 
-A policy file is JSON, readable without MuJoCo::
+A policy file is JSON, readable without MuJoCo (``n_outputs`` is J per target of
+``controller.feedback``: J K; a file written before the key existed is ``["offset"]``)::
 
     {"format": "proleg-policy", "format_version": 1,
-     "n_inputs": 7, "n_outputs": 6, "weights": [[...], ...],   # (I [+1 bias], J)
+     "n_inputs": 7, "n_outputs": 6, "weights": [[...], ...],   # (I [+1 bias], J K)
      "policy": {...PolicyConfig...}, "controller": {...ControllerConfig...},
      "metadata": {...free-form: scenario, seed, episodes...}}
 """
@@ -130,6 +131,12 @@ def load_policy(path: str | os.PathLike[str]) -> PolicyFile:
         )
     if not np.all(np.isfinite(weights)):
         raise PolicyFileError(f"{path}: weights contain NaN or infinite values")
+    targets = controller.feedback  # a file without the key: ["offset"], the paper's
+    if n_outputs % len(targets):
+        raise PolicyFileError(
+            f"{path}: {n_outputs} outputs are not J per target of controller.feedback "
+            f"{list(targets)}"
+        )
     metadata = document.get("metadata", {})
     if not isinstance(metadata, dict):
         raise PolicyFileError(f"{path}: 'metadata' must be a table")

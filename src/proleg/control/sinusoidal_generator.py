@@ -83,6 +83,20 @@ class SinusoidalGenerator:
         """The sine part A_i sin(2π t/T_i + i θ) of eq. 1 at control step t, shape (n,)."""
         return self.amplitude_rad * np.sin(step * self._angular_rate + self._joint_phase)
 
+    def shifted_oscillation_rad(self, step: int, lag_shift_rad: np.ndarray) -> np.ndarray:
+        """Eq. 1's sine with the neighbour lags shifted, (B, n) (``phase_difference``).
+
+        A_i sin(2π t/T_i + i θ + ψ_i), ψ_i = Σ_(k<i) Δ_k: the lag between joints i and
+        i+1 is θ + Δ_i (i = 1..n-1); joint 1 keeps eq. 1's phase.
+
+        Args:
+            step: the control step t.
+            lag_shift_rad: Δ, (B, n - 1), radians.
+        """
+        shift = np.cumsum(lag_shift_rad, axis=1)
+        psi = np.concatenate((np.zeros((shift.shape[0], 1)), shift), axis=1)
+        return self.amplitude_rad * np.sin(step * self._angular_rate + self._joint_phase + psi)
+
     def joint_angles_rad(self, step: int, offset_rad: np.ndarray) -> np.ndarray:
         """Eq. 1: the desired joint angles φ at control step t.
 

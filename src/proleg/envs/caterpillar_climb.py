@@ -30,7 +30,13 @@ the initial pose; after step t it holds S_(t+1), from the forces at the end of t
 
 **Action**: λ in [-1, 1]^J (``Box``, float32, as deep-RL libraries expect; actions of any
 float dtype are accepted and cast to the controller's float64). Zeros are the open-loop
-gait. Values outside are clipped by the adapter, as the paper requires.
+gait. Values outside are clipped by the adapter, as the paper requires. The action drives the
+offset alone (``controller.feedback = ["offset"]``, eq. 4): another list of feedback targets
+(``proleg.control.controller``) is refused with a one-line ``ValueError`` for now (the
+observation would also need the other targets' adapter states to stay Markov). The
+``phase`` part of the observation is the nominal clock 2π t / T of eq. 1 (T =
+``controller.period_steps``), also for the ODE generators, whose phase it equals while
+nothing perturbs them; the sensor filter's window kT uses the same nominal T.
 
 **Reward**: the per-step share of eq. 10, so that the sum over an episode of n =
 ``episode.steps`` steps is exactly the ``EpisodeRunner`` reward (up to rounding):
@@ -215,6 +221,11 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             scenario, config, episode_steps, terrain_height_m, friction, eta, overrides
         )
         config = self.config
+        if not config.controller.is_paper_feedback:
+            raise ValueError(
+                f"controller.feedback = {list(config.controller.feedback)}: {ENV_ID} takes "
+                "λ for the offset only (['offset']); its action space does not grow yet"
+            )
         self.render_mode = render_mode
         self.width = int(width)
         self.height = int(height)

@@ -208,7 +208,8 @@ class Trainer:
         generators = [seed_generators(seed) for seed in self.seeds]
         self.noise_rngs = [noise for _, noise in generators]
         n_inputs = config.policy.n_network_inputs(n_modules)  # I per input of policy.inputs
-        init = GaussianPolicy.random(n_inputs, n_joints, config.policy, [g for g, _ in generators])
+        n_outputs = n_joints * len(config.controller.feedback)  # J per feedback target
+        init = GaussianPolicy.random(n_inputs, n_outputs, config.policy, [g for g, _ in generators])
         self.learner: EpisodicLearner | PopulationLearner
         if population:
             self.policy = GaussianPolicy(

@@ -382,6 +382,11 @@ def cmd_drive(args: argparse.Namespace) -> int:
             f"{policy_path}: policy.inputs = {list(policy_file.policy.inputs)} reads the "
             "inertial sensor, which the robot link does not carry (pad forces only)"
         )
+    if not policy_file.controller.is_paper_feedback:  # J outputs, |φ| ≤ 2A: the offset only
+        raise UsageError(
+            f"{policy_path}: controller.feedback = {list(policy_file.controller.feedback)}: "
+            "proleg drive runs policies whose outputs drive the offset only (['offset'])"
+        )
     reach_deg = 2 * policy_file.controller.amplitude_deg  # |φ| ≤ A + |Ω| ≤ 2A
     if reach_deg > math.degrees(wire.MAX_TARGET_URAD / wire.URAD_PER_RAD) + 1e-3:
         raise UsageError(

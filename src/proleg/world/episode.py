@@ -63,7 +63,8 @@ class Recording:
         body_pitch_rad: elevation of the tail-to-head line, (B, steps).
         joint_angle_rad: measured hinge angles, (B, steps, J).
         force_n, contact, module_state: R, s, S of eqs. 2-3, (B, steps, I).
-        mean, sensory_input, offset_rad, target_rad: y, λ, Ω, φ, (B, steps, J).
+        mean, sensory_input, offset_rad, target_rad: y, λ, Ω, φ, (B, steps, J) (y and λ
+            (B, steps, J K) under the K targets of ``controller.feedback``).
         crossed_at: (B,) the control step count at which the tail passed the success line
             (``Task.crossed_at``), or -1.
         segment_pitch_rad: with an IMU filter (``robot.imu``), each segment's true pitch
@@ -147,10 +148,12 @@ def make_feedback(
     if controller == "touch-amplitude":
         return TouchAmplitude(n_outputs, batch_size), None
     policy_file = load_policy(controller)
-    if policy_file.n_outputs != n_outputs:
+    targets = policy_file.controller.feedback
+    if policy_file.n_outputs != n_outputs * len(targets):
         raise ValueError(
             f"{controller}: the policy has {policy_file.n_outputs} outputs, the robot "
-            f"{n_outputs} joints"
+            f"{n_outputs} joints and controller.feedback {list(targets)} "
+            f"{len(targets)} target(s) per joint"
         )
     weights = np.repeat(policy_file.weights[None], batch_size, axis=0)
     policy = GaussianPolicy(weights, policy_file.policy, rngs, deterministic=rngs is None)
@@ -256,7 +259,10 @@ class EpisodeRunner:
         sim = self.simulation
         kernel = StepKernel(sim, controller, self.task(flat_speed_m_per_s, steps))
         kernel.reset(start_shift_m)
-        log = _Log(self.batch_size, steps, sim, controller.imu is not None) if record else None
+        log = None
+        if record:
+            width = controller.feedback.n_outputs  # y and λ: J per target
+            log = _Log(self.batch_size, steps, sim, controller.imu is not None, width)
         for t in range(steps):
             if log is not None:
                 log.before(t, sim)
@@ -272,7 +278,9 @@ class EpisodeRunner:
 class _Log:
     """Preallocated per-step arrays for ``Recording``."""
 
-    def __init__(self, batch: int, steps: int, sim: Simulation, imu: bool = False) -> None:
+    def __init__(
+        self, batch: int, steps: int, sim: Simulation, imu: bool = False, width: int = 0
+    ) -> None:
         n_seg = sim.index.n_segments
         self.imu = imu
         if imu:
@@ -296,8 +304,10 @@ class _Log:
         }
         for name in ("force_n", "contact", "module_state"):
             self.arrays[name] = np.zeros((batch, steps, n_seg))
-        for name in ("mean", "sensory_input", "offset_rad", "target_rad"):
+        for name in ("offset_rad", "target_rad"):
             self.arrays[name] = np.zeros((batch, steps, n_seg - 1))
+        for name in ("mean", "sensory_input"):  # J per target of controller.feedback
+            self.arrays[name] = np.zeros((batch, steps, width or n_seg - 1))
         self.steps = steps
 
     def before(self, t: int, sim: Simulation) -> None:
