@@ -291,3 +291,18 @@ def test_a_diverged_candidate_is_that_candidates_failure_not_a_crash(tmp_path, m
     assert len(warnings) == 1 and "candidate 2 of episode 2" in warnings[0]
     run = json.loads((tmp_path / "diverged" / "run.json").read_text())
     assert run["diverged_episodes"] == 1 and run["status"] == "finished"
+
+
+def test_progress_hears_of_every_candidate_episode_as_metrics_csv_has_it(tmp_path):
+    from proleg.learning.trainer import Trainer
+
+    overrides = [
+        "learner.kind='ars'", "learner.population=4", "training.episodes=8",
+        "episode.steps=40", "reward.flat_steps=40",
+    ]  # fmt: skip
+    trainer = Trainer.create(load_config("climb", overrides=overrides), [0], [tmp_path / "r"])
+    reports = []
+    trainer.train(reports.append)
+    assert [r.episode for r in reports] == list(range(1, 9))
+    rows = read_metrics(tmp_path / "r" / "metrics.csv")
+    assert [repr(r.results[0].reward) for r in reports] == [row["reward"] for row in rows]

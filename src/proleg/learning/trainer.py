@@ -489,18 +489,19 @@ class Trainer:
             while self.episode < total:
                 before = self.episode
                 if isinstance(self.learner, PopulationLearner):
-                    results = self._generation()
+                    episodes = self._generation()
                 else:
-                    results = self._episode()
+                    episodes = [self._episode()]
                 if self._between_updates():  # an update: a state to resume from
                     self.boundary = self._snapshot()
                     if self.episode // every > before // every or self.episode == total:
                         self._save(self.boundary)
                         self._saved = self.episode
-                if progress is not None:
+                if progress is not None:  # one report per episode, as metrics.csv has them
                     elapsed_s = time.perf_counter() - started
-                    done_here = self.episode - start_episode
-                    progress(EpisodeReport(self.episode, total, results, elapsed_s, done_here))
+                    for k, results in enumerate(episodes, start=before + 1):
+                        done_here = k - start_episode
+                        progress(EpisodeReport(k, total, results, elapsed_s, done_here))
         except KeyboardInterrupt:
             with _signals_deferred():
                 boundary = self.boundary
@@ -522,11 +523,13 @@ class Trainer:
         """True right after an update (a population learner's iteration is one)."""
         return isinstance(self.learner, PopulationLearner) or self.learner.pending_episodes == 0
 
-    def _generation(self) -> list[EpisodeResult]:
+    def _generation(self) -> list[list[EpisodeResult]]:
         """One update of a population learner: P episodes of every seed in one batch.
 
         Returns:
-            Per seed, the result of its best candidate (for the progress display).
+            Per episode of the update (candidate k is episode ``episode + k + 1``), the
+            result of every seed: what the progress display is told, as for P episodes
+            of ``reinforce``.
         """
         assert isinstance(self.learner, PopulationLearner)
         seeds, members = len(self.seeds), self.members
@@ -548,7 +551,7 @@ class Trainer:
             for k in range(members):
                 self._log(log, self.episode + k + 1, wall_s, results[b * members + k], std_used[b])
         self.episode += members
-        return [results[b * members + int(np.argmax(reward[b]))] for b in range(seeds)]
+        return [[results[b * members + k] for b in range(seeds)] for k in range(members)]
 
     def _one_by_one(self, weights: np.ndarray) -> list[EpisodeResult]:
         """The population's episodes one world at a time, after the batch diverged.
