@@ -215,8 +215,15 @@ def test_training_with_two_targets_checkpoints_and_resumes_bit_for_bit(tmp_path,
     assert main(["train", "--quiet", "--resume", str(cut), "--episodes", "8"]) == 0
     assert _rows(cut) == rows
     assert (cut / "policy.json").read_text() == (full / "policy.json").read_text()
-    # the policy runs and is refused by the export (one line, exit 2)
+    # the policy runs, records its 2J outputs, and is refused by the export (exit 2)
     assert main(["run", "--controller", str(full / "policy.json"), "--steps", "20"]) == 0
+    from proleg.world.episode import EpisodeRunner, make_feedback
+
+    runner = EpisodeRunner(load_config("climb", overrides=["reward.flat_steps=60"]))
+    feedback, trained_with = make_feedback(str(full / "policy.json"), J, 1)
+    recording = runner.run(runner.controller(feedback, trained_with), steps=20, record=True)[1]
+    assert recording.sensory_input.shape == (1, 20, 2 * J)
+    assert recording.offset_rad.shape == (1, 20, J)
     assert main(["export", str(full / "policy.json"), "--target", "json",
                  "-o", str(tmp_path / "p.json")]) == 2  # fmt: skip
 

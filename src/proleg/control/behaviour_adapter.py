@@ -62,3 +62,36 @@ class BehaviourAdapter:
         target = self.amplitude_rad * np.clip(sensory_input, -1.0, 1.0)
         self.offset_rad += self.gain * (target - self.offset_rad)
         return self.offset_rad.copy()
+
+
+class LeakyIntegrator:
+    """Eq. 4's exact step with A = 1 and a τ per column: the feedback targets' adapters.
+
+        u_j ← u_j + (1 - e^(-1/τ_j)) (clip(λ_j, -1, 1) - u_j),
+
+    so a held λ_j = c gives u_j = c (1 - e^(-(t+1)/τ_j)) after t + 1 steps, never beyond c.
+    The controller smooths the amplitude, phase-difference and phase blocks of λ with one
+    of these (``controller.feedback``; each target its own τ).
+
+    Args:
+        tau_steps: τ_j per column, control steps (> 0), shape (n,).
+        batch_size: B.
+    """
+
+    def __init__(self, tau_steps: np.ndarray, batch_size: int = 1) -> None:
+        tau = np.asarray(tau_steps, dtype=np.float64).reshape(-1)
+        for value in tau:
+            positive("tau_steps", value)
+        if int(batch_size) < 1:
+            raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+        self.gain = -np.expm1(-1.0 / tau)
+        self.state = np.zeros((int(batch_size), tau.shape[0]))
+
+    def reset(self) -> None:
+        """Back to u = 0."""
+        self.state[...] = 0.0
+
+    def update(self, sensory_input: np.ndarray) -> np.ndarray:
+        """One step under λ (B, n), unchecked; returns u (a copy)."""
+        self.state += self.gain * (np.clip(sensory_input, -1.0, 1.0) - self.state)
+        return self.state.copy()

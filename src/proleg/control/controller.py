@@ -35,7 +35,7 @@ from typing import Literal, get_args
 import numpy as np
 
 from proleg.control._checks import batch_array, positive
-from proleg.control.behaviour_adapter import BehaviourAdapter
+from proleg.control.behaviour_adapter import BehaviourAdapter, LeakyIntegrator
 from proleg.control.feedback import GeneratorInput, SensoryFeedback
 from proleg.control.generators import GENERATOR_NAMES, GeneratorKind, make_generator
 from proleg.control.imu import ImuFilter, ImuStep
@@ -184,7 +184,7 @@ class ControlStep:
             None for a controller without IMU filter.
         targets: for a controller whose outputs drive more than the offset
             (``controller.feedback``), each target's smoothed state u, (B, J), by name
-            (the offset's is Ω / A); None for the paper's ``["offset"]``.
+            (the offset's is Ω itself); None for the paper's ``["offset"]``.
     """
 
     step: int
@@ -256,18 +256,26 @@ class Controller:
             n_modules, config.touch_threshold_n, config.period_steps, config.filter_k, batch_size
         )
         self.adapter = BehaviourAdapter(self.generator.amplitude_rad, config.tau_steps, batch_size)
-        #: the non-offset targets' leaky integrators (eq. 4 with A = 1), by name
-        self.target_adapters: dict[str, BehaviourAdapter] = {}
+        #: the other targets' leaky integrator (eq. 4 with A = 1, a τ per target), over
+        #: their blocks of λ side by side; None for the paper's ["offset"]
+        self.target_adapter: LeakyIntegrator | None = None
+        self._others = tuple(name for name in targets if name != "offset")
+        self._offset_columns: slice | None = None
         if not config.is_paper_feedback:
             taus = {
                 "amplitude": config.amplitude_tau_steps,
                 "phase_difference": config.phase_difference_tau_steps,
                 "phase": config.phase_tau_steps,
             }
-            ones = np.ones(n_joints)
-            for name in targets:
-                if name != "offset":
-                    self.target_adapters[name] = BehaviourAdapter(ones, taus[name], batch_size)
+            columns = np.arange(width).reshape(len(targets), n_joints)
+            self._other_columns = np.concatenate(
+                [columns[targets.index(name)] for name in self._others]
+            )
+            if "offset" in targets:
+                k = targets.index("offset")
+                self._offset_columns = slice(k * n_joints, (k + 1) * n_joints)
+            tau = np.repeat([taus[name] for name in self._others], n_joints)
+            self.target_adapter = LeakyIntegrator(tau, batch_size)
         self._lag_gain_rad = float(np.deg2rad(config.phase_difference_gain_deg))
         if getattr(feedback, "needs_phase", False) and config.generator != "phase_oscillator":
             raise ValueError(
@@ -302,8 +310,8 @@ class Controller:
         self.sensor_filter.reset()
         self.generator.reset()
         self.adapter.reset()
-        for adapter in self.target_adapters.values():
-            adapter.reset()
+        if self.target_adapter is not None:
+            self.target_adapter.reset()
         self.feedback.reset()
         if self.imu is not None:
             self.imu.reset()
@@ -351,7 +359,7 @@ class Controller:
                 f"sensory_input of shape {lam.shape} with non-finite values or the wrong "
                 f"shape (expected {expected}, finite)"
             )
-        if self.target_adapters:
+        if self.target_adapter is not None:
             return self._act_targets(lam, generator_input)
         offset = self.adapter.update(lam)
         if generator_input is None:
@@ -372,16 +380,14 @@ class Controller:
     ) -> tuple[np.ndarray, np.ndarray]:
         """``act`` under several targets: each block of λ through its adapter."""
         n = self.n_joints
-        state: dict[str, np.ndarray] = {}
-        offset = np.zeros_like(self.adapter.offset_rad)
-        for k, name in enumerate(self.config.feedback):
-            block = lam[:, k * n : (k + 1) * n]
-            if name == "offset":
-                offset = self.adapter.update(block)
-                amplitude = self.adapter.amplitude_rad
-                state[name] = offset / np.where(amplitude > 0, amplitude, 1.0)
-            else:
-                state[name] = self.target_adapters[name].update(block)
+        assert self.target_adapter is not None
+        if self._offset_columns is None:
+            offset = np.zeros_like(self.adapter.offset_rad)
+        else:
+            offset = self.adapter.update(lam[:, self._offset_columns])
+        other = self.target_adapter.update(lam[:, self._other_columns])
+        state = {name: other[:, k * n : (k + 1) * n] for k, name in enumerate(self._others)}
+        state["offset"] = offset
         lag = state.get("phase_difference")
         lag_shift = None if lag is None else self._lag_gain_rad * lag[:, : n - 1]
         phase = state.get("phase")
@@ -456,6 +462,6 @@ class Controller:
         self.last = ControlStep(
             t, force, contact, state, network_input, mean, lam, offset, target, inertial
         )
-        if self.target_adapters:
+        if self.target_adapter is not None:
             self.last.targets = self._target_state
         return target

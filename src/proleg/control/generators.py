@@ -457,6 +457,8 @@ class MatsuokaFlow:
     def __init__(self, tau_r: float, tau_a: float, a: float, b: float, c: float, h: float):
         self.h = float(h)
         self.transition = np.zeros((4, 5, 5))
+        #: each piece's [[M_p, u], [0, 0]]: ds/dt of the extended state (its last row 0)
+        self.generator = np.zeros((4, 5, 5))
         for piece in range(4):
             on1, on2 = piece & 1, piece >> 1  # x1 > 0, x2 > 0
             generator = np.zeros((5, 5))
@@ -465,6 +467,7 @@ class MatsuokaFlow:
             generator[:2] /= tau_r
             generator[2] = [on1 / tau_a, 0.0, -1.0 / tau_a, 0.0, 0.0]
             generator[3] = [0.0, on2 / tau_a, 0.0, -1.0 / tau_a, 0.0]
+            self.generator[piece] = generator
             self.transition[piece] = expm(generator * self.h)
             self.transition[piece, 4] = [0.0, 0.0, 0.0, 0.0, 1.0]  # the constant stays 1
 
@@ -472,6 +475,11 @@ class MatsuokaFlow:
         """``state`` (..., 5) advanced by h (elementwise sums, no matrix products)."""
         piece = (state[..., :2] > 0.0) @ self._bits
         return (self.transition[piece] * state[..., None, :]).sum(axis=-1)
+
+    def derivative(self, state: np.ndarray) -> np.ndarray:
+        """ds/dt of states (..., 5) in the pieces they are in (the constant's rate is 0)."""
+        piece = (state[..., :2] > 0.0) @ self._bits
+        return (self.generator[piece] * state[..., None, :]).sum(axis=-1)
 
 
 def matsuoka_derivative(
@@ -671,14 +679,17 @@ class MatsuokaOscillators(_OdeGenerator):
 
     takes_lag = False  # the joints are not coupled: no lag to shift
 
+    def _modulated(self) -> None:
+        """(f - 1) h of this step's frequency feedback, (B, J)."""
+        if self._frequency is not None:
+            self._frequency_step = (self._frequency - 1.0) * self.h
+
     def _substep(self, state: np.ndarray) -> np.ndarray:
         state = self._flow(state)
         if self._frequency is None:
             return state
         # time scaled by f: ds/dt = f F(s), split as F (exact) then (f - 1) F (Euler)
-        rate = matsuoka_derivative(state[..., :4], *self.constants)
-        step = ((self._frequency - 1.0) * self.h)[..., None] * rate
-        return np.concatenate((state[..., :4] + step, state[..., 4:]), axis=-1)
+        return state + self._frequency_step[..., None] * self._flow.derivative(state)
 
     def _output(self, state: np.ndarray) -> np.ndarray:
         return (np.maximum(state[..., 0], 0.0) - np.maximum(state[..., 1], 0.0)) * self.gain
