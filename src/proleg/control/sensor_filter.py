@@ -38,7 +38,9 @@ class SensorFilter:
     Args:
         n_modules: number of touch pads per robot (I, the policy's inputs).
         threshold_n: Θ of eq. 2, in newtons.
-        period_steps: T, the gait period in control steps.
+        period_steps: T, the gait period in control steps: the nominal T of Table II
+            (``controller.period_steps``), also where feedback changes the oscillators'
+            frequency (the ``phase`` target, tegotae): the window stays kT control steps.
         k: the integer window length k >= 1 of eq. 3, in gait periods.
         batch_size: number of robots B.
     """
