@@ -56,3 +56,23 @@ def test_the_local_rules_run_from_the_command_line(capsys):
     capsys.readouterr()
     assert main(["run", "--controller", "tegotae", "--steps", "30"]) == 2  # sine has no phase
     assert "phase_oscillator" in capsys.readouterr().err
+
+
+def test_an_unfinished_run_evaluates_with_its_newest_checkpoint(tmp_path, capsys):
+    run = tmp_path / "run"
+    short = ["--set", "episode.steps=30", "--set", "reward.flat_steps=30"]
+    assert main(["train", "--quiet", "--out", str(run), "--episodes", "4", *short,
+                 "--set", "training.checkpoint_every=2"]) == 0  # fmt: skip
+    finished = json.loads((run / "policy.json").read_text())["weights"]
+    (run / "policy.json").unlink()  # as after Ctrl-C: checkpoints, no policy.json
+    capsys.readouterr()
+    assert main(["evaluate", str(run), "--steps", "30", "--json"]) == 0
+    captured = capsys.readouterr()
+    assert "its checkpoint after episode 4" in captured.err
+    assert not (run / "policy.json").exists()  # the run folder is left as it was
+    assert main(["export", str(run), "--target", "json", "-o", str(tmp_path / "x")]) == 0
+    exported = json.loads(next((tmp_path / "x").glob("*.json")).read_text())
+    assert json.dumps(finished)[:40].strip("[") in json.dumps(exported)
+    checkpoint = next((run / "checkpoints").glob("*.npz"))
+    assert main(["evaluate", str(checkpoint)]) == 2
+    assert "a checkpoint, not a policy file" in capsys.readouterr().err

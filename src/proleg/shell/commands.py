@@ -222,20 +222,58 @@ def _stopped(trainer: Trainer, interrupt: KeyboardInterrupt) -> int:
 
 # -- proleg evaluate ----------------------------------------------------------------------------
 def resolve_policy(target: str) -> tuple[Path, Path | None]:
-    """A run folder or a policy file → (policy file, the run's config.toml or None)."""
+    """A run folder or a policy file → (policy file, the run's config.toml or None).
+
+    A run folder that is not finished (interrupted, or still training) has no policy.json
+    yet: its newest usable checkpoint's weights are written to a temporary policy file
+    instead, and a note on standard error says which episode they are from.
+    """
     path = Path(target)
     if path.is_dir():
         policy = path / "policy.json"
-        if not policy.is_file():
-            raise UsageError(
-                f"{path}: no policy.json (is the run finished? "
-                f"continue it with proleg train --resume {path})"
-            )
         config = path / "config.toml"
+        if not policy.is_file():
+            policy = _checkpoint_policy(path)
         return policy, config if config.is_file() else None
     if not path.exists():
         raise UsageError(f"{target}: no such run folder or policy file")
+    if path.suffix == ".npz":
+        raise UsageError(
+            f"{target}: a checkpoint, not a policy file; give its run folder "
+            f"({path.parent.parent}): an unfinished run's newest checkpoint is used"
+        )
     return path, None
+
+
+def _checkpoint_policy(run_dir: Path) -> Path:
+    """The newest usable checkpoint of an unfinished run as a temporary policy file."""
+    import tempfile
+
+    from proleg.config import read_config
+    from proleg.control.policy_file import PolicyFile, save_policy
+    from proleg.learning.trainer import resume_point
+
+    checkpoint = resume_point(run_dir, warn=lambda message: None)
+    if checkpoint is None or not (run_dir / "config.toml").is_file():
+        raise UsageError(
+            f"{run_dir}: no policy.json (is the run finished? continue it with proleg train "
+            f"--resume {run_dir}) and no checkpoint to take its weights from yet"
+        )
+    config = read_config(run_dir / "config.toml")
+    metadata = {
+        "scenario": config.scenario.name,
+        "seed": config.training.seed,
+        "episodes": checkpoint.episode,
+        "from_checkpoint": str(run_dir),
+    }
+    policy = Path(tempfile.mkdtemp(prefix="proleg-checkpoint-")) / "policy.json"
+    save_policy(policy, PolicyFile(checkpoint.weights, config.policy, config.controller, metadata))
+    print(
+        f"proleg: note: {run_dir} is not finished (no policy.json): using the weights of "
+        f"its checkpoint after episode {checkpoint.episode}",
+        file=sys.stderr,
+    )
+    return policy
 
 
 def evaluation_config(args: argparse.Namespace, run_config: Path | None):
