@@ -3,10 +3,13 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import mujoco
 
 from proleg.shell.cli import main
+
+OLD_POLICY = Path(__file__).parent / "data" / "run_before_task_refactor" / "policy.json"
 
 
 def test_help_lists_the_commands():
@@ -76,3 +79,21 @@ def test_an_unfinished_run_evaluates_with_its_newest_checkpoint(tmp_path, capsys
     checkpoint = next((run / "checkpoints").glob("*.npz"))
     assert main(["evaluate", str(checkpoint)]) == 2
     assert "a checkpoint, not a policy file" in capsys.readouterr().err
+
+
+def test_export_refuses_targets_beyond_the_servos_range_unless_told(tmp_path, capsys):
+    from proleg.control.controller import ControllerConfig
+    from proleg.control.policy_file import PolicyFile, load_policy, save_policy
+
+    old = load_policy(OLD_POLICY)
+    wide = tmp_path / "wide.json"
+    save_policy(wide, PolicyFile(old.weights, old.policy, ControllerConfig(amplitude_deg=50.0)))
+    assert main(["export", str(wide), "--target", "json", "-o", str(tmp_path / "a")]) == 2
+    assert "up to 100°" in capsys.readouterr().err
+    assert main(["export", str(wide), "--target", "json", "-o", str(tmp_path / "b"),
+                 "--max-angle-deg", "120"]) == 0  # fmt: skip
+
+
+def test_evaluate_refuses_perturbations_of_a_single_episode(capsys):
+    assert main(["evaluate", str(OLD_POLICY), "--friction-spread", "0.1", "--steps", "20"]) == 2
+    assert "--episodes N" in capsys.readouterr().err

@@ -309,6 +309,11 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     if not 0 <= args.jitter <= MAX_JITTER_M:  # (NaN fails this too)
         raise UsageError(f"--jitter must be in 0..{MAX_JITTER_M} (metres), got {args.jitter}")
     ranges = _perturbation_ranges(args)
+    if ranges.changes_the_robot and args.episodes == 1:
+        raise UsageError(
+            "--friction-spread, --mass-spread and --armature-max perturb the episodes after "
+            "the first (the nominal world): give --episodes N with N >= 2 (e.g. 20)"
+        )
     n = args.episodes
     arguments.note_policy_controller("evaluate", args.overrides, True)
     # all three with the policy's own controller settings: one gait, three high levels

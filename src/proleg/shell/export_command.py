@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -49,6 +50,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     if args.precision is not None and args.to != "c":
         why = {"micropython": "it computes in the interpreter's float", "json": "it holds float64"}
         raise UsageError(f"--precision applies to --target c only ({why[args.to]})")
+    _check_reach(policy, args.max_angle_deg)
     folder = output_folder(args.out)
     try:
         files = export_files(
@@ -65,6 +67,25 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_reach(policy: Path, max_angle_deg: float) -> None:
+    """Refuse a controller whose targets can pass the servos' range (|φ| ≤ A + |Ω| ≤ 2A)."""
+    from proleg.control.policy_file import PolicyFileError, load_policy
+
+    if not math.isfinite(max_angle_deg) or not 0 < max_angle_deg <= 180:
+        raise UsageError(f"--max-angle-deg must be in (0, 180], got {max_angle_deg}")
+    try:
+        amplitude_deg = load_policy(policy).controller.amplitude_deg
+    except PolicyFileError as error:
+        raise UsageError(str(error)) from None
+    if 2 * amplitude_deg > max_angle_deg + 1e-9:
+        raise UsageError(
+            f"{policy}: amplitude {amplitude_deg:g}° commands joint targets up to "
+            f"{2 * amplitude_deg:g}° (A + |Ω| ≤ 2A), beyond --max-angle-deg {max_angle_deg:g} "
+            "(a standard RC servo's ±90°; proleg drive refuses it too); raise "
+            "--max-angle-deg if your servos reach further"
+        )
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``export``."""
     export = sub.add_parser(
@@ -77,6 +98,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         "constants, the step, test vectors). docs/hardware.md says how to use them.",
     )
     export.add_argument("policy", metavar="RUN|POLICY", help="a run folder or a policy file")
+    export.add_argument(
+        "--max-angle-deg",
+        type=float,
+        default=90.0,
+        help="the servos' range: a controller whose targets can pass ±this is refused "
+        "(default 90, a standard RC servo)",
+    )
     export.add_argument(
         "--target",
         dest="to",
