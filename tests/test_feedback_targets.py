@@ -188,7 +188,6 @@ def test_config_show_names_the_keys(capsys):
 SHORT = [
     "--set", "episode.steps=60",
     "--set", "reward.flat_steps=60",
-    "--set", "learner.population=4",
     "--set", "training.checkpoint_every=4",
     "--set", "controller.feedback=['offset', 'amplitude']",
 ]  # fmt: skip
@@ -204,7 +203,8 @@ def _rows(run):
 @pytest.mark.parametrize("kind", ["reinforce", "pgpe"])
 def test_training_with_two_targets_checkpoints_and_resumes_bit_for_bit(tmp_path, kind):
     full, cut = tmp_path / "full", tmp_path / "cut"
-    args = ["train", "--quiet", "--learner", kind, *SHORT]
+    population = ["--set", "learner.population=4"] if kind != "reinforce" else []
+    args = ["train", "--quiet", "--learner", kind, *SHORT, *population]
     assert main([*args, "--episodes", "8", "--seed", "3", "--out", str(full)]) == 0
     rows = _rows(full)
     assert [int(r["episode"]) for r in rows] == list(range(1, 9))
