@@ -252,7 +252,8 @@ def test_bad_named_cells_name_the_table(tmp_path, capsys, extra, message):
 
 def test_resume_refuses_another_learner(tmp_path, capsys):
     run = tmp_path / "run"
-    assert main(["train", "--quiet", *SHORT, "--episodes", "1", "--out", str(run)]) == 0
+    short = ["--set", "episode.steps=30", "--set", "reward.flat_steps=30"]
+    assert main(["train", "--quiet", *short, "--episodes", "1", "--out", str(run)]) == 0
     assert main(["train", "--quiet", "--resume", str(run), "--learner", "pgpe"]) == 2
     assert "its own configuration" in capsys.readouterr().err
 
@@ -306,3 +307,8 @@ def test_progress_hears_of_every_candidate_episode_as_metrics_csv_has_it(tmp_pat
     assert [r.episode for r in reports] == list(range(1, 9))
     rows = read_metrics(tmp_path / "r" / "metrics.csv")
     assert [repr(r.results[0].reward) for r in reports] == [row["reward"] for row in rows]
+
+
+def test_population_options_are_refused_under_reinforce():
+    with pytest.raises(ConfigError, match="learner.top_directions = 2 is an option of the pop"):
+        load_config("climb", overrides=["learner.top_directions=2"])

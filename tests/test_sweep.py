@@ -78,8 +78,11 @@ def reference(tmp_path_factory) -> Path:
     return out
 
 
-def test_cli_sweep_writes_run_folders_and_summary_and_rerun_skips(tmp_path, capsys, reference):
+def test_cli_sweep_writes_run_folders_and_summary_and_rerun_skips(
+    tmp_path, capsys, reference, monkeypatch
+):
     out = tmp_path / "out"
+    monkeypatch.setenv("COLUMNS", "160")  # (at 80 the long cell names fold; numbers never do)
     assert main(["sweep", str(_write(tmp_path)), "--out", str(out)]) == 0
     printed = capsys.readouterr()
     assert "noise_hold_steps=20" in printed.out  # the summary table

@@ -147,6 +147,14 @@ class Config:
                     "learner.std_learning_rate > 0 needs policy.exploration = 'parameter' "
                     "(it adapts the σ of the weight perturbations)"
                 )
+            defaults = LearnerConfig()
+            for key in ("population", "fitness_shaping", "top_directions"):
+                value = getattr(self.learner, key)
+                if value != getattr(defaults, key):
+                    raise ValueError(
+                        f"learner.{key} = {value!r} is an option of the population learners "
+                        "(learner.kind = 'pgpe', 'ars' or 'cmaes'), not of 'reinforce'"
+                    )
             return
         # the population learners draw their own perturbations, a population per update
         for key, value, default in (

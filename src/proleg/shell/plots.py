@@ -355,14 +355,16 @@ def plot_cell_comparison(
         color = f"C{i % 10}"
         for axes, x in ((by_episode, episodes), (by_time, minutes)):
             axes.fill_between(x, mean - half, mean + half, color=color, alpha=0.2, lw=0)
-            axes.plot(x, mean, color=color, lw=1.8, label=f"{name} ({n} seeds)")
+            seeds = "1 seed" if n == 1 else f"{n} seeds"
+            axes.plot(x, mean, color=color, lw=1.8, label=f"{name} ({seeds})")
     by_episode.set_xlabel("episode (every simulated episode counts)")
+    by_episode.xaxis.set_major_locator(MaxNLocator(integer=True))
     by_time.set_xlabel("wall time of training (minutes, median over seeds)")
     by_episode.set_ylabel(f"reward (eq. 10), moving average over {window} episodes")
     for axes in (by_episode, by_time):
         axes.grid(alpha=0.3)
     by_episode.legend(loc="best", fontsize="small")
-    figure.suptitle("Learners side by side: mean and 95 % CI over seeds")
+    figure.suptitle("The cells side by side: mean over seeds and its 95 % CI")
     return _save(figure, out_png)
 
 

@@ -135,10 +135,10 @@ def summary_table(cells: Sequence[CellSummary]) -> Table:
         "deterministic policy; p.cross: the fraction of those that cross @ the median "
         "step; wall: median training time",
     )
-    table.add_column("cell", no_wrap=True)
+    table.add_column("cell", overflow="fold")  # long grid names fold; numbers never do
     columns = ("done", "failed", "crossed", "first", "final", "policy", "p.cross", "wall")
     for column in columns:
-        table.add_column(column, justify="right")
+        table.add_column(column, justify="right", no_wrap=True, min_width=len(column))
     for cell in cells:
         first = cell.median_first_crossing
         q1, q3 = cell.first_crossing_quartiles
