@@ -377,9 +377,15 @@ def test_set_controller_with_a_policy_says_it_is_not_applied(tmp_path, capsys):
     ):
         assert main(argv) == 0
         err = capsys.readouterr().err.strip().splitlines()
+        whom = (
+            "the policy, open-loop or reflex: evaluate runs all three with the controller "
+            "settings the policy was trained with"
+            if argv[0] == "evaluate"
+            else "the policy: it runs with the controller settings it was trained with"
+        )
         assert err == [
-            f"proleg {argv[0]}: note: controller.tau_steps not applied to the policy: it runs "
-            "with the controller settings it was trained with (in its policy file)"
+            f"proleg {argv[0]}: note: controller.tau_steps not applied to {whom} "
+            "(in its policy file)"
         ]
     assert main(["run", "--controller", "reflex", "--steps", "5", *changed]) == 0
     assert "note" not in capsys.readouterr().err  # reflex does use them

@@ -133,8 +133,14 @@ def note_policy_controller(command: str, overrides: list[str], is_policy: bool) 
     """
     keys = [o.split("=", 1)[0].strip() for o in overrides if o.strip().startswith("controller.")]
     if is_policy and keys:
+        whom = (
+            "the policy, open-loop or reflex: evaluate runs all three with the controller "
+            "settings the policy was trained with"
+            if command == "evaluate"
+            else "the policy: it runs with the controller settings it was trained with"
+        )
         print(
-            f"proleg {command}: note: {', '.join(keys)} not applied to the policy: it runs "
-            "with the controller settings it was trained with (in its policy file)",
+            f"proleg {command}: note: {', '.join(keys)} not applied to {whom} "
+            "(in its policy file)",
             file=sys.stderr,
         )
