@@ -142,7 +142,7 @@ def summary_table(cells: Sequence[CellSummary]) -> Table:
     for cell in cells:
         first = cell.median_first_crossing
         q1, q3 = cell.first_crossing_quartiles
-        steps = cell.row()["policy_median_steps_to_cross"]
+        steps = cell.policy_median_steps_to_cross
         rate = cell.policy_crossing_rate
         wall = cell.median_wall_s
         table.add_row(

@@ -117,6 +117,11 @@ class CellSummary:
         return sum(s.policy_steps_to_cross is not None for s in done) / len(done)
 
     @property
+    def policy_median_steps_to_cross(self) -> float | None:
+        """Median crossing step of the finished seeds' deterministic policies that cross."""
+        return _median(s.policy_steps_to_cross for s in self.finished)
+
+    @property
     def final_reward(self) -> float | None:
         """Median over finished seeds of the mean reward of their last episodes."""
         return _median(s.final_reward for s in self.finished)
@@ -146,7 +151,7 @@ class CellSummary:
             "final_reward": self.final_reward,
             "policy_reward": self.policy_reward,
             "policy_crossing_rate": self.policy_crossing_rate,
-            "policy_median_steps_to_cross": _median(s.policy_steps_to_cross for s in self.finished),
+            "policy_median_steps_to_cross": self.policy_median_steps_to_cross,
             "median_wall_s": self.median_wall_s,
             "errors": "; ".join(f"seed {s.seed}: {s.error}" for s in self.failed),
         }
