@@ -6,12 +6,12 @@ import json
 import numpy as np
 import pytest
 
+from helpers import metrics_without_wall_time
 from proleg.config import load_config
 from proleg.control import Controller, ControllerConfig, GaussianPolicy, PolicyConfig
 from proleg.control.feedback import FeedbackOutput, TouchReflex
 from proleg.control.policy_file import PolicyFile, PolicyFileError, load_policy, save_policy
 from proleg.learning.checkpoint import list_checkpoints, load_checkpoint
-from proleg.learning.run_folder import read_metrics
 from proleg.shell.cli import main
 
 J, PADS = 6, 7  # joints, pads (= modules)
@@ -193,11 +193,7 @@ SHORT = [
 ]  # fmt: skip
 
 
-def _rows(run):
-    rows = read_metrics(run / "metrics.csv")
-    for row in rows:
-        row.pop("wall_s")
-    return rows
+_rows = metrics_without_wall_time
 
 
 @pytest.mark.parametrize("kind", ["reinforce", "pgpe"])

@@ -6,6 +6,7 @@ import sys
 import numpy as np
 import pytest
 
+from helpers import metrics_without_wall_time
 from proleg.config import ConfigError, load_config
 from proleg.control.learner import LearnerConfig
 from proleg.control.population import (
@@ -150,11 +151,7 @@ SHORT = [
 ]  # fmt: skip
 
 
-def _rows(run):
-    rows = read_metrics(run / "metrics.csv")
-    for row in rows:
-        row.pop("wall_s")
-    return rows
+_rows = metrics_without_wall_time
 
 
 @pytest.mark.parametrize("kind", ["pgpe", "ars", "cmaes"])
