@@ -3,6 +3,7 @@
 import hashlib
 from pathlib import Path
 
+from proleg.control import LearnerConfig, PolicyConfig
 from proleg.learning.run_folder import read_metrics
 
 
@@ -22,3 +23,12 @@ def metrics_without_wall_time(run: Path) -> list[dict]:
     for row in rows:
         row.pop("wall_s")
     return rows
+
+
+#: The paper's Gaussian units (eqs. 6-7): σ = 0.1 on the network's outputs. The defaults
+#: are the "adaptive" learner's (parameter exploration, σ₀ 0.5); tests of eqs. 6-9 as the
+#: paper states them use these.
+PAPER_POLICY = PolicyConfig(exploration="output", exploration_std=0.1)
+
+#: The paper's eq. 9 learner: α' = 0.1, b = 0, σ fixed (``--learner reinforce``).
+PAPER_LEARNER = LearnerConfig(learning_rate=0.1, baseline="zero", std_learning_rate=0.0)

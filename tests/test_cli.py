@@ -1,6 +1,7 @@
 """Smoke tests of the small commands: run, export-xml, config, --help."""
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -79,6 +80,15 @@ def test_an_unfinished_run_evaluates_with_its_newest_checkpoint(tmp_path, capsys
     checkpoint = next((run / "checkpoints").glob("*.npz"))
     assert main(["evaluate", str(checkpoint)]) == 2
     assert "a checkpoint, not a policy file" in capsys.readouterr().err
+    # the temporary policy file of the checkpoint is removed when the process exits
+    temp = tmp_path / "temp"
+    temp.mkdir()
+    env = {**os.environ, "TMPDIR": str(temp)}
+    command = [sys.executable, "-m", "proleg", "run", "--controller", str(run), "--steps", "5"]
+    done = subprocess.run(command, env=env, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "its checkpoint after episode 4" in done.stderr
+    assert list(temp.iterdir()) == []
 
 
 def test_export_refuses_targets_beyond_the_servos_range_unless_told(tmp_path, capsys):

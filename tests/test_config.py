@@ -16,25 +16,41 @@ from proleg.shell.cli import main
 
 
 def test_defaults_are_the_papers():
+    """The paper's world and experiment (Table II, η, 1000 episodes); its learner whole with
+    --learner reinforce, the default learner being the "adaptive" one (issue 12)."""
     config = load_config()
     assert config.scenario.name == "climb"
     assert (config.controller.amplitude_deg, config.controller.period_steps) == (20.0, 20)
     assert config.controller.phase_difference_deg == 120.0 and config.controller.tau_steps == 5.0
-    assert config.policy.exploration_std == 0.1 and config.learner.learning_rate == 0.1
-    assert config.learner.baseline == "zero" and config.reward.eta == 0.8
-    assert config.training.episodes == 1000
+    assert config.reward.eta == 0.8
+    assert config.training.episodes == 1000 and config.training.episodes_per_update == 1
     assert config.robot.n_segments == 7 and config.robot.friction == 0.6
     assert set(scenario_names()) >= {"climb", "paper", "flat"}
     assert load_config("paper").terrain.height_m == 0.5
+    # the default learner: parameter exploration with σ adapted (adaptive_exploration.toml)
+    assert config.learner.kind == "reinforce"
+    assert (config.policy.exploration, config.policy.exploration_std) == ("parameter", 0.5)
+    assert (config.learner.learning_rate, config.learner.baseline) == (1.0, "moving_average")
+    assert (config.learner.std_learning_rate, config.learner.std_min) == (0.5, 0.05)
+    # the paper's learner: σ = 0.1 on the outputs (eqs. 6-7), α' = 0.1, b = 0, σ fixed
+    paper = load_config(learner="reinforce")
+    assert paper.learner.kind == "reinforce"
+    assert (paper.policy.exploration, paper.policy.exploration_std) == ("output", 0.1)
+    assert (paper.learner.learning_rate, paper.learner.baseline) == (0.1, "zero")
+    assert paper.learner.std_learning_rate == 0.0 and paper.learner.eligibility == "sum"
+    assert not paper.policy.antithetic and paper.policy.noise_hold_steps == 1
+    assert not paper.policy.use_bias and paper.policy.inputs == "module_state"
+    # the preset changes the learner only: the world and experiment stay the paper's
+    assert paper.replace(policy=config.policy, learner=config.learner) == config
 
 
 def test_layers_override_in_order(tmp_path):
     user = tmp_path / "mine.toml"
     user.write_text('[scenario]\nname = "flat"\n[training]\nepisodes = 7\nseed = 3\n')
-    config = load_config(None, user, ["training.seed=4", "learner.baseline=moving_average"])
+    config = load_config(None, user, ["training.seed=4", "learner.baseline_decay=0.5"])
     assert config.terrain.kind == "flat"  # the scenario the file names
     assert config.training.episodes == 7 and config.training.seed == 4
-    assert config.learner.baseline == "moving_average"
+    assert config.learner.baseline_decay == 0.5  # (the default: 0.9)
 
 
 def test_dump_reads_back_identical(tmp_path):

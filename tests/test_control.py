@@ -1,5 +1,6 @@
 """The controller stack (eqs. 1-9) against hand-computed values and obvious loops."""
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -7,6 +8,7 @@ import sys
 import numpy as np
 import pytest
 
+from helpers import PAPER_LEARNER, PAPER_POLICY
 from proleg.control import (
     BehaviourAdapter,
     Controller,
@@ -142,11 +144,13 @@ def test_eq9_is_log_likelihood_gradient():
 def test_one_reinforce_step_raises_expected_reward():
     # A one-step bandit: x = 1, reward 1 - mean((λ - 0.5)²); E[r] = 1 - mean((y - .5)²) - σ².
     batch, sigma = 4000, 0.1
-    config = PolicyConfig(exploration_std=sigma)
+    config = dataclasses.replace(PAPER_POLICY, exploration_std=sigma)
     rngs = [np.random.default_rng(i) for i in range(batch)]
     weights = np.tile(np.array([[[-0.2, 0.1]]]), (batch, 1, 1))
     policy = GaussianPolicy(weights, config, rngs)
-    learner = EpisodicReinforce(LearnerConfig(learning_rate=0.5), weights.shape)
+    learner = EpisodicReinforce(
+        dataclasses.replace(PAPER_LEARNER, learning_rate=0.5), weights.shape
+    )
     x, y, lam = policy.act(np.ones((batch, 1)))
     learner.accumulate(x, y, lam)
     reward = 1 - np.mean((lam - 0.5) ** 2, axis=1)
@@ -160,7 +164,8 @@ def test_one_reinforce_step_raises_expected_reward():
 
 def test_moving_average_baseline():
     learner = EpisodicReinforce(
-        LearnerConfig(baseline="moving_average", baseline_decay=0.5), (1, 1, 1)
+        dataclasses.replace(PAPER_LEARNER, baseline="moving_average", baseline_decay=0.5),
+        (1, 1, 1),
     )
     weights = np.zeros((1, 1, 1))
     learner.accumulate(np.ones((1, 1)), np.zeros((1, 1)), np.ones((1, 1)))
@@ -174,13 +179,13 @@ def test_moving_average_baseline():
 
 def test_deterministic_policy_removes_noise():
     weights = np.random.default_rng(0).normal(size=(2, 7, 6))
-    policy = GaussianPolicy(weights, PolicyConfig(), deterministic=True)
+    policy = GaussianPolicy(weights, PAPER_POLICY, deterministic=True)
     x, y, lam = policy.act(np.ones((2, 7)))
     np.testing.assert_array_equal(y, lam)
 
 
 def test_bias_unit():
-    config = PolicyConfig(use_bias=True)
+    config = dataclasses.replace(PAPER_POLICY, use_bias=True)
     policy = GaussianPolicy.random(7, 6, config, [np.random.default_rng(0)])
     assert policy.weights.shape == (1, 8, 6)
     x, _, _ = policy.act(np.zeros((1, 7)))
@@ -202,7 +207,7 @@ def _controllers(batch, deterministic=False):
     config = ControllerConfig()
     weights = np.random.default_rng(42).normal(0, 0.5, size=(batch, 7, 6))
     rngs = [np.random.default_rng(100 + b) for b in range(batch)]
-    policy = GaussianPolicy(weights, PolicyConfig(), rngs, deterministic)
+    policy = GaussianPolicy(weights, PAPER_POLICY, rngs, deterministic)
     batched = Controller(config, 6, 7, NeuralFeedback(policy), batch)
     singles = [
         Controller(
@@ -212,7 +217,7 @@ def _controllers(batch, deterministic=False):
             NeuralFeedback(
                 GaussianPolicy(
                     weights[b : b + 1],
-                    PolicyConfig(),
+                    PAPER_POLICY,
                     [np.random.default_rng(100 + b)],
                     deterministic,
                 )
@@ -320,7 +325,9 @@ def test_parameter_exploration_step_raises_expected_reward():
     config = PolicyConfig(exploration_std=sigma, exploration="parameter")
     weights = np.tile(np.array([[[-0.2, 0.1]]]), (batch, 1, 1))
     policy = GaussianPolicy(weights, config, [np.random.default_rng(i) for i in range(batch)])
-    learner = EpisodicReinforce(LearnerConfig(learning_rate=0.5), weights.shape)
+    learner = EpisodicReinforce(
+        dataclasses.replace(PAPER_LEARNER, learning_rate=0.5), weights.shape
+    )
     policy.reset()
     x, y, lam = policy.act(np.ones((batch, 1)))
     np.testing.assert_array_equal(y, np.tanh(weights + policy.perturbation)[:, 0])
@@ -336,7 +343,7 @@ def test_parameter_exploration_step_raises_expected_reward():
 
 
 def test_noise_hold_and_contact_inputs():
-    config = PolicyConfig(noise_hold_steps=3, inputs="contact")
+    config = dataclasses.replace(PAPER_POLICY, noise_hold_steps=3, inputs="contact")
     policy = GaussianPolicy(np.zeros((1, 7, 6)), config, [np.random.default_rng(0)])
     feedback = NeuralFeedback(policy)
     feedback.reset()
@@ -392,7 +399,9 @@ def test_antithetic_parameter_exploration_mirrors_every_second_episode():
     np.testing.assert_array_equal(draws[1], -draws[0])
     np.testing.assert_array_equal(draws[3], -draws[2])
     assert not np.allclose(np.abs(draws[2]), np.abs(draws[0]))  # a fresh pair
-    learner = EpisodicReinforce(LearnerConfig(baseline="moving_average"), (2, 7, 6))
+    learner = EpisodicReinforce(
+        dataclasses.replace(PAPER_LEARNER, baseline="moving_average"), (2, 7, 6)
+    )
     learner.baseline[:] = 0.3  # cancels out of a +/- pair
     for draw, reward in ((draws[0], [0.5, 0.2]), (draws[1], [0.1, 0.4])):
         learner.add_eligibility(draw)
@@ -401,11 +410,13 @@ def test_antithetic_parameter_exploration_mirrors_every_second_episode():
     expected = 0.1 * np.array([0.4, -0.2])[:, None, None] * draws[0] / 2
     np.testing.assert_allclose(new, expected, rtol=1e-12, atol=1e-15)
     with pytest.raises(ValueError, match="policy.antithetic"):
-        PolicyConfig(antithetic=True)
+        PolicyConfig(exploration="output", antithetic=True)
 
 
 def test_std_update_follows_sehnke_and_keeps_the_floor():
-    config = LearnerConfig(baseline="moving_average", std_learning_rate=0.5, std_min=0.05)
+    config = dataclasses.replace(
+        PAPER_LEARNER, baseline="moving_average", std_learning_rate=0.5, std_min=0.05
+    )
     learner = EpisodicReinforce(config, (1, 2, 1))
     learner.baseline[:] = 0.2
     std = np.array([[[0.5], [0.1]]])
@@ -423,4 +434,4 @@ def test_std_update_follows_sehnke_and_keeps_the_floor():
     learner.end_episode(np.array([-5.0]))  # far worse: σ_11 would go negative
     assert learner.apply_std(new)[0, 0, 0] == 0.05
     with pytest.raises(ValueError, match="moving_average"):
-        LearnerConfig(std_learning_rate=0.1)
+        LearnerConfig(baseline="zero", std_learning_rate=0.1)

@@ -7,8 +7,9 @@ import sys
 import numpy as np
 import pytest
 
+from helpers import PAPER_POLICY
 from proleg.config import load_config
-from proleg.control import GaussianPolicy, NeuralFeedback, PolicyConfig
+from proleg.control import GaussianPolicy, NeuralFeedback
 from proleg.world.episode import EpisodeRunner, flat_speed, make_feedback, off_track
 from proleg.world.simulation import Simulation, SimulationDiverged
 
@@ -64,7 +65,7 @@ def _stochastic(config, seeds, threads):
     runner = EpisodeRunner(config, len(seeds), threads)
     weights = np.stack([np.random.default_rng(s).normal(0, 0.5, (7, 6)) for s in seeds])
     rngs = [np.random.default_rng(100 + s) for s in seeds]
-    policy = GaussianPolicy(weights, PolicyConfig(), rngs)
+    policy = GaussianPolicy(weights, PAPER_POLICY, rngs)  # output noise: draws every step
     _, rec = runner.run(runner.controller(NeuralFeedback(policy)), steps=150, record=True)
     return rec
 

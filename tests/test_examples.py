@@ -12,12 +12,22 @@ def test_example_config_loads():
     config = load_config(None, EXAMPLES / "parameter_exploration.toml")
     assert config.policy.exploration == "parameter"
     assert config.learner.baseline == "moving_average"
+    assert config.learner.std_learning_rate == 0.0  # σ fixed: adaptive_exploration.toml adapts it
     assert config.training.episodes == 1000  # the rest is the paper's setting
 
 
 def test_example_sweep_loads():
     sweep = load_sweep(EXAMPLES / "sweep_hold.toml")
     assert len(sweep.cells) >= 2
+    # the hold is of the paper's output noise: every cell is the paper's learner but its grid
+    paper = load_config("climb", learner="reinforce")
+    for cell in sweep.cells:
+        assert cell.config.policy.exploration == "output"
+        assert cell.config.policy.exploration_std == paper.policy.exploration_std
+        assert cell.config.learner.learning_rate == paper.learner.learning_rate
+        assert cell.config.learner.std_learning_rate == 0.0
+    assert {c.config.learner.baseline for c in sweep.cells} == {"zero", "moving_average"}
+    assert {c.config.policy.noise_hold_steps for c in sweep.cells} == {1, 20}
 
 
 def test_adaptive_exploration_example_is_the_parameter_one_plus_sigma_adaptation():

@@ -135,7 +135,9 @@ def test_plot_command_writes_the_figures(tmp_path, run_dir, capsys):
     out = tmp_path / "figures"
     assert main(["plot", str(run_dir), "-o", str(out), "--steps", "40"]) == 0
     printed = capsys.readouterr().out.split()
-    names = ["learning_curve.png", "module4.png", "sensor_filter.png", "path.png"]
+    # σ adapts with the default learner: its curve comes second (test_exploration_plot_only_...)
+    names = ["learning_curve.png", "exploration_std.png", "module4.png", "sensor_filter.png"]
+    names.append("path.png")
     assert printed == [str(out / name) for name in names]
     assert all(_is_png(out / name) for name in names)
 

@@ -38,12 +38,23 @@ SHORT = [
     "training.checkpoint_every=2",
     "reward.flat_steps=200",
 ]
+#: The paper's learner (eq. 9 as published), which the default was until issue 12.
+PAPER_LEARNER = [
+    'policy.exploration="output"',
+    "policy.exploration_std=0.1",
+    "learner.learning_rate=0.1",
+    'learner.baseline="zero"',
+    "learner.std_learning_rate=0.0",
+]
 #: name -> (config file or None, overrides)
 CASES: dict[str, tuple[str | None, list[str]]] = {
-    "paper": (None, SHORT),
+    # the paper's learner: recorded when it was the default, before issue 12
+    "paper": ("paper_learner.toml", SHORT),
     "adaptive": ("adaptive_exploration.toml", [*SHORT, "training.episodes_per_update=2"]),
+    # the default learner (issue 12) with its own setting of one update per episode
+    "default": (None, SHORT),
     # the world before issue 11 (no servo armature): recorded by the code before it
-    "world_v1": ("world_v1.toml", SHORT),
+    "world_v1": ("world_v1.toml", [*SHORT, *PAPER_LEARNER]),
 }
 SEEDS = [0, 1]
 

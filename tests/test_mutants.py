@@ -3,12 +3,14 @@
 Each one pins a behaviour that the older tests let slip: a boundary, an average, a default.
 """
 
+import dataclasses
 import json
 import re
 
 import numpy as np
 import pytest
 
+from helpers import PAPER_LEARNER, PAPER_POLICY
 from proleg.control import (
     BehaviourAdapter,
     Controller,
@@ -45,7 +47,7 @@ from proleg.world.terrain import TerrainConfig, obstacle_end_x_m
 
 # eq. 9: several episodes per update -----------------------------------------------------------
 def test_multi_episode_update_averages_the_episodes_delta_w():
-    learner = EpisodicReinforce(LearnerConfig(learning_rate=0.1), (1, 1, 1))
+    learner = EpisodicReinforce(PAPER_LEARNER, (1, 1, 1))
     for eligibility, reward in ((1.0, 2.0), (3.0, 1.0)):
         learner.add_eligibility(np.full((1, 1, 1), eligibility))
         learner.end_episode(np.array([reward]))
@@ -112,7 +114,7 @@ REFUSED = [
         r"^policy\.inputs must be 'module_state', 'contact' or 'loss_of_touch', got 'x'$",
     ),
     (
-        lambda: PolicyConfig(antithetic=True),
+        lambda: PolicyConfig(exploration="output", antithetic=True),
         r"^policy\.antithetic needs policy\.exploration = 'parameter'$",
     ),
     (lambda: LearnerConfig(learning_rate=0), r"^learner\.learning_rate must be > 0"),
@@ -136,7 +138,7 @@ REFUSED = [
     (lambda: LearnerConfig(std_learning_rate=-1), r"^learner\.std_learning_rate must be >= 0"),
     (lambda: LearnerConfig(std_min=0), r"^learner\.std_min must be > 0"),
     (
-        lambda: LearnerConfig(std_learning_rate=0.1),
+        lambda: LearnerConfig(baseline="zero", std_learning_rate=0.1),
         r"^learner\.std_learning_rate > 0 needs learner\.baseline = 'moving_average'$",
     ),
     (lambda: SinusoidalGenerator.uniform(0, 20, 20, 120), r"^n_joints must be >= 1, got 0$"),
@@ -345,7 +347,7 @@ def test_random_weights_come_from_each_rows_generator():
 
 
 def test_output_noise_is_added_and_held_for_two_steps():
-    config = PolicyConfig(exploration_std=0.25, noise_hold_steps=2)
+    config = dataclasses.replace(PAPER_POLICY, exploration_std=0.25, noise_hold_steps=2)
     policy = GaussianPolicy(np.full((1, 2, 3), 0.1), config, [np.random.default_rng(9)])
     reference = np.random.default_rng(9)
     draws = [reference.standard_normal(3), reference.standard_normal(3)]
@@ -399,7 +401,7 @@ def test_open_loop_reads_the_states_and_outputs_zeros():
 # eq. 9: the learner, by its parts and through the EpisodicLearner interface
 # ---------------------------------------------------------------------------------------------
 def test_accumulate_sums_steps_and_masks_rows_that_left_the_track():
-    learner = EpisodicReinforce(LearnerConfig(), (2, 1, 1))
+    learner = EpisodicReinforce(PAPER_LEARNER, (2, 1, 1))
     x, y, lam = np.ones((2, 1)), np.zeros((2, 1)), np.full((2, 1), 2.0)  # e = 2 a step
     learner.accumulate(x, y, lam, active=np.array([True, False]))
     learner.accumulate(x, y, lam, active=np.array([True, False]))
@@ -409,7 +411,8 @@ def test_accumulate_sums_steps_and_masks_rows_that_left_the_track():
 
 
 def test_mean_eligibility_divides_by_each_episodes_own_step_count():
-    learner = EpisodicReinforce(LearnerConfig(eligibility="mean", learning_rate=1.0), (1, 1, 1))
+    config = dataclasses.replace(PAPER_LEARNER, eligibility="mean", learning_rate=1.0)
+    learner = EpisodicReinforce(config, (1, 1, 1))
     one = (np.ones((1, 1)), np.zeros((1, 1)), np.ones((1, 1)))  # e = 1 per step
     for steps in (4, 1):
         for _ in range(steps):
@@ -435,7 +438,7 @@ def test_end_episode_checks_the_rewards():
 
 
 def test_moving_average_baseline_decays_from_the_second_update_on():
-    config = LearnerConfig(baseline="moving_average", baseline_decay=0.25)
+    config = dataclasses.replace(PAPER_LEARNER, baseline="moving_average", baseline_decay=0.25)
     learner = EpisodicReinforce(config, (1, 1, 1))
     for reward in (1.0, 3.0, 5.0):
         learner.end_episode(np.array([reward]))
@@ -446,7 +449,9 @@ def test_moving_average_baseline_decays_from_the_second_update_on():
 
 
 def test_std_update_averages_recorded_episodes_and_skips_unrecorded_ones():
-    config = LearnerConfig(baseline="moving_average", std_learning_rate=1.0, std_min=0.01)
+    config = dataclasses.replace(
+        PAPER_LEARNER, baseline="moving_average", std_learning_rate=1.0, std_min=0.01
+    )
     learner = EpisodicReinforce(config, (1, 1, 1))
     std = np.full((1, 1, 1), 0.5)
     learner.end_episode(np.array([9.0]))  # no exploration recorded: not in the σ step
@@ -485,8 +490,8 @@ def _policy_and_steps(exploration):
 @pytest.mark.parametrize("exploration", ["output", "parameter"])
 def test_the_learner_interface_equals_its_parts(exploration):
     policy, steps = _policy_and_steps(exploration)
-    config = LearnerConfig(baseline="moving_average", std_learning_rate=0.2)
-    config = config if exploration == "parameter" else LearnerConfig()
+    config = dataclasses.replace(PAPER_LEARNER, baseline="moving_average", std_learning_rate=0.2)
+    config = config if exploration == "parameter" else PAPER_LEARNER
     active = np.array([True, False])
     reward = np.array([0.7, 0.2])
     via = EpisodicReinforce(config, policy.weights.shape)
@@ -511,7 +516,7 @@ def test_the_learner_interface_equals_its_parts(exploration):
 
 
 def test_learner_state_round_trip_continues_identically():
-    config = LearnerConfig(baseline="moving_average")
+    config = dataclasses.replace(PAPER_LEARNER, baseline="moving_average")
     learner = EpisodicReinforce(config, (1, 2, 1))
     learner.accumulate(np.ones((1, 2)), np.zeros((1, 1)), np.ones((1, 1)))
     learner.end_episode(np.array([2.0]))
@@ -713,7 +718,8 @@ def test_a_new_parameter_policy_acts_with_w_and_output_noise_starts_after_reset(
     np.testing.assert_array_equal(fresh.perturbation, 0.0)
     np.testing.assert_array_equal(fresh.act(np.ones((1, 2)))[2], np.tanh([[0.4] * 3]))
     # output exploration: reset draws nothing, the first act draws the first noise
-    noisy = GaussianPolicy(weights, PolicyConfig(exploration_std=0.5), [np.random.default_rng(1)])
+    output = dataclasses.replace(PAPER_POLICY, exploration_std=0.5)
+    noisy = GaussianPolicy(weights, output, [np.random.default_rng(1)])
     noisy.reset()
     first = np.random.default_rng(1).standard_normal(3)
     np.testing.assert_allclose(noisy.act(np.ones((1, 2)))[2][0], np.tanh(0.4) + 0.5 * first)

@@ -39,7 +39,10 @@ def test_an_old_run_extends_as_if_trained_by_this_code(tmp_path):
     fresh = tmp_path / "fresh"
     args = ["--episodes", "4", *SETTINGS, "--set", "training.checkpoint_every=1"]
     args += ["--config", str(EXAMPLES / "world_v1.toml")]
+    # its learner: the paper's, the default then (std_min 0.01, unused with σ fixed)
+    args += ["--learner", "reinforce", "--set", "learner.std_min=0.01"]
     assert main(["train", "--quiet", "--out", str(fresh), *args]) == 0
+    assert read_config(run / "config.toml") == read_config(fresh / "config.toml")
     assert _rows(run) == _rows(fresh)
     np.testing.assert_array_equal(
         load_policy(run / "policy.json").weights, load_policy(fresh / "policy.json").weights

@@ -2,12 +2,13 @@
 
 import shutil
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from helpers import metrics_without_wall_time
-from proleg.config import ConfigError, load_config
+from proleg.config import ConfigError, dumps, load_config, read_config
 from proleg.control.learner import LearnerConfig
 from proleg.control.population import (
     AugmentedRandomSearch,
@@ -19,6 +20,8 @@ from proleg.control.population import (
 from proleg.learning.checkpoint import list_checkpoints, load_checkpoint
 from proleg.learning.run_folder import read_metrics
 from proleg.shell.cli import main
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
 def _rngs(*seeds):
@@ -35,7 +38,9 @@ def test_fitness_shaping():
 
 
 def test_pgpe_step_is_the_pairs_reward_difference_along_their_perturbation():
-    config = LearnerConfig(kind="pgpe", population=4, learning_rate=0.5, fitness_shaping="none")
+    config = LearnerConfig(
+        kind="pgpe", population=4, learning_rate=0.5, fitness_shaping="none", std_learning_rate=0
+    )
     learner = SymmetricPGPE(config, np.zeros((1, 3)), 0.2, _rngs(0))
     candidates = learner.ask()
     epsilon = candidates[0, :2]
@@ -131,8 +136,15 @@ def test_wrong_reward_shapes_and_order_are_refused():
     ("overrides", "message"),
     [
         (["learner.kind='pgpe'", "learner.population=7"], "must be even"),
-        (["learner.kind='ars'", "training.episodes=1001"], "multiple of learner.population"),
-        (["learner.kind='cmaes'", "policy.exploration='parameter'"], "option of learner.kind"),
+        (
+            ["learner.kind='ars'", "learner.std_learning_rate=0", "training.episodes=1001"],
+            "multiple of learner.population",
+        ),
+        (["learner.kind='ars'"], r"learner.std_learning_rate: ARS keeps its noise ν fixed"),
+        (
+            ["learner.kind='cmaes'", "policy.antithetic=true", "training.episodes_per_update=2"],
+            r"policy.antithetic = True is an option of learner.kind = 'reinforce'",
+        ),
         (["learner.kind='pgpe'", "training.episodes_per_update=2"], "option of learner.kind"),
         (["learner.kind='ars'", "learner.top_directions=5"], "top_directions must be <= 4"),
         (["learner.kind='sgd'"], "must be one of 'reinforce', 'pgpe', 'ars', 'cmaes'"),
@@ -141,6 +153,19 @@ def test_wrong_reward_shapes_and_order_are_refused():
 def test_bad_learner_settings_name_the_key(overrides, message):
     with pytest.raises(ConfigError, match=message):
         load_config("climb", overrides=overrides)
+
+
+@pytest.mark.parametrize("kind", ["pgpe", "ars", "cmaes"])
+@pytest.mark.parametrize("exploration", ["output", "parameter"])
+def test_population_learners_load_either_exploration(tmp_path, kind, exploration):
+    """policy.exploration is reinforce's (they always perturb the weights): a population
+    run folder loads whichever it holds (before the adaptive default, each wrote "output")."""
+    override = f"policy.exploration='{exploration}'"
+    config = load_config("climb", EXAMPLES / f"{kind}.toml", [override])
+    assert config.learner.kind == kind and config.policy.exploration == exploration
+    folder_config = tmp_path / "config.toml"  # as a run folder holds it: every key written
+    folder_config.write_text(dumps(config))
+    assert read_config(folder_config) == config
 
 
 SHORT = [
@@ -295,7 +320,8 @@ def test_progress_hears_of_every_candidate_episode_as_metrics_csv_has_it(tmp_pat
     from proleg.learning.trainer import Trainer
 
     overrides = [
-        "learner.kind='ars'", "learner.population=4", "training.episodes=8",
+        "learner.kind='ars'", "learner.std_learning_rate=0", "learner.population=4",
+        "training.episodes=8",
         "episode.steps=40", "reward.flat_steps=40",
     ]  # fmt: skip
     trainer = Trainer.create(load_config("climb", overrides=overrides), [0], [tmp_path / "r"])

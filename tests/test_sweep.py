@@ -28,6 +28,12 @@ seeds = [0, 1]
 "reward.flat_steps" = 100
 "training.episodes" = 4
 "training.checkpoint_every" = 2
+# the paper's learner (--learner reinforce): the hold is of its noise on the outputs
+"policy.exploration" = "output"
+"policy.exploration_std" = 0.1
+"learner.learning_rate" = 0.1
+"learner.baseline" = "zero"
+"learner.std_learning_rate" = 0.0
 
 [grid]
 "policy.noise_hold_steps" = [1, 20]

@@ -7,7 +7,8 @@ overriding the one before:
 2. the scenario file (``--scenario NAME`` for a file shipped in ``proleg/scenarios``, or
    a path), itself a partial configuration;
 3. the user's configuration file (``--config FILE``);
-4. single values from the command line (``--set section.key=value``).
+4. a learner preset (``proleg train --learner NAME``, ``LEARNER_PRESETS``);
+5. single values from the command line (``--set section.key=value``).
 
 Unknown keys, wrong types and out-of-range values are refused with a ``ConfigError`` that
 names the key and the file it came from, before anything runs.
@@ -145,7 +146,8 @@ class Config:
             if self.learner.std_learning_rate > 0 and self.policy.exploration != "parameter":
                 raise ValueError(
                     "learner.std_learning_rate > 0 needs policy.exploration = 'parameter' "
-                    "(it adapts the σ of the weight perturbations)"
+                    "(it adapts the σ of the weight perturbations; set it to 0, or take "
+                    "the paper's learner whole with --learner reinforce)"
                 )
             defaults = LearnerConfig()
             for key in ("population", "fitness_shaping", "top_directions"):
@@ -157,8 +159,9 @@ class Config:
                     )
             return
         # the population learners draw their own perturbations, a population per update
+        # (policy.exploration is reinforce's choice and is not read by them: they always
+        # perturb the weights; either value loads, so run folders of both defaults do)
         for key, value, default in (
-            ("policy.exploration", self.policy.exploration, "output"),
             ("policy.antithetic", self.policy.antithetic, False),
             ("training.episodes_per_update", self.training.episodes_per_update, 1),
         ):
@@ -405,10 +408,56 @@ def parse_seeds(value: str | int | typing.Sequence[int]) -> list[int]:
     return seeds
 
 
+#: ``proleg train --learner NAME``: each learner with the settings measured for it
+#: (docs/learners.md). Every preset sets every key that any of them sets, so the preset
+#: alone decides the learner whatever the layers below it hold; ``--set`` still overrides.
+#: "adaptive" is the default learner (the dataclasses' defaults); "reinforce" is the
+#: paper's, exactly (eq. 9 with σ = 0.1 on the outputs, α = 0.1, b = 0).
+LEARNER_PRESETS: dict[str, dict[str, dict[str, Any]]] = {
+    "adaptive": {
+        "learner": {"kind": "reinforce", "learning_rate": 1.0, "baseline": "moving_average",
+                    "std_learning_rate": 0.5, "std_min": 0.05},
+        "policy": {"exploration": "parameter", "exploration_std": 0.5},
+    },
+    "reinforce": {
+        "learner": {"kind": "reinforce", "learning_rate": 0.1, "baseline": "zero",
+                    "std_learning_rate": 0.0, "std_min": 0.05},
+        "policy": {"exploration": "output", "exploration_std": 0.1},
+    },
+    "pgpe": {
+        "learner": {"kind": "pgpe", "population": 8, "learning_rate": 0.1,
+                    "std_learning_rate": 0.1, "std_min": 0.05},
+        "policy": {"exploration_std": 0.5},
+    },
+    "ars": {
+        "learner": {"kind": "ars", "population": 8, "top_directions": 2,
+                    "learning_rate": 0.05, "std_learning_rate": 0.0},
+        "policy": {"exploration_std": 0.3},
+    },
+    "cmaes": {
+        "learner": {"kind": "cmaes", "population": 10, "std_learning_rate": 0.0},
+        "policy": {"exploration_std": 0.5},
+    },
+}
+
+
+def _complete_presets() -> None:
+    """Give every preset the keys it leaves out, at the dataclasses' defaults."""
+    defaults = {"learner": to_dict(LearnerConfig()), "policy": to_dict(PolicyConfig())}
+    keys = {
+        (section, key) for preset in LEARNER_PRESETS.values() for section in preset
+        for key in preset[section]
+    }
+    for preset in LEARNER_PRESETS.values():
+        for section, key in sorted(keys):
+            preset.setdefault(section, {}).setdefault(key, defaults[section][key])
+
+
 def load_config(
     scenario: str | None = None,
     config_file: str | Path | None = None,
     overrides: typing.Sequence[str] = (),
+    learner: str | None = None,
 ) -> Config:
     """Resolve the layers into one checked ``Config`` (see the module docstring).
 
@@ -417,6 +466,7 @@ def load_config(
             config file names, or ``climb``.
         config_file: the user's TOML file, or None.
         overrides: ``section.key=value`` strings.
+        learner: a name of ``LEARNER_PRESETS``, or None.
 
     Raises:
         ConfigError: naming the key and its source.
@@ -431,6 +481,14 @@ def load_config(
     data.setdefault("scenario", {}).setdefault("name", path.stem)
     if config_file:
         _merge(data, user, str(config_file), sources)
+    if learner is not None:
+        if learner not in LEARNER_PRESETS:
+            raise ConfigError(
+                f"--learner {learner!r}: unknown learner"
+                + did_you_mean(learner, list(LEARNER_PRESETS), "learners")
+            )
+        preset = {section: dict(keys) for section, keys in LEARNER_PRESETS[learner].items()}
+        _merge(data, preset, f"--learner {learner}", sources)
     _apply_overrides(data, overrides, sources)
     return build(Config, data, "", sources)
 
@@ -455,6 +513,9 @@ def to_dict(config: Any) -> dict[str, Any]:
 def dumps(config: Config) -> str:
     """The configuration as TOML, every value written out."""
     return tomli_w.dumps(to_dict(config))
+
+
+_complete_presets()
 
 
 def from_dict(data: dict[str, Any], source: str = "config") -> Config:

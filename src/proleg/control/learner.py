@@ -60,14 +60,17 @@ class LearnerConfig:
             side by side in one batch; ``policy.exploration``, ``policy.antithetic`` and
             ``training.episodes_per_update`` belong to "reinforce" and must stay at
             their defaults with them.
-        learning_rate: α' of eq. 9 (the paper: 0.1); α of PGPE's and ARS's mean update.
-        baseline: "zero" for the paper's b = 0, or "moving_average" of past rewards.
+        learning_rate: α' of eq. 9 (default 1.0, the adaptive learner's; the paper: 0.1);
+            α of PGPE's and ARS's mean update.
+        baseline: "zero" for the paper's b = 0, or "moving_average" of past rewards (the
+            default).
         baseline_decay: weight of the old baseline in the moving average.
         eligibility: "sum" over the episode's steps (the paper's Σ_t) or their "mean".
         std_learning_rate: α_σ of the parameter-exploration σ update (Sehnke et al.
             2010) Δσ = α_σ (r - b)(ε² - σ²)/σ per weight, ε = w̃ - w; 0 keeps σ fixed
-            (the default). Needs ``policy.exploration = "parameter"`` and a
-            moving-average baseline.
+            (the paper's learner has no σ to adapt; default 0.5). Needs
+            ``policy.exploration = "parameter"`` and a moving-average baseline with
+            "reinforce".
         std_min: the least σ the update may leave.
         population: candidates per update of the population learners (PGPE's and ARS's
             must be even: ± pairs); unused by "reinforce".
@@ -77,12 +80,12 @@ class LearnerConfig:
     """
 
     kind: LearnerKind = "reinforce"
-    learning_rate: float = 0.1
-    baseline: BaselineKind = "zero"
+    learning_rate: float = 1.0
+    baseline: BaselineKind = "moving_average"
     baseline_decay: float = 0.9
     eligibility: EligibilityKind = "sum"
-    std_learning_rate: float = 0.0
-    std_min: float = 0.01
+    std_learning_rate: float = 0.5
+    std_min: float = 0.05
     population: int = 8
     fitness_shaping: FitnessShaping = "std"
     top_directions: int = 0

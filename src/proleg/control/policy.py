@@ -75,7 +75,8 @@ class PolicyConfig:
     """Parameters of the network and its Gaussian units.
 
     Attributes:
-        exploration_std: σ of the Gaussian units (eq. 6); the paper uses 0.1.
+        exploration_std: σ of the Gaussian units (eq. 6; the paper: 0.1), or the initial
+            σ of the weight perturbations with "parameter" exploration (default 0.5).
         use_bias: append a constant input unit (the paper has none).
         init_weight_std: standard deviation of the random initial weights.
         noise_hold_steps: control steps for which each draw of the Gaussian noise n is
@@ -83,9 +84,10 @@ class PolicyConfig:
             exploration survive the behaviour adapter's low-pass filter (a deviation,
             off by default; see docs/reproduction.md).
         exploration: "output" puts the Gaussian units on the outputs (eqs. 6-7, the
-            paper); "parameter" draws the weights once per episode, w̃ = w + σ ε, and acts
-            deterministically with them (policy gradient with parameter-based exploration,
-            Sehnke et al. 2010), so that eq. 9's (λ - y) becomes (w̃ - w). Each weight
+            paper: ``--learner reinforce``); "parameter" (the default) draws the
+            weights once per episode, w̃ = w + σ ε, and acts deterministically with
+            them (policy gradient with parameter-based exploration, Sehnke et al.
+            2010), so that eq. 9's (λ - y) becomes (w̃ - w). Each weight
             has its own σ (``GaussianPolicy.std``), which the learner may adapt
             (``learner.std_learning_rate``).
         inputs: "module_state" feeds the filtered S of eq. 3 to the network (the paper);
@@ -106,11 +108,11 @@ class PolicyConfig:
             reward difference alone sets the step.
     """
 
-    exploration_std: float = 0.1
+    exploration_std: float = 0.5
     use_bias: bool = False
     init_weight_std: float = 0.1
     noise_hold_steps: int = 1
-    exploration: ExplorationKind = "output"
+    exploration: ExplorationKind = "parameter"
     inputs: InputKind | tuple[InputName, ...] = "module_state"
     antithetic: bool = False
 

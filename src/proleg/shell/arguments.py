@@ -121,7 +121,7 @@ def load_config_from(args: argparse.Namespace) -> Config:
     """The configuration that ``--scenario``, ``--config`` and ``--set`` name."""
     from proleg.config import load_config
 
-    return load_config(args.scenario, args.config, args.overrides)
+    return load_config(args.scenario, args.config, args.overrides, getattr(args, "learner", None))
 
 
 def note_policy_controller(command: str, overrides: list[str], is_policy: bool) -> None:

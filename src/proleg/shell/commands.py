@@ -78,8 +78,8 @@ def make_run_folders(run_dirs: list[Path]) -> None:
 
 
 # -- proleg train -------------------------------------------------------------------------------
-#: ``--learner``'s choices: ``learner.kind`` (proleg.control.learner.LearnerKind).
-LEARNERS = ("reinforce", "pgpe", "ars", "cmaes")
+#: ``--learner``'s choices: the learner presets of ``proleg.config.LEARNER_PRESETS``.
+LEARNERS = ("adaptive", "reinforce", "pgpe", "ars", "cmaes")
 
 
 def cmd_train(args: argparse.Namespace) -> int:
@@ -161,14 +161,14 @@ def _new_trainer(args: argparse.Namespace) -> Trainer:
     from proleg.learning.trainer import Trainer
 
     overrides = list(args.overrides)
-    if args.learner is not None:
-        overrides.append(f'learner.kind="{args.learner}"')
     if args.episodes is not None:
         overrides.append(f"training.episodes={args.episodes}")
     if args.seed is not None:
         overrides.append(f"training.seed={args.seed}")
     config = arguments.load_config_from(
-        argparse.Namespace(scenario=args.scenario, config=args.config, overrides=overrides)
+        argparse.Namespace(
+            scenario=args.scenario, config=args.config, overrides=overrides, learner=args.learner
+        )
     )
     if config.learner.kind == "cmaes":  # before any folder is made
         from proleg.control.population import import_cma
@@ -246,7 +246,12 @@ def resolve_policy(target: str) -> tuple[Path, Path | None]:
 
 
 def _checkpoint_policy(run_dir: Path) -> Path:
-    """The newest usable checkpoint of an unfinished run as a temporary policy file."""
+    """The newest usable checkpoint of an unfinished run as a temporary policy file.
+
+    The file's temporary folder is removed when the process exits.
+    """
+    import atexit
+    import shutil
     import tempfile
 
     from proleg.config import read_config
@@ -266,7 +271,9 @@ def _checkpoint_policy(run_dir: Path) -> Path:
         "episodes": checkpoint.episode,
         "from_checkpoint": str(run_dir),
     }
-    policy = Path(tempfile.mkdtemp(prefix="proleg-checkpoint-")) / "policy.json"
+    folder = Path(tempfile.mkdtemp(prefix="proleg-checkpoint-"))
+    atexit.register(shutil.rmtree, folder, ignore_errors=True)
+    policy = folder / "policy.json"
     save_policy(policy, PolicyFile(checkpoint.weights, config.policy, config.controller, metadata))
     print(
         f"proleg: note: {run_dir} is not finished (no policy.json): using the weights of "
@@ -412,7 +419,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         "train",
         help="train the paper's policy by episodic policy gradient",
         description="With no arguments: the paper's experiment on the default scenario "
-        "(Table II, sigma 0.1, alpha 0.1, b 0, eta 0.8, 1000 episodes).",
+        "(Table II, eta 0.8, 1000 episodes) with the learner that crosses most reliably "
+        "and fastest, 'adaptive' (parameter exploration with adapted sigma, "
+        "docs/learners.md); --learner reinforce is the paper's own (sigma 0.1 on the "
+        "outputs, alpha 0.1, b 0).",
     )
     arguments.config_arguments(train)
     train.add_argument("--seed", type=int, help="seed (default: training.seed, 0)")
@@ -423,7 +433,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     train.add_argument(
         "--learner",
         choices=LEARNERS,
-        help="the learner (learner.kind; default: the configuration's, 'reinforce': eq. 9)",
+        help="a learner with its measured settings, applied over --config and under --set: "
+        "adaptive (the default), reinforce (the paper's, exactly), pgpe, ars, cmaes "
+        "(docs/learners.md)",
     )
     train.add_argument(
         "--out",

@@ -56,7 +56,8 @@ def check_folder(unit: Unit, sweep_path: Path | None = None) -> str:
             raise SweepError(
                 f"{unit.run_dir}: holds a run of another configuration than cell "
                 f"'{unit.cell.name}' of {sweep_path or 'the sweep'} (was the sweep file "
-                "changed?); give another --out or delete that folder"
+                "changed, or a default of proleg since that run was made?); give "
+                "another --out, or continue that run with proleg train --resume"
             )
     return state
 
