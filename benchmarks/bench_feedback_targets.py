@@ -11,19 +11,16 @@ sine first.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import os
 import platform
 import statistics
-import time
 
 import mujoco
 import numpy as np
 
-from proleg.config import load_config
+from bench_generators import climb_timing_setup, controller_seconds, physics_seconds
 from proleg.control import Controller, GaussianPolicy, NeuralFeedback
-from proleg.world.episode import EpisodeRunner
 
 #: (generator, targets)
 ROWS = [
@@ -37,37 +34,8 @@ ROWS = [
 ]
 
 
-def controller_seconds(controller: Controller, steps: int, force_n: float) -> float:
-    """Per step: ``steps`` whole controller steps, every pad at ``force_n``."""
-    force = np.full((controller.batch_size, controller.n_modules), force_n)
-    controller.reset()
-    start = time.perf_counter()
-    for _ in range(steps):
-        controller.step(force)
-    return (time.perf_counter() - start) / steps
-
-
-def physics_seconds(model: mujoco.MjModel, batch: int, steps: int, substeps: int) -> float:
-    """Per control step: ``mj_step`` of ``substeps`` for each of ``batch`` worlds, in turn."""
-    datas = [mujoco.MjData(model) for _ in range(batch)]
-    ctrl = np.zeros(model.nu)
-    start = time.perf_counter()
-    for t in range(steps):
-        ctrl[:] = 0.35 * np.sin(2 * np.pi * t / 20 + np.arange(1, model.nu + 1) * 2.094)
-        for data in datas:
-            data.ctrl[:] = ctrl
-            mujoco.mj_step(model, data, substeps)
-    return (time.perf_counter() - start) / steps
-
-
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=2000, help="control steps per repeat")
-    parser.add_argument("--repeats", type=int, default=5)
-    args = parser.parse_args()
-    config = load_config("climb")
-    runner = EpisodeRunner(config, 1, 1)
-    model, substeps = runner.simulation.model, config.physics.substeps
+    args, config, model, substeps = climb_timing_setup(__doc__)
     n_joints, n_modules = config.robot.n_joints, config.robot.n_segments
     rest_force_n = config.robot.total_mass_kg * 9.81 / n_modules
     print(

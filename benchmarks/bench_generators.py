@@ -27,7 +27,7 @@ import time
 import mujoco
 import numpy as np
 
-from proleg.config import load_config
+from proleg.config import Config, load_config
 from proleg.control import GENERATOR_NAMES, Controller
 from proleg.world.episode import EpisodeRunner, make_feedback
 
@@ -65,14 +65,20 @@ def physics_seconds(model: mujoco.MjModel, batch: int, steps: int, substeps: int
     return (time.perf_counter() - start) / steps
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def climb_timing_setup(doc: str) -> tuple[argparse.Namespace, Config, mujoco.MjModel, int]:
+    """The options (``--steps``, ``--repeats``), described by ``doc``'s first line; the
+    default scenario ``climb``'s config, its compiled model and the physics substeps."""
+    parser = argparse.ArgumentParser(description=doc.splitlines()[0])
     parser.add_argument("--steps", type=int, default=2000, help="control steps per repeat")
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
     config = load_config("climb")
     runner = EpisodeRunner(config, 1, 1)
-    model, substeps = runner.simulation.model, config.physics.substeps
+    return args, config, runner.simulation.model, config.physics.substeps
+
+
+def main() -> None:
+    args, config, model, substeps = climb_timing_setup(__doc__)
     n_joints, n_modules = config.robot.n_joints, config.robot.n_segments
     physics_steps = max(1, args.steps // 10)
     print(
