@@ -18,13 +18,12 @@ Prints one row per generator and writes them to the CSV, with the commit they ra
 from __future__ import annotations
 
 import argparse
-import csv
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 
+from _csv_rows import write_rows
 from proleg.config import load_config
 from proleg.control import GENERATOR_NAMES
 from proleg.world.episode import EpisodeRunner, flat_speed, make_feedback
@@ -103,11 +102,7 @@ def main() -> None:
     sine = float(rows[0]["v0_m_per_s"])
     for row in rows:
         row["v0_vs_sine"] = f"{float(row['v0_m_per_s']) / sine:.3f}"
-    with open(args.csv, "w", newline="") as handle:
-        writer = csv.DictWriter(handle, list(rows[0]), lineterminator="\n")
-        writer.writeheader()
-        writer.writerows(rows)
-    print(f"wrote {args.csv}", file=sys.stderr)
+    write_rows(args.csv, rows)
 
 
 if __name__ == "__main__":

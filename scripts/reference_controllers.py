@@ -17,12 +17,11 @@ falls.
 from __future__ import annotations
 
 import argparse
-import csv
 import statistics
-import sys
 
 import numpy as np
 
+from _csv_rows import write_rows
 from proleg.config import load_config
 from proleg.world.episode import EpisodeRunner, make_feedback
 
@@ -63,11 +62,7 @@ def main() -> None:
             )
             print(rows[-1], flush=True)
     if args.csv:
-        with open(args.csv, "w", newline="") as handle:
-            writer = csv.DictWriter(handle, list(rows[0]), lineterminator="\n")
-            writer.writeheader()
-            writer.writerows(rows)
-        print(f"wrote {args.csv}", file=sys.stderr)
+        write_rows(args.csv, rows)
 
 
 if __name__ == "__main__":
