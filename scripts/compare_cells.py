@@ -1,0 +1,120 @@
+"""The comparison table of a sweep's cells: training, perturbed crossings, the first hill.
+
+Run:  python scripts/compare_cells.py SWEEP_DIR --perturbed WORLDS.csv [...]
+          [--csv-prefix docs/learners_climb] [--crest-m 1.0]
+
+For each cell of a sweep folder (``OUT/<cell>/<scenario>__<seed>``) and each of its seeds:
+the first training episode that crossed, how many crossed, the final reward (mean of the
+last 20 episodes), the share of training episodes in which the head never got past the
+first hill's crest (``distance_m < --crest-m``; on ``climb`` the first crest is 1.0 m
+ahead of the head's start), the training's wall time, and the deterministic policy over
+the perturbed worlds of ``scripts/perturbed_study.py`` (its per-world CSVs, whose
+``controller`` column names the run folder; world 0 is the nominal world). Writes one
+per-seed CSV per cell (``PREFIX_<cell>.csv``) and prints the table in Markdown, medians
+[IQR] over the seeds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import statistics
+from pathlib import Path
+
+import numpy as np
+
+FINAL = 20
+
+
+def quartiles(values: list[float], digits: int = 3) -> str:
+    """``median [Q1, Q3]`` of the values, or ``-`` for none."""
+    if not values:
+        return "-"
+    q1, q2, q3 = np.percentile(values, [25, 50, 75])
+    return f"{q2:.{digits}g} [{q1:.{digits}g}, {q3:.{digits}g}]"
+
+
+def perturbed_worlds(paths: list[Path]) -> dict[str, list[dict[str, str]]]:
+    """The per-world rows of perturbed studies, by the run folder's last two parts."""
+    worlds: dict[str, list[dict[str, str]]] = {}
+    for path in paths:
+        with open(path, newline="") as handle:
+            for row in csv.DictReader(handle):
+                key = "/".join(Path(row["controller"]).parts[-2:])
+                worlds.setdefault(key, []).append(row)
+    return worlds
+
+
+def seed_row(run: Path, worlds: list[dict[str, str]], crest_m: float) -> dict[str, object]:
+    """One seed's line of the per-cell CSV."""
+    with open(run / "metrics.csv", newline="") as handle:
+        metrics = list(csv.DictReader(handle))
+    crossed = [int(m["episode"]) for m in metrics if m["crossed"] == "True"]
+    rewards = [float(m["reward"]) for m in metrics]
+    stuck = sum(float(m["distance_m"]) < crest_m for m in metrics) / len(metrics)
+    steps = [int(w["steps_to_cross"]) for w in worlds if w["crossed"] == "True"]
+    nominal = next((w for w in worlds if w["world"] == "0"), None)
+    return {
+        "run": "/".join(run.parts[-2:]),
+        "episodes": len(metrics),
+        "first_crossing": crossed[0] if crossed else "",
+        "crossing_episodes": len(crossed),
+        "final_reward": round(statistics.fmean(rewards[-FINAL:]), 4),
+        "stuck_share": round(stuck, 3),
+        "wall_s": round(sum(float(m["wall_s"]) for m in metrics), 1),
+        "nominal_crossed": "" if nominal is None else nominal["crossed"],
+        "nominal_steps_to_cross": "" if nominal is None else nominal["steps_to_cross"],
+        "perturbed_worlds": len(worlds),
+        "perturbed_crossed": len(steps),
+        "perturbed_median_steps": statistics.median(steps) if steps else "",
+        "perturbed_within_3200": sum(s <= 3200 for s in steps),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("sweep", type=Path, help="the sweep's output folder")
+    parser.add_argument("--perturbed", nargs="*", type=Path, default=[])
+    parser.add_argument("--csv-prefix", help="write PREFIX_<cell>.csv per cell")
+    parser.add_argument("--crest-m", type=float, default=1.0)
+    parser.add_argument("--cells", nargs="*", help="these cells, in this order")
+    args = parser.parse_args()
+    worlds = perturbed_worlds(args.perturbed)
+    cells = args.cells or sorted(p.name for p in args.sweep.iterdir() if p.is_dir())
+    print(
+        "| cell | seeds crossing in training | first crossing: median [IQR] | final reward "
+        "| episodes stuck before the first crest | policy crosses, perturbed worlds "
+        "| of those within 3200 steps | steps to cross: median | wall time per seed (min) |"
+    )
+    print("| --- | ---: | --- | --- | --- | ---: | ---: | ---: | ---: |")
+    for cell in cells:
+        runs = sorted(p for p in (args.sweep / cell).iterdir() if (p / "metrics.csv").is_file())
+        rows = [seed_row(r, worlds.get("/".join(r.parts[-2:]), []), args.crest_m) for r in runs]
+        if args.csv_prefix:
+            path = Path(f"{args.csv_prefix}_{cell}.csv")
+            with open(path, "w", newline="") as handle:
+                writer = csv.DictWriter(handle, fieldnames=list(rows[0]), lineterminator="\n")
+                writer.writeheader()
+                writer.writerows(rows)
+        firsts = [int(r["first_crossing"]) for r in rows if r["first_crossing"] != ""]
+        total = sum(int(r["perturbed_worlds"]) for r in rows)
+        crossed = sum(int(r["perturbed_crossed"]) for r in rows)
+        within = sum(int(r["perturbed_within_3200"]) for r in rows)
+        steps = [
+            int(w["steps_to_cross"])
+            for r in runs
+            for w in worlds.get("/".join(r.parts[-2:]), [])
+            if w["crossed"] == "True"
+        ]
+        print(
+            f"| {cell} | {len(firsts)} / {len(rows)} | {quartiles(firsts)} "
+            f"| {quartiles([float(r['final_reward']) for r in rows])} "
+            f"| {quartiles([float(r['stuck_share']) for r in rows], 2)} "
+            f"| {crossed} / {total} | {within} / {total} "
+            f"| {statistics.median(steps) if steps else '-'} "
+            f"| {statistics.median(float(r['wall_s']) for r in rows) / 60:.0f} |"
+        )
+
+
+if __name__ == "__main__":
+    main()
