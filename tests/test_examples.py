@@ -36,3 +36,20 @@ def test_adaptive_exploration_example_is_the_parameter_one_plus_sigma_adaptation
     assert adaptive.learner.std_learning_rate > 0
     assert adaptive.policy == fixed.policy
     assert adaptive.replace(learner=fixed.learner) == fixed
+
+
+def test_feedback_sweep_is_the_default_learner_over_targets_and_inputs():
+    sweep = load_sweep(EXAMPLES / "sweep_feedback.toml")
+    default = load_config("climb")
+    assert len(sweep.cells) == 8
+    for cell in sweep.cells:  # the learner is the default one, whatever the cell
+        assert cell.config.learner == default.learner
+        assert cell.config.policy.exploration == default.policy.exploration
+        assert cell.config.policy.exploration_std == default.policy.exploration_std
+    grid = {
+        (cell.config.controller.feedback, cell.config.policy.inputs) for cell in sweep.cells
+    }
+    targets = {("offset",), ("offset", "amplitude"), ("offset", "phase_difference"),
+               ("offset", "amplitude", "phase_difference")}  # fmt: skip
+    inputs = {"module_state", ("module_state", "pitch")}
+    assert grid == {(t, i) for t in targets for i in inputs}
