@@ -21,17 +21,7 @@ import csv
 import statistics
 from pathlib import Path
 
-import numpy as np
-
-FINAL = 20
-
-
-def quartiles(values: list[float], digits: int = 3) -> str:
-    """``median [Q1, Q3]`` of the values, or ``-`` for none."""
-    if not values:
-        return "-"
-    q1, q2, q3 = np.percentile(values, [25, 50, 75])
-    return f"{q2:.{digits}g} [{q1:.{digits}g}, {q3:.{digits}g}]"
+from study_summary import FINAL, quartiles  # scripts/ is on sys.path when run
 
 
 def perturbed_worlds(paths: list[Path]) -> dict[str, list[dict[str, str]]]:

@@ -23,11 +23,12 @@ from proleg.world.episode import evaluate_policy_files
 FINAL = 20
 
 
-def quartiles(values: list[float]) -> str:
+def quartiles(values: list[float], digits: int = 3) -> str:
+    """``median [Q1, Q3]`` of the values to ``digits`` significant digits, or ``-``."""
     if not values:
         return "-"
     q1, q2, q3 = np.percentile(values, [25, 50, 75])
-    return f"{q2:.3g} [{q1:.3g}, {q3:.3g}]"
+    return f"{q2:.{digits}g} [{q1:.{digits}g}, {q3:.{digits}g}]"
 
 
 def main() -> None:
