@@ -453,9 +453,8 @@ class Controller:
         drive = None if self._modulate is None else self._modulate(force, contact, state)
         t = self.t
         if self._pad:  # a J-output high level drives the offset; the other targets rest
-            k = self.config.feedback.index("offset")
             full = np.zeros((self.batch_size, self.n_outputs))
-            full[:, k * self.n_joints : (k + 1) * self.n_joints] = lam
+            full[:, self._offset_columns] = lam
             offset, target = self.act(full, drive)
         else:
             offset, target = self.act(lam, drive)
