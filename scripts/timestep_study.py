@@ -68,7 +68,10 @@ def main() -> None:
     parser.add_argument("--timesteps", default="0.00025,0.0005,0.001,0.002,0.0025")
     parser.add_argument("--csv", help="also write the table here")
     parser.add_argument(
-        "--set", action="append", default=[], metavar="KEY=VALUE",
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
         help="an override for every world of the study (e.g. robot.joint_armature_kgm2=0.003)",
     )
     args = parser.parse_args()

@@ -46,9 +46,7 @@ def test_feedback_sweep_is_the_default_learner_over_targets_and_inputs():
         assert cell.config.learner == default.learner
         assert cell.config.policy.exploration == default.policy.exploration
         assert cell.config.policy.exploration_std == default.policy.exploration_std
-    grid = {
-        (cell.config.controller.feedback, cell.config.policy.inputs) for cell in sweep.cells
-    }
+    grid = {(cell.config.controller.feedback, cell.config.policy.inputs) for cell in sweep.cells}
     targets = {("offset",), ("offset", "amplitude"), ("offset", "phase_difference"),
                ("offset", "amplitude", "phase_difference")}  # fmt: skip
     inputs = {"module_state", ("module_state", "pitch")}

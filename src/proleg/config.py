@@ -415,23 +415,43 @@ def parse_seeds(value: str | int | typing.Sequence[int]) -> list[int]:
 #: paper's, exactly (eq. 9 with σ = 0.1 on the outputs, α = 0.1, b = 0).
 LEARNER_PRESETS: dict[str, dict[str, dict[str, Any]]] = {
     "adaptive": {
-        "learner": {"kind": "reinforce", "learning_rate": 1.0, "baseline": "moving_average",
-                    "std_learning_rate": 0.5, "std_min": 0.05},
+        "learner": {
+            "kind": "reinforce",
+            "learning_rate": 1.0,
+            "baseline": "moving_average",
+            "std_learning_rate": 0.5,
+            "std_min": 0.05,
+        },
         "policy": {"exploration": "parameter", "exploration_std": 0.5},
     },
     "reinforce": {
-        "learner": {"kind": "reinforce", "learning_rate": 0.1, "baseline": "zero",
-                    "std_learning_rate": 0.0, "std_min": 0.05},
+        "learner": {
+            "kind": "reinforce",
+            "learning_rate": 0.1,
+            "baseline": "zero",
+            "std_learning_rate": 0.0,
+            "std_min": 0.05,
+        },
         "policy": {"exploration": "output", "exploration_std": 0.1},
     },
     "pgpe": {
-        "learner": {"kind": "pgpe", "population": 8, "learning_rate": 0.1,
-                    "std_learning_rate": 0.1, "std_min": 0.05},
+        "learner": {
+            "kind": "pgpe",
+            "population": 8,
+            "learning_rate": 0.1,
+            "std_learning_rate": 0.1,
+            "std_min": 0.05,
+        },
         "policy": {"exploration_std": 0.5},
     },
     "ars": {
-        "learner": {"kind": "ars", "population": 8, "top_directions": 2,
-                    "learning_rate": 0.05, "std_learning_rate": 0.0},
+        "learner": {
+            "kind": "ars",
+            "population": 8,
+            "top_directions": 2,
+            "learning_rate": 0.05,
+            "std_learning_rate": 0.0,
+        },
         "policy": {"exploration_std": 0.3},
     },
     "cmaes": {
@@ -445,7 +465,9 @@ def _complete_presets() -> None:
     """Give every preset the keys it leaves out, at the dataclasses' defaults."""
     defaults = {"learner": to_dict(LearnerConfig()), "policy": to_dict(PolicyConfig())}
     keys = {
-        (section, key) for preset in LEARNER_PRESETS.values() for section in preset
+        (section, key)
+        for preset in LEARNER_PRESETS.values()
+        for section in preset
         for key in preset[section]
     }
     for preset in LEARNER_PRESETS.values():

@@ -93,8 +93,7 @@ class LearnerConfig:
     def __post_init__(self) -> None:
         if self.kind not in ("reinforce", "pgpe", "ars", "cmaes"):
             raise ValueError(
-                "learner.kind must be 'reinforce', 'pgpe', 'ars' or 'cmaes', "
-                f"got {self.kind!r}"
+                f"learner.kind must be 'reinforce', 'pgpe', 'ars' or 'cmaes', got {self.kind!r}"
             )
         positive("learner.learning_rate", self.learning_rate)
         in_range("learner.population", self.population, 2, 4096)
@@ -124,8 +123,10 @@ class LearnerConfig:
                 f"learner.std_learning_rate must be >= 0, got {self.std_learning_rate}"
             )
         positive("learner.std_min", self.std_min)
-        if self.std_learning_rate > 0 and self.kind == "reinforce" and (
-            self.baseline != "moving_average"
+        if (
+            self.std_learning_rate > 0
+            and self.kind == "reinforce"
+            and (self.baseline != "moving_average")
         ):
             raise ValueError(
                 "learner.std_learning_rate > 0 needs learner.baseline = 'moving_average'"

@@ -89,8 +89,7 @@ def _arrays(checkpoint: Checkpoint) -> dict[str, np.ndarray]:
         "episode": np.array(checkpoint.episode),
         "weights": np.asarray(checkpoint.weights, dtype=np.float64),
         **{
-            LEARNER_PREFIX + key: _learner_array(value)
-            for key, value in checkpoint.learner.items()
+            LEARNER_PREFIX + key: _learner_array(value) for key, value in checkpoint.learner.items()
         },
         "rng_state": np.array(json.dumps(checkpoint.rng_state)),
     }
