@@ -10,8 +10,8 @@ import pytest
 from helpers import PAPER_LEARNER, PAPER_POLICY
 from proleg.config import LEARNER_PRESETS, Config, ConfigError, load_config
 from proleg.learning.sweep import load_sweep
+from proleg.shell.arguments import LEARNERS
 from proleg.shell.cli import main
-from proleg.shell.commands import LEARNERS
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -135,3 +135,16 @@ def test_train_with_the_paper_learner_writes_its_settings(tmp_path, capsys):
     assert main(["train", "--learner", "nope", "--out", str(tmp_path / "no")]) == 2
     assert "invalid choice: 'nope'" in capsys.readouterr().err
     assert not (tmp_path / "no").exists()
+
+
+def test_config_show_prints_what_a_preset_trains(capsys):
+    """`proleg config --learner NAME` prints the configuration `train --learner NAME` uses."""
+    assert main(["config", "--show", "--learner", "reinforce"]) == 0
+    shown = tomllib.loads(capsys.readouterr().out)
+    assert main(["config", "--config", str(EXAMPLES / "paper_learner.toml")]) == 0
+    assert shown == tomllib.loads(capsys.readouterr().out)
+    assert shown["policy"]["exploration"] == "output"
+    assert shown["learner"]["learning_rate"] == 0.1
+    assert main(["config", "--learner", "ars", "--set", "learner.population=4"]) == 0
+    ars = tomllib.loads(capsys.readouterr().out)
+    assert (ars["learner"]["kind"], ars["learner"]["population"]) == ("ars", 4)

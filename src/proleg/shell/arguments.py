@@ -112,6 +112,21 @@ def config_arguments(parser: argparse.ArgumentParser, scenario_help: str | None 
     )
 
 
+#: ``--learner``'s choices: the learner presets of ``proleg.config.LEARNER_PRESETS``.
+LEARNERS = ("adaptive", "reinforce", "pgpe", "ars", "cmaes")
+
+
+def learner_argument(parser: argparse.ArgumentParser) -> None:
+    """Add ``--learner NAME``: a learner preset, applied over ``--config`` and under ``--set``."""
+    parser.add_argument(
+        "--learner",
+        choices=LEARNERS,
+        help="a learner with its measured settings, applied over --config and under --set: "
+        "adaptive (the default), reinforce (the paper's, exactly), pgpe, ars, cmaes "
+        "(docs/learners.md)",
+    )
+
+
 def config_arguments_help() -> str:
     """What ``--scenario`` takes, for help texts."""
     return "a shipped scenario (climb, paper, flat) or a scenario TOML file"
@@ -140,7 +155,6 @@ def note_policy_controller(command: str, overrides: list[str], is_policy: bool) 
             else "the policy: it runs with the controller settings it was trained with"
         )
         print(
-            f"proleg {command}: note: {', '.join(keys)} not applied to {whom} "
-            "(in its policy file)",
+            f"proleg {command}: note: {', '.join(keys)} not applied to {whom} (in its policy file)",
             file=sys.stderr,
         )

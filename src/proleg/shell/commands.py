@@ -78,10 +78,6 @@ def make_run_folders(run_dirs: list[Path]) -> None:
 
 
 # -- proleg train -------------------------------------------------------------------------------
-#: ``--learner``'s choices: the learner presets of ``proleg.config.LEARNER_PRESETS``.
-LEARNERS = ("adaptive", "reinforce", "pgpe", "ars", "cmaes")
-
-
 def cmd_train(args: argparse.Namespace) -> int:
     """Train the paper's policy (or continue a run with --resume)."""
     from proleg.shell.progress import TrainingProgress
@@ -430,13 +426,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--seeds", metavar="LIST", help="train several seeds in lockstep, e.g. 0-9 or 0,3,5"
     )
     train.add_argument("--episodes", type=int, help="episodes (default: training.episodes)")
-    train.add_argument(
-        "--learner",
-        choices=LEARNERS,
-        help="a learner with its measured settings, applied over --config and under --set: "
-        "adaptive (the default), reinforce (the paper's, exactly), pgpe, ars, cmaes "
-        "(docs/learners.md)",
-    )
+    arguments.learner_argument(train)
     train.add_argument(
         "--out",
         metavar="DIR",

@@ -12,6 +12,7 @@ from proleg.shell.arguments import (
     check_output_file,
     check_range,
     config_arguments,
+    learner_argument,
     load_config_from,
     note_policy_controller,
 )
@@ -110,6 +111,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     config = sub.add_parser("config", help="print the resolved configuration as TOML")
     config_arguments(config)
+    learner_argument(config)
     config.add_argument("--show", action="store_true", help="print it (the default action)")
     config.add_argument("--list-scenarios", action="store_true", help="list shipped scenarios")
     config.set_defaults(func=cmd_config)
