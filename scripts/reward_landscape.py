@@ -47,6 +47,8 @@ def main() -> None:
     except ValueError as error:
         parser.error(str(error))
     config = read_config(args.runs[0] / "config.toml")
+    if any(read_config(run / "config.toml").terrain != config.terrain for run in args.runs):
+        parser.error("the runs were trained on different terrains: give one study's runs")
     files = [load_policy(run / "policy.json") for run in args.runs]
     if any(f.controller != files[0].controller or f.policy != files[0].policy for f in files):
         parser.error("the runs were trained with different controller or policy parameters")

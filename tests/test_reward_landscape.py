@@ -35,3 +35,14 @@ def test_bad_scales_are_one_line(tmp_path):
     done = subprocess.run(command, capture_output=True, text=True, timeout=60)
     assert done.returncode == 2
     assert "needs STEP > 0 and STOP >= START" in done.stderr
+
+
+def test_runs_on_different_terrains_are_refused(tmp_path):
+    climb, flat = tmp_path / "climb", tmp_path / "flat"
+    assert main(["train", "--episodes", "1", "--quiet", "--out", str(climb), *TINY]) == 0
+    args = ["train", "--scenario", "flat", "--episodes", "1", "--quiet", "--out", str(flat)]
+    assert main([*args, *TINY]) == 0
+    command = [sys.executable, str(SCRIPT), str(climb), str(flat), "--scales", "0,1"]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2
+    assert "different terrains" in done.stderr
