@@ -21,12 +21,13 @@ import argparse
 import csv
 import statistics
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 from proleg.config import load_config, read_config
-from proleg.control import GaussianPolicy, NeuralFeedback
+from proleg.control import Controller, GaussianPolicy, NeuralFeedback
 from proleg.control.policy_file import load_policy
 from proleg.world.episode import EpisodeRunner, flat_speed, make_feedback
 from proleg.world.perturbation import PerturbationRanges, perturbed_worlds
@@ -62,26 +63,31 @@ def main() -> None:
     worlds = perturbed_worlds(config.robot, ranges, args.episodes, np.random.default_rng(args.seed))
     v0 = flat_speed(config.robot, config.physics, controller_config, config.reward.flat_steps)
     rows: list[dict] = []
+    weights = np.stack([f.weights for f in files]) if files else None
+
+    def policies(lane: EpisodeRunner, members: slice) -> Controller:
+        assert weights is not None
+        policy = GaussianPolicy(weights[members], files[0].policy, deterministic=True)
+        return lane.controller(NeuralFeedback(policy), controller_config)
+
     for index, world in enumerate(worlds):
         world_config = config.replace(robot=world.robot)
         shift = world.start_shift_m
-        batches: list[tuple[list[str], object, int]] = []
+        batches: list[tuple[list[str], Callable[[EpisodeRunner, slice], Controller], int]] = []
         if files:
-            policy = GaussianPolicy(
-                np.stack([f.weights for f in files]), files[0].policy, deterministic=True
-            )
-            names = [str(run) for run in args.runs]
-            batches.append((names, NeuralFeedback(policy), len(files)))
+            batches.append(([str(run) for run in args.runs], policies, len(files)))
         if args.references:
             for name in ("open-loop", "reflex"):
-                batches.append(([name], make_feedback(name, config.robot.n_joints, 1)[0], 1))
-        for names, feedback, size in batches:
+                feedback = make_feedback(name, config.robot.n_joints, 1)[0]
+                batches.append(
+                    ([name], lambda lane, _, f=feedback: lane.controller(f, controller_config), 1)
+                )
+        for names, build, size in batches:
             runner = EpisodeRunner(world_config, size)
-            controller = runner.controller(feedback, controller_config)
-            try:
-                results = runner.run(
-                    controller, flat_speed_m_per_s=v0, start_shift_m=np.full(size, shift)
-                )[0]
+            try:  # the policies in lanes, one per core (EpisodeRunner.run_lanes)
+                results = runner.run_lanes(
+                    build, flat_speed_m_per_s=v0, start_shift_m=np.full(size, shift)
+                )
             except SimulationDiverged:
                 results = [None] * size
             for name, result in zip(names, results, strict=True):

@@ -10,7 +10,14 @@ import pytest
 from helpers import PAPER_POLICY
 from proleg.config import load_config
 from proleg.control import GaussianPolicy, NeuralFeedback
-from proleg.world.episode import EpisodeRunner, flat_speed, make_feedback, off_track
+from proleg.world.episode import (
+    EpisodeRunner,
+    evaluate_weights,
+    flat_speed,
+    lane_slices,
+    make_feedback,
+    off_track,
+)
 from proleg.world.simulation import Simulation, SimulationDiverged
 
 
@@ -78,6 +85,69 @@ def test_same_seed_bit_identical_twice_and_inside_a_batch():
     for name in ("com_m", "joint_angle_rad", "force_n", "sensory_input", "offset_rad"):
         np.testing.assert_array_equal(getattr(alone, name), getattr(again, name))
         np.testing.assert_array_equal(getattr(alone, name)[0], getattr(batch, name)[2])
+
+
+def _weights(config, batch):
+    rng = np.random.default_rng(5)
+    n_inputs = config.policy.n_network_inputs(config.robot.n_segments)
+    return rng.normal(0.0, 0.8, (batch, n_inputs, config.robot.n_joints))
+
+
+def test_lanes_give_the_bits_of_one_batch():
+    config = load_config("climb")
+    weights = _weights(config, 5)
+    shift = np.linspace(-0.05, 0.05, 5)
+    whole = EpisodeRunner(config, 5, 1)
+    policy = GaussianPolicy(weights, config.policy, deterministic=True)
+    one_batch, _ = whole.run(
+        whole.controller(NeuralFeedback(policy)), steps=300, start_shift_m=shift
+    )
+    for threads in (2, 3):
+        runner = EpisodeRunner(config, 5, threads)
+        assert [rows for rows, _ in runner.lanes] == lane_slices(5, threads)
+
+        def build(lane, rows):
+            lane_policy = GaussianPolicy(weights[rows], config.policy, deterministic=True)
+            return lane.controller(NeuralFeedback(lane_policy))
+
+        lanes = runner.run_lanes(build, steps=300, start_shift_m=shift)
+        assert [r.as_dict() for r in lanes] == [r.as_dict() for r in one_batch]
+    assert [
+        r.as_dict()
+        for r in evaluate_weights(config, weights, config.policy, config.controller, 300)
+    ] == [r.as_dict() for r in whole.run(whole.controller(NeuralFeedback(policy)), steps=300)[0]]
+
+
+def test_lane_slices_cut_the_batch_evenly_in_order():
+    assert lane_slices(5, 2) == [slice(0, 3), slice(3, 5)]
+    assert lane_slices(8, 3) == [slice(0, 3), slice(3, 6), slice(6, 8)]
+    assert lane_slices(2, 4) == [slice(0, 1), slice(1, 2)]
+    with pytest.raises(ValueError):
+        lane_slices(0, 2)
+
+
+def test_a_diverged_lane_stops_the_others_and_is_raised():
+    config = load_config("climb")
+    runner = EpisodeRunner(config, 4, 2, seeds=[10, 11, 12, 13])
+    (_, first), (_, second) = runner.lanes
+    real_step = second.simulation.step
+
+    def diverge_at_5(target, active=None):
+        if second.simulation.step_count == 5:
+            raise SimulationDiverged("world 0 (seed 12) diverged")
+        real_step(target, active)
+
+    second.simulation.step = diverge_at_5
+    weights = _weights(config, 4)
+
+    def build(lane, rows):
+        return lane.controller(
+            NeuralFeedback(GaussianPolicy(weights[rows], config.policy, deterministic=True))
+        )
+
+    with pytest.raises(SimulationDiverged, match="seed 12"):
+        runner.run_lanes(build, steps=1000)
+    assert first.simulation.step_count < 1000  # the other lane stopped early
 
 
 def test_bit_identical_across_processes():

@@ -296,14 +296,17 @@ def test_a_diverged_candidate_is_that_candidates_failure_not_a_crash(tmp_path, m
     trainer = Trainer.create(config, [0], [tmp_path / "diverged"])
     real_run, singles = EpisodeRunner.run, []
 
+    def diverging_batch(self, build, *args, **kwargs):
+        raise SimulationDiverged("MuJoCo warning in world 1 (seed 0) at control step 7")
+
     def diverging(self, controller, *args, **kwargs):
-        if self.batch_size > 1:
-            raise SimulationDiverged("MuJoCo warning in world 1 (seed 0) at control step 7")
+        assert self.batch_size == 1
         singles.append(1)
         if len(singles) == 2:
             raise SimulationDiverged("MuJoCo warning in world 0 (seed 0) at control step 7")
         return real_run(self, controller, *args, **kwargs)
 
+    monkeypatch.setattr(EpisodeRunner, "run_lanes", diverging_batch)
     monkeypatch.setattr(EpisodeRunner, "run", diverging)
     warnings: list[str] = []
     trainer.warn = warnings.append

@@ -538,9 +538,16 @@ class Trainer:
         self.policy.weights = candidates.reshape(seeds * members, *self.policy.weights.shape[1:])
         worlds = [seed for seed in self.seeds for _ in range(members)]
         numbers = [self.episode + k + 1 for _ in self.seeds for k in range(members)]
-        self._reseed_imu(self.controller, worlds, numbers)
-        try:
-            results, _ = self.runner.run(self.controller, flat_speed_m_per_s=self.v0)
+
+        def build(lane: EpisodeRunner, rows: slice) -> Controller:
+            weights = self.policy.weights[rows]
+            policy = GaussianPolicy(weights, self.config.policy, deterministic=True)
+            controller = lane.controller(NeuralFeedback(policy))
+            self._reseed_imu(controller, worlds[rows], numbers[rows])
+            return controller
+
+        try:  # the lanes of the batch step concurrently, one per thread
+            results = self.runner.run_lanes(build, flat_speed_m_per_s=self.v0)
         except SimulationDiverged:
             results = self._one_by_one(self.policy.weights)
         reward = np.array([r.reward for r in results]).reshape(seeds, members)

@@ -9,6 +9,7 @@ per-step quantity for plots (off while training).
 from __future__ import annotations
 
 import functools
+import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,7 +33,7 @@ from proleg.control.policy_file import load_policy
 from proleg.world.physics import PhysicsConfig
 from proleg.world.reward import EpisodeResult
 from proleg.world.robot import RobotConfig
-from proleg.world.simulation import Simulation
+from proleg.world.simulation import Simulation, default_threads
 from proleg.world.task import (
     FALL_DEPTH_M,
     StepKernel,
@@ -43,13 +44,35 @@ from proleg.world.task import (
 )
 from proleg.world.terrain import TerrainConfig
 
-__all__ = ["FALL_DEPTH_M", "EpisodeRunner", "Recording", "flat_speed", "off_track"]
+__all__ = [
+    "FALL_DEPTH_M",
+    "EpisodeRunner",
+    "Recording",
+    "flat_speed",
+    "lane_slices",
+    "off_track",
+]
 
 REFERENCE_CONTROLLERS = ("open-loop", "reflex")
 
 #: Called after each control step with the controller's quantities and the (B,) mask of the
 #: worlds still on the track.
 StepCallback = Callable[[ControlStep, np.ndarray], None]
+
+
+def lane_slices(batch_size: int, lanes: int) -> list[slice]:
+    """The worlds 0..B-1 cut into ``lanes`` contiguous slices (at most B), as even as possible.
+
+    The first ``B mod lanes`` slices have one world more (``numpy.array_split``'s rule).
+    """
+    if batch_size < 1 or lanes < 1:
+        raise ValueError(f"batch_size and lanes must be >= 1, got {batch_size} and {lanes}")
+    lanes = min(lanes, batch_size)
+    size, extra = divmod(batch_size, lanes)
+    bounds = [0]
+    for k in range(lanes):
+        bounds.append(bounds[-1] + size + (k < extra))
+    return [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
 
 
 @dataclass(frozen=True)
@@ -178,13 +201,15 @@ class EpisodeRunner:
         seeds: list[int] | None = None,
     ) -> None:
         self.config = config
+        self.nthread = default_threads(batch_size) if nthread is None else int(nthread)
+        self._lanes: list[tuple[slice, EpisodeRunner]] | None = None
         self.simulation = Simulation(
             config.robot,
             config.terrain,
             config.physics,
             config.episode.head_x_m,
             batch_size,
-            nthread,
+            self.nthread,
             seeds,
         )
         self.batch_size = batch_size
@@ -273,6 +298,111 @@ class EpisodeRunner:
                 on_step(controller.last, kernel.task.active)
         recording = log.finish(sim, kernel.task.crossed_at.copy()) if log is not None else None
         return kernel.results(), recording
+
+    @property
+    def lanes(self) -> list[tuple[slice, EpisodeRunner]]:
+        """The batch cut into ``nthread`` lanes: (its worlds, a one-thread runner of them).
+
+        One lane (this runner itself) when ``nthread`` or B is 1. The lanes' runners are
+        built on first use and kept.
+        """
+        count = min(self.nthread, self.batch_size)
+        if count <= 1:
+            return [(slice(0, self.batch_size), self)]
+        if self._lanes is None:
+            seeds = self.simulation.seeds
+            self._lanes = [
+                (rows, EpisodeRunner(self.config, rows.stop - rows.start, 1, seeds[rows]))
+                for rows in lane_slices(self.batch_size, count)
+            ]
+        return self._lanes
+
+    def run_lanes(
+        self,
+        build: Callable[[EpisodeRunner, slice], Controller],
+        steps: int | None = None,
+        flat_speed_m_per_s: float | None = None,
+        start_shift_m: np.ndarray | None = None,
+    ) -> list[EpisodeResult]:
+        """One episode in every world, the lanes stepping concurrently, one thread each.
+
+        Each lane (``lanes``) runs its own episode loop on its own one-thread batch, so
+        that one lane's Python (the controller, the task) runs while another lane's
+        physics does (``mujoco.batch.Batch.step`` releases the GIL). One batch on a
+        thread pool (``run``) instead leaves its threads waiting during the serial Python
+        between every two parallel physics calls; ``docs/performance.md`` measures both.
+        A world's bits do not depend on the batch it is stepped in, so the results equal
+        ``run``'s on the whole batch (``tests/test_episode.py``).
+
+        Args:
+            build: ``build(lane_runner, rows)`` gives the controller of the worlds ``rows``
+                (a slice of 0..B-1) on that lane's runner.
+            steps: control steps (default: the scenario's ``episode.steps``).
+            flat_speed_m_per_s: v0 of eq. 10 (default: measured, cached per configuration).
+            start_shift_m: shift each world's start along x by this much, (B,).
+
+        Returns:
+            One result per world, in the order of the batch.
+
+        Raises:
+            SimulationDiverged: from the first lane that diverged; the other lanes stop at
+                their next control step, as they do on Ctrl-C.
+        """
+        lanes = self.lanes
+        controllers = [build(runner, rows) for rows, runner in lanes]
+        if flat_speed_m_per_s is None:
+            flat_speed_m_per_s = flat_speed(
+                self.config.robot,
+                self.config.physics,
+                controllers[0].config,
+                self.config.reward.flat_steps,
+            )
+        shifts: list[np.ndarray | None] = [None] * len(lanes)
+        if start_shift_m is not None:
+            shift = np.asarray(start_shift_m, dtype=np.float64).reshape(self.batch_size)
+            shifts = [shift[rows] for rows, _ in lanes]
+        if len(lanes) == 1:
+            return self.run(controllers[0], steps, flat_speed_m_per_s, start_shift_m=shifts[0])[0]
+        steps = self.config.episode.steps if steps is None else int(steps)
+        if steps < 1:
+            raise ValueError(f"steps must be >= 1, got {steps}")
+        stop = threading.Event()
+        results: list[list[EpisodeResult]] = [[] for _ in lanes]
+        errors: list[BaseException | None] = [None] * len(lanes)
+
+        def lane(k: int) -> None:
+            runner = lanes[k][1]
+            try:
+                task = runner.task(flat_speed_m_per_s, steps)
+                kernel = StepKernel(runner.simulation, controllers[k], task)
+                kernel.reset(shifts[k])
+                for _ in range(steps):
+                    if stop.is_set():
+                        return
+                    kernel.step()
+                results[k] = kernel.results()
+            except BaseException as error:  # raised in the caller's thread below
+                errors[k] = error
+                stop.set()
+
+        threads = [
+            threading.Thread(target=lane, args=(k,), daemon=True) for k in range(1, len(lanes))
+        ]
+        for thread in threads:
+            thread.start()
+        try:
+            lane(0)  # the caller's thread runs lane 0
+            for thread in threads:
+                thread.join()
+        except BaseException:  # Ctrl-C while waiting: stop the lanes, then go on
+            stop.set()
+            for thread in threads:
+                thread.join()
+            raise
+        for error in errors:
+            if error is not None:
+                raise error
+        return [result for lane_results in results for result in lane_results]
 
 
 class _Log:
@@ -365,11 +495,17 @@ def evaluate_weights(
     controller_config: ControllerConfig,
     steps: int | None = None,
 ) -> list[EpisodeResult]:
-    """One deterministic episode of each of B weight sets (B, I', J), in one batch."""
+    """One deterministic episode of each of B weight sets (B, I', J), in one batch.
+
+    The batch runs in lanes (``EpisodeRunner.run_lanes``), one per core.
+    """
     runner = EpisodeRunner(config, batch_size=len(weights))
-    policy = GaussianPolicy(weights, policy_config, None, deterministic=True)
-    controller = runner.controller(NeuralFeedback(policy), controller_config)
-    return runner.run(controller, steps=steps)[0]
+
+    def build(lane: EpisodeRunner, rows: slice) -> Controller:
+        policy = GaussianPolicy(weights[rows], policy_config, None, deterministic=True)
+        return lane.controller(NeuralFeedback(policy), controller_config)
+
+    return runner.run_lanes(build, steps=steps)
 
 
 @functools.lru_cache(maxsize=32)
