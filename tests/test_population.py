@@ -182,10 +182,13 @@ _rows = metrics_without_wall_time
 @pytest.mark.parametrize("kind", ["pgpe", "ars", "cmaes"])
 def test_training_counts_every_candidate_and_resumes_bit_for_bit(tmp_path, kind):
     """8 episodes = 2 updates of 4 candidates; a run cut after the first update and resumed
-    equals the uninterrupted one; a seed in lockstep equals the seed alone."""
+    equals the uninterrupted one; a seed in lockstep equals the seed alone, whatever the
+    thread count (one lane on 1 thread; 3 lanes cut the pair's 8 worlds 3, 3, 2)."""
     full, cut, pair = tmp_path / "full", tmp_path / "cut", tmp_path / "pair"
     args = ["train", "--quiet", "--learner", kind, *SHORT]
-    assert main([*args, "--episodes", "8", "--seed", "1", "--out", str(full)]) == 0
+    assert (
+        main([*args, "--episodes", "8", "--seed", "1", "--out", str(full), "--threads", "1"]) == 0
+    )
     rows = _rows(full)
     assert [int(r["episode"]) for r in rows] == list(range(1, 9))
     assert len({r["reward"] for r in rows}) > 1  # the candidates differ
@@ -194,7 +197,10 @@ def test_training_counts_every_candidate_and_resumes_bit_for_bit(tmp_path, kind)
     assert main(["train", "--quiet", "--resume", str(cut), "--episodes", "8"]) == 0
     assert _rows(cut) == rows
     assert (cut / "policy.json").read_text() == (full / "policy.json").read_text()
-    assert main([*args, "--episodes", "8", "--seeds", "0,1", "--out", str(pair)]) == 0
+    assert (
+        main([*args, "--episodes", "8", "--seeds", "0,1", "--out", str(pair), "--threads", "3"])
+        == 0
+    )
     (seed1,) = pair.glob("climb__1__*")
     assert _rows(seed1) == rows
 
