@@ -4,7 +4,9 @@ Run:  python benchmarks/bench_generators.py [--steps 2000] [--repeats 5]
 
 Side by side in one process, alternating, medians of the repeats, per control step:
 - generator: ``generator.step(t)`` alone (``controller.generator``: sine, phase_oscillator,
-  hopf, matsuoka), for B robots at once;
+  hopf, matsuoka), for B robots at once; undriven (an ODE generator replays its free run)
+  and driven (``modulate`` before every step: it integrates every row, as under phase
+  feedback or the tegotae rule);
 - controller: the whole ``Controller.step`` (sensor filter, open-loop high level,
   behaviour adapter, generator) on every pad at its rest force; also with the local rules
   on the generator as the high level (``tegotae`` on the phase oscillators,
@@ -32,12 +34,24 @@ from proleg.control import GENERATOR_NAMES, Controller
 from proleg.world.episode import EpisodeRunner, make_feedback
 
 
-def generator_seconds(controller: Controller, steps: int) -> float:
-    """Per step: ``steps`` calls of the controller's generator from step 0."""
+def generator_seconds(controller: Controller, steps: int, driven: bool = False) -> float:
+    """Per step: ``steps`` calls of the controller's generator from step 0.
+
+    Undriven, an ODE generator replays its free run (``generators._FreeRun``); ``driven``
+    calls ``modulate`` with a frequency factor of 1 before each step, which makes it
+    integrate every row (the cost under phase feedback; None for the sine, which has no
+    ``modulate``).
+    """
     generator = controller.generator
+    modulate = getattr(generator, "modulate", None)
+    if driven and modulate is None:
+        return float("nan")
+    ones = np.ones((controller.batch_size, controller.n_joints))
     generator.reset()
     start = time.perf_counter()
     for t in range(steps):
+        if driven:
+            modulate(frequency_scale=ones)
         generator.step(t)
     return (time.perf_counter() - start) / steps
 
@@ -91,8 +105,9 @@ def main() -> None:
     )
     print("per control step, medians of the repeats (µs); % of the physics of that batch")
     print(
-        f"{'B':>2} {'generator':<17} {'generator µs':>12} {'controller µs':>13} "
-        f"{'physics µs':>10} {'generator %':>11} {'controller %':>12}"
+        f"{'B':>2} {'generator':<17} {'generator µs':>12} {'driven µs':>9} "
+        f"{'controller µs':>13} {'physics µs':>10} {'generator %':>11} {'driven %':>8} "
+        f"{'controller %':>12}"
     )
     rest_force_n = config.robot.total_mass_kg * 9.81 / n_modules
     rows = [(kind, kind, "open-loop") for kind in GENERATOR_NAMES]
@@ -114,21 +129,24 @@ def main() -> None:
         times: dict[str, list[float]] = {"physics": []}
         for kind in controllers:
             times[f"{kind} generator"], times[f"{kind} controller"] = [], []
+            times[f"{kind} driven"] = []
         for _ in range(args.repeats):
             times["physics"].append(physics_seconds(model, batch, physics_steps, substeps))
             for kind, controller in controllers.items():
                 times[f"{kind} generator"].append(generator_seconds(controller, args.steps))
+                times[f"{kind} driven"].append(generator_seconds(controller, args.steps, True))
                 times[f"{kind} controller"].append(
                     controller_seconds(controller, args.steps, rest_force_n)
                 )
         physics = statistics.median(times["physics"])
         for kind in controllers:
             generator = statistics.median(times[f"{kind} generator"])
+            driven = statistics.median(times[f"{kind} driven"])
             whole = statistics.median(times[f"{kind} controller"])
             print(
-                f"{batch:>2} {kind:<17} {generator * 1e6:>12.1f} {whole * 1e6:>13.1f} "
-                f"{physics * 1e6:>10.0f} {100 * generator / physics:>10.1f}% "
-                f"{100 * whole / physics:>11.1f}%"
+                f"{batch:>2} {kind:<17} {generator * 1e6:>12.1f} {driven * 1e6:>9.1f} "
+                f"{whole * 1e6:>13.1f} {physics * 1e6:>10.0f} {100 * generator / physics:>10.1f}% "
+                f"{100 * driven / physics:>7.1f}% {100 * whole / physics:>11.1f}%"
             )
 
 

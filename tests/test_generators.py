@@ -247,6 +247,29 @@ def test_a_batch_of_three_is_three_singles_and_reruns_are_identical(kind):
     np.testing.assert_array_equal(run(again, 60), first)
 
 
+@pytest.mark.parametrize("kind", ["phase_oscillator", "hopf", "matsuoka"])
+def test_an_undriven_generator_replays_the_bits_it_would_integrate(kind):
+    """Undriven, a step replays the shared free run; its bits are those of integrating
+    every row; driven from step 30 on (frequency feedback), it goes on from that state
+    exactly as a generator that integrated all along."""
+    replayed = make_generator(kind, J, 20.0, T, 120.0, batch_size=3)
+    integrated = make_generator(kind, J, 20.0, T, 120.0, batch_size=3)
+    integrated.state = integrated.state  # set by hand: integrates every step
+    assert replayed._free and not integrated._free
+    scale = np.linspace(0.8, 1.2, 3 * J).reshape(3, J)
+    for t in range(60):
+        if t >= 30:
+            for generator in (replayed, integrated):
+                generator.modulate(frequency_scale=scale)
+        a, b = replayed.step(t), integrated.step(t)
+        np.testing.assert_array_equal(np.broadcast_to(a, b.shape), b)
+        assert replayed._free == (t < 30)
+    np.testing.assert_array_equal(replayed.state, integrated.state)
+    replayed.reset()  # back on the free run, which a new generator shares
+    other = make_generator(kind, J, 20.0, T, 120.0, batch_size=1)
+    np.testing.assert_array_equal(run(replayed, 40)[:, :1], run(other, 40))
+
+
 def test_ode_generators_only_run_forward():
     chain = PhaseOscillatorChain(np.full(J, A), T, THETA)
     chain.step(0)

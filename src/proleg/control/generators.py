@@ -44,6 +44,8 @@ from __future__ import annotations
 
 import functools
 import math
+import threading
+from collections import OrderedDict
 from typing import Literal, NamedTuple, Protocol, get_args
 
 import numpy as np
@@ -101,11 +103,59 @@ def _check_common(period_steps: float, phase_difference_rad: float, substeps: in
     return float(omega)
 
 
+class _FreeRun:
+    """The trajectory of one generator setting from step 0 with nothing driving it.
+
+    States and outputs of a single row (1, ...), step by step, computed on demand by
+    the generator's own scheme and shared by every generator of that setting (and
+    thread: a lock guards the extension).
+    """
+
+    def __init__(self, initial_state: np.ndarray) -> None:
+        self.states = [initial_state[None].copy()]
+        self.outputs: list[np.ndarray] = []
+        self.lock = threading.Lock()
+
+    def output(self, generator: _OdeGenerator, t: int) -> np.ndarray:
+        """The oscillation at step t, (1, J), extended with ``generator``'s scheme."""
+        if t >= len(self.outputs):
+            with self.lock:
+                while t >= len(self.outputs):
+                    state = self.states[-1]
+                    self.outputs.append(generator._output(state))
+                    self.states.append(generator.advance(state))
+        return self.outputs[t]
+
+
+#: The free runs by generator setting, the most recently used last (at most 32 kept).
+_FREE_RUNS: OrderedDict[tuple, _FreeRun] = OrderedDict()
+_FREE_RUNS_LOCK = threading.Lock()
+
+
+def _free_run(key: tuple) -> _FreeRun:
+    with _FREE_RUNS_LOCK:
+        run = _FREE_RUNS.get(key)
+        if run is None:
+            run = _FREE_RUNS[key] = _FreeRun(np.frombuffer(key[-1], dtype=key[-2]).reshape(key[-3]))
+            if len(_FREE_RUNS) > 32:
+                _FREE_RUNS.popitem(last=False)
+        _FREE_RUNS.move_to_end(key)
+        return run
+
+
 class _OdeGenerator:
     """The shared part of the ODE generators: the state, its reset and the step counter.
 
     Subclasses define ``_substep`` (the state advanced by h = 1/substeps control steps)
-    and ``_output`` (the oscillation (B, J) of a state).
+    and ``_output`` (the oscillation (B, J) of a state), each for any number of rows.
+
+    While nothing has driven the generator since ``reset`` (no ``modulate``, no phase
+    load), every row is on the same trajectory, which depends on the setting alone: the
+    step then replays that trajectory (``_FreeRun``, integrated once per setting by the
+    same scheme on one row, whose bits are those of any row of a batch) instead of
+    integrating B rows again, so that a generator driven only through the offset (eq. 4)
+    costs about what the sine does. The first step that drives it sets every row to the
+    trajectory's state there and integrates from then on, until the next ``reset``.
     """
 
     def __init__(
@@ -114,6 +164,7 @@ class _OdeGenerator:
         initial_state: np.ndarray,
         batch_size: int,
         substeps: int,
+        setting: tuple = (),
     ) -> None:
         if int(batch_size) < 1:
             raise ValueError(f"batch_size must be >= 1, got {batch_size}")
@@ -123,10 +174,39 @@ class _OdeGenerator:
         self.h = 1.0 / self.substeps
         initial = np.broadcast_to(initial_state, (self.batch_size, *initial_state.shape))
         self._initial = initial.copy()
-        self.state = self._initial.copy()
+        row = np.ascontiguousarray(initial_state)
+        self._free_key = (
+            type(self).__name__,
+            self.substeps,
+            amplitude_rad.tobytes(),
+            *setting,
+            row.shape,
+            row.dtype.str,
+            row.tobytes(),
+        )
+        self._run = _free_run(self._free_key)  # kept here: the table may drop it
+        self._free = True  # every row still on the undriven trajectory (``_FreeRun``)
+        self._state = self._initial.copy()
         self.t = 0
         self._frequency: np.ndarray | None = None  # ω's factor for this step, (B, J)
         self._lag: np.ndarray | None = None  # the neighbour lags' shift, (B, J - 1)
+
+    @property
+    def state(self) -> np.ndarray:
+        """The state of every row at step t, (B, ...)."""
+        if self._free:  # the free steps 0..t-1 have put the state of step t there
+            row = self._run.states[self.t]
+            return np.broadcast_to(row, (self.batch_size, *row.shape[1:])).copy()
+        return self._state
+
+    @state.setter
+    def state(self, value: np.ndarray) -> None:
+        self._state = value
+        self._free = False
+
+    def _driven(self) -> bool:
+        """Whether this step has inputs that move the state off the undriven trajectory."""
+        return self._frequency is not None or self._lag is not None
 
     #: whether ``modulate`` takes a ``frequency_scale`` / a ``lag_shift_rad``
     takes_frequency = True
@@ -139,7 +219,8 @@ class _OdeGenerator:
 
     def reset(self) -> None:
         """Back to the state of step 0 (on the limit cycle at eq. 1's phases)."""
-        self.state = self._initial.copy()
+        self._state = self._initial.copy()
+        self._free = True
         self.t = 0
         self._frequency = self._lag = None
 
@@ -187,9 +268,14 @@ class _OdeGenerator:
         """
         if t != self.t:
             raise ValueError(f"the generator is at step {self.t}, asked for step {t}")
-        output = self._output(self.state)
+        if self._free:
+            if not self._driven():
+                self.t += 1
+                return self._run.output(self, t).copy()
+            self.state = self.state  # every row at the trajectory's state of step t
+        output = self._output(self._state)
         try:
-            self.state = self.advance(self.state)
+            self._state = self.advance(self._state)
         finally:
             self._frequency = self._lag = None
             self._modulated()
@@ -245,7 +331,11 @@ class PhaseOscillatorChain(_OdeGenerator):
         self._edge = np.zeros((int(batch_size), 1))
         self._load: np.ndarray | None = None  # σ N_i of this step, or None
         initial = np.arange(1, n + 1) * self.theta
-        super().__init__(amplitude, initial, batch_size, substeps)
+        setting = (self.omega, self.theta, self.coupling)
+        super().__init__(amplitude, initial, batch_size, substeps, setting)
+
+    def _driven(self) -> bool:
+        return self._load is not None or super()._driven()
 
     def derivative(self, phase: np.ndarray) -> np.ndarray:
         """dφ/dt of a (B, J) state, in rad per control step (with this step's σ N_i).
@@ -359,7 +449,8 @@ class HopfChain(_OdeGenerator):
         self._base = (self._up, self._down, self._turn)
         self._edge = np.zeros((int(batch_size), 1), dtype=complex)
         initial = amplitude * np.exp(1j * np.arange(1, n + 1) * self.theta)
-        super().__init__(amplitude, initial, batch_size, substeps)
+        setting = (self.omega, self.theta, gamma, k)
+        super().__init__(amplitude, initial, batch_size, substeps, setting)
 
     def _modulated(self) -> None:
         """This step's rotations: e^(iω f_i h) and the couplings' e^(∓i(θ + Δ_i))."""
@@ -394,7 +485,8 @@ class HopfChain(_OdeGenerator):
         return radial * z + self.coupling * coupling
 
     def _substep(self, z: np.ndarray) -> np.ndarray:
-        padded = np.concatenate((self._edge, z, self._edge), axis=1)
+        edge = self._edge[: z.shape[0]]
+        padded = np.concatenate((edge, z, edge), axis=1)
         z = self._keep * z + self._up * padded[:, 2:] + self._down * padded[:, :-2]
         r2 = z.real * z.real + z.imag * z.imag
         return z * (self._turn * (self._decay + r2 * self._growth) ** -0.5)
@@ -675,7 +767,8 @@ class MatsuokaOscillators(_OdeGenerator):
             starts[i] = cycle_states[whole]
             if lag - whole * h > 0:
                 starts[i] = MatsuokaFlow(*self.constants, lag - whole * h)(starts[i])
-        super().__init__(amplitude, starts, batch_size, substeps)  # (B, J, 5)
+        setting = (float(period_steps), theta, float(a), float(b), float(c), float(time_ratio))
+        super().__init__(amplitude, starts, batch_size, substeps, setting)  # (B, J, 5)
 
     takes_lag = False  # the joints are not coupled: no lag to shift
 
