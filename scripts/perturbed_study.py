@@ -33,6 +33,8 @@ from proleg.world.episode import EpisodeRunner, flat_speed, make_feedback
 from proleg.world.perturbation import PerturbationRanges, perturbed_worlds
 from proleg.world.simulation import SimulationDiverged
 
+REFERENCES = ("open-loop", "reflex")
+
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -70,20 +72,21 @@ def main() -> None:
         policy = GaussianPolicy(weights[members], files[0].policy, deterministic=True)
         return lane.controller(NeuralFeedback(policy), controller_config)
 
+    def references(lane: EpisodeRunner, members: slice) -> Controller:
+        feedback = make_feedback(REFERENCES[members.start], config.robot.n_joints, 1)[0]
+        return lane.controller(feedback, controller_config)
+
     for index, world in enumerate(worlds):
         world_config = config.replace(robot=world.robot)
         shift = world.start_shift_m
         batches: list[tuple[list[str], Callable[[EpisodeRunner, slice], Controller], int]] = []
         if files:
             batches.append(([str(run) for run in args.runs], policies, len(files)))
-        if args.references:
-            for name in ("open-loop", "reflex"):
-                feedback = make_feedback(name, config.robot.n_joints, 1)[0]
-                batches.append(
-                    ([name], lambda lane, _, f=feedback: lane.controller(f, controller_config), 1)
-                )
+        if args.references:  # one lane each: world b runs REFERENCES[b]
+            batches.append((list(REFERENCES), references, len(REFERENCES)))
         for names, build, size in batches:
-            runner = EpisodeRunner(world_config, size)
+            lanes = size if build is references else None
+            runner = EpisodeRunner(world_config, size, lanes)
             try:  # the policies in lanes, one per core (EpisodeRunner.run_lanes)
                 results = runner.run_lanes(
                     build, flat_speed_m_per_s=v0, start_shift_m=np.full(size, shift)

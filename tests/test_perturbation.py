@@ -56,15 +56,25 @@ def test_evaluate_reports_each_perturbed_world_deterministically(run, capsys):
 
 
 def test_a_diverging_world_is_counted_not_fatal(run, capsys, monkeypatch):
-    real = episode.EpisodeRunner.run
-    calls = {"n": 0}
+    """The three controllers of a world run side by side; when that diverges, each runs
+    again alone, and only the one that diverges (here the second world's open loop) is
+    counted as diverged."""
+    real_lanes, real_run = episode.EpisodeRunner.run_lanes, episode.EpisodeRunner.run
+    calls = {"lanes": 0, "alone": 0}
+
+    def lanes_or_diverge(self, *args, **kwargs):
+        calls["lanes"] += 1
+        if calls["lanes"] == 2:  # the second world
+            raise SimulationDiverged("MuJoCo warning in world 1")
+        return real_lanes(self, *args, **kwargs)
 
     def run_or_diverge(self, *args, **kwargs):
-        calls["n"] += 1
-        if calls["n"] == 5:  # the second world's open loop
+        calls["alone"] += 1
+        if calls["alone"] == 2:  # the second world's open loop, alone
             raise SimulationDiverged("MuJoCo warning in world 0")
-        return real(self, *args, **kwargs)
+        return real_run(self, *args, **kwargs)
 
+    monkeypatch.setattr(episode.EpisodeRunner, "run_lanes", lanes_or_diverge)
     monkeypatch.setattr(episode.EpisodeRunner, "run", run_or_diverge)
     argv = ["evaluate", str(run), "--episodes", "3", *TINY, "--friction-spread", "0.3"]
     assert main(argv) == 0
@@ -72,6 +82,9 @@ def test_a_diverging_world_is_counted_not_fatal(run, capsys, monkeypatch):
     assert "diverged" in table
     open_loop = next(line for line in table.splitlines() if "open-loop" in line)
     assert open_loop.rstrip(" │").endswith("1")
+    policy = next(line for line in table.splitlines() if line.lstrip("│ ").startswith("policy"))
+    assert policy.rstrip(" │").endswith("0")
+    assert calls == {"lanes": 3, "alone": 3}
 
 
 @pytest.mark.parametrize(

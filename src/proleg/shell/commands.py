@@ -13,7 +13,9 @@ from proleg.shell import arguments
 from proleg.shell.arguments import UsageError
 
 if TYPE_CHECKING:
+    from proleg.control import Controller
     from proleg.learning.trainer import Trainer
+    from proleg.world.episode import EpisodeRunner
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -330,11 +332,14 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         runner = EpisodeRunner(config, batch_size=n)
         results: dict[str, list] = {}
         for name in names:
-            feedback, _ = make_feedback(
-                str(policy) if name == "policy" else name, config.robot.n_joints, n
-            )
-            controller = runner.controller(feedback, trained_with)
-            results[name] = runner.run(controller, steps=args.steps, start_shift_m=shifts)[0]
+            source = str(policy) if name == "policy" else name
+
+            def build(lane: EpisodeRunner, rows: slice, source: str = source) -> Controller:
+                feedback, _ = make_feedback(source, config.robot.n_joints, rows.stop - rows.start)
+                return lane.controller(feedback, trained_with)
+
+            # the worlds in lanes, one per core (EpisodeRunner.run_lanes)
+            results[name] = runner.run_lanes(build, steps=args.steps, start_shift_m=shifts)
     else:
         results, worlds = _perturbed_episodes(config, policy, trained_with, ranges, args)
     if args.json:
@@ -374,6 +379,26 @@ def _perturbation_ranges(args: argparse.Namespace):
         raise UsageError(message) from None
 
 
+def _episode_alone(config, world, source: str, trained_with, steps: int, v0: float):
+    """One episode of the controller ``source`` alone in the perturbed ``world``.
+
+    Returns:
+        Its result, or None if its simulation diverges.
+    """
+    import numpy as np
+
+    from proleg.world.episode import EpisodeRunner, make_feedback
+    from proleg.world.simulation import SimulationDiverged
+
+    runner = EpisodeRunner(config.replace(robot=world.robot), 1)
+    controller = runner.controller(make_feedback(source, config.robot.n_joints, 1)[0], trained_with)
+    shift = np.array([world.start_shift_m])
+    try:
+        return runner.run(controller, steps=steps, flat_speed_m_per_s=v0, start_shift_m=shift)[0][0]
+    except SimulationDiverged:
+        return None
+
+
 def _perturbed_episodes(config, policy: Path, trained_with, ranges, args: argparse.Namespace):
     """One episode per perturbed world and controller (each world its own model).
 
@@ -389,22 +414,26 @@ def _perturbed_episodes(config, policy: Path, trained_with, ranges, args: argpar
     v0 = flat_speed(config.robot, config.physics, trained_with, config.reward.flat_steps)
     worlds = perturbed_worlds(config.robot, ranges, args.episodes, np.random.default_rng(args.seed))
     results: dict[str, list] = {"policy": [], "open-loop": [], "reflex": []}
+    sources = [str(policy) if name == "policy" else name for name in results]
+
+    def build(lane: EpisodeRunner, rows: slice) -> Controller:  # world b: controller b
+        feedback, _ = make_feedback(sources[rows.start], config.robot.n_joints, 1)
+        return lane.controller(feedback, trained_with)
+
     for world in worlds:
-        runner = EpisodeRunner(config.replace(robot=world.robot), 1)
-        for name in results:
-            feedback, _ = make_feedback(
-                str(policy) if name == "policy" else name, config.robot.n_joints, 1
+        # the three controllers side by side, one lane each (EpisodeRunner.run_lanes)
+        runner = EpisodeRunner(config.replace(robot=world.robot), 3, nthread=3)
+        shift = np.full(3, world.start_shift_m)
+        try:
+            episodes = runner.run_lanes(
+                build, steps=args.steps, flat_speed_m_per_s=v0, start_shift_m=shift
             )
-            controller = runner.controller(feedback, trained_with)
-            try:
-                result = runner.run(
-                    controller,
-                    steps=args.steps,
-                    flat_speed_m_per_s=v0,
-                    start_shift_m=np.array([world.start_shift_m]),
-                )[0][0]
-            except SimulationDiverged:
-                result = None
+        except SimulationDiverged:  # which of the three diverged: each again, alone
+            episodes = [
+                _episode_alone(config, world, source, trained_with, args.steps, v0)
+                for source in sources
+            ]
+        for name, result in zip(results, episodes, strict=True):
             results[name].append(result)
     return results, worlds
 
