@@ -26,7 +26,8 @@ coupling step (Hopf), and the exact flow of each linear piece (Matsuoka, piecewi
 linear). Each class docstring states its scheme; ``tests/test_generators.py`` compares
 each with RK4 at 64 substeps of the ODE written out. The state at step t gives the output
 of step t, then it is advanced to t + 1. While nothing drives a generator (no feedback on
-its phase), it replays its setting's free run, integrated once (``_OdeGenerator``). Every generator starts on its limit cycle with
+its phase), it replays its setting's free run, integrated once (``_OdeGenerator``).
+Every generator starts on its limit cycle with
 joint i at eq. 1's phase i θ (i = 1..J), so it walks from step 0; the phase-oscillator
 and Hopf chains then equal eq. 1 (to rounding) while nothing perturbs them.
 
