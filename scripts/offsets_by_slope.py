@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from proleg.config import load_config
+from proleg.config import load_config, read_config
 from proleg.world.episode import EpisodeRunner, make_feedback
 from proleg.world.terrain import height_m
 
@@ -32,7 +32,7 @@ def main() -> None:
     if args.scenario or run_config is None:
         config = load_config(args.scenario)
     else:
-        config = load_config(None, run_config)
+        config = read_config(run_config)
     runner = EpisodeRunner(config)
     feedback, trained_with = make_feedback(str(policy), config.robot.n_joints, 1)
     (result,), rec = runner.run(runner.controller(feedback, trained_with), record=True)

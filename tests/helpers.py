@@ -31,4 +31,12 @@ def metrics_without_wall_time(run: Path) -> list[dict]:
 PAPER_POLICY = PolicyConfig(exploration="output", exploration_std=0.1)
 
 #: The paper's eq. 9 learner: α' = 0.1, b = 0, σ fixed (``--learner reinforce``).
-PAPER_LEARNER = LearnerConfig(learning_rate=0.1, baseline="zero", std_learning_rate=0.0)
+PAPER_LEARNER = LearnerConfig(
+    kind="reinforce", learning_rate=0.1, baseline="zero", std_learning_rate=0.0
+)
+
+#: ``--learner adaptive``: the learner with one episode an update (the default before ARS).
+#: The tests of the run folder's plumbing (resume, interrupts, filesystem mistakes, plots)
+#: train it, so that a run of a few episodes is a whole number of updates; the population
+#: learners' own tests are in test_population.py.
+ADAPTIVE = ["--learner", "adaptive"]

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import mujoco
 
+from helpers import ADAPTIVE
 from proleg.shell.cli import main
 
 OLD_POLICY = Path(__file__).parent / "data" / "run_before_task_refactor" / "policy.json"
@@ -65,7 +66,7 @@ def test_the_local_rules_run_from_the_command_line(capsys):
 def test_an_unfinished_run_evaluates_with_its_newest_checkpoint(tmp_path, capsys):
     run = tmp_path / "run"
     short = ["--set", "episode.steps=30", "--set", "reward.flat_steps=30"]
-    assert main(["train", "--quiet", "--out", str(run), "--episodes", "4", *short,
+    assert main(["train", *ADAPTIVE, "--quiet", "--out", str(run), "--episodes", "4", *short,
                  "--set", "training.checkpoint_every=2"]) == 0  # fmt: skip
     finished = json.loads((run / "policy.json").read_text())["weights"]
     (run / "policy.json").unlink()  # as after Ctrl-C: checkpoints, no policy.json

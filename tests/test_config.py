@@ -17,7 +17,8 @@ from proleg.shell.cli import main
 
 def test_defaults_are_the_papers():
     """The paper's world and experiment (Table II, η, 1000 episodes); its learner whole with
-    --learner reinforce, the default learner being the "adaptive" one (issue 12)."""
+    --learner reinforce, the default learner being ARS (issue 12) and the one before it
+    --learner adaptive."""
     config = load_config()
     assert config.scenario.name == "climb"
     assert (config.controller.amplitude_deg, config.controller.period_steps) == (20.0, 20)
@@ -27,11 +28,16 @@ def test_defaults_are_the_papers():
     assert config.robot.n_segments == 7 and config.robot.friction == 0.6
     assert set(scenario_names()) >= {"climb", "paper", "flat"}
     assert load_config("paper").terrain.height_m == 0.5
-    # the default learner: parameter exploration with σ adapted (adaptive_exploration.toml)
-    assert config.learner.kind == "reinforce"
-    assert (config.policy.exploration, config.policy.exploration_std) == ("parameter", 0.5)
-    assert (config.learner.learning_rate, config.learner.baseline) == (1.0, "moving_average")
-    assert (config.learner.std_learning_rate, config.learner.std_min) == (0.5, 0.05)
+    # the default learner: ARS V1-t, 4 ± directions, the best 2, ν = 0.3, α = 0.05
+    assert (config.learner.kind, config.learner.population) == ("ars", 8)
+    assert (config.learner.top_directions, config.policy.exploration_std) == (2, 0.3)
+    assert (config.learner.learning_rate, config.learner.std_learning_rate) == (0.05, 0.0)
+    # the default before it: parameter exploration with σ adapted (adaptive_exploration.toml)
+    adaptive = load_config(learner="adaptive")
+    assert adaptive.learner.kind == "reinforce"
+    assert (adaptive.policy.exploration, adaptive.policy.exploration_std) == ("parameter", 0.5)
+    assert (adaptive.learner.learning_rate, adaptive.learner.baseline) == (1.0, "moving_average")
+    assert (adaptive.learner.std_learning_rate, adaptive.learner.std_min) == (0.5, 0.05)
     # the paper's learner: σ = 0.1 on the outputs (eqs. 6-7), α' = 0.1, b = 0, σ fixed
     paper = load_config(learner="reinforce")
     assert paper.learner.kind == "reinforce"
@@ -46,10 +52,10 @@ def test_defaults_are_the_papers():
 
 def test_layers_override_in_order(tmp_path):
     user = tmp_path / "mine.toml"
-    user.write_text('[scenario]\nname = "flat"\n[training]\nepisodes = 7\nseed = 3\n')
+    user.write_text('[scenario]\nname = "flat"\n[training]\nepisodes = 24\nseed = 3\n')
     config = load_config(None, user, ["training.seed=4", "learner.baseline_decay=0.5"])
     assert config.terrain.kind == "flat"  # the scenario the file names
-    assert config.training.episodes == 7 and config.training.seed == 4
+    assert config.training.episodes == 24 and config.training.seed == 4
     assert config.learner.baseline_decay == 0.5  # (the default: 0.9)
 
 

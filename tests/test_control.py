@@ -434,4 +434,4 @@ def test_std_update_follows_sehnke_and_keeps_the_floor():
     learner.end_episode(np.array([-5.0]))  # far worse: σ_11 would go negative
     assert learner.apply_std(new)[0, 0, 0] == 0.05
     with pytest.raises(ValueError, match="moving_average"):
-        LearnerConfig(baseline="zero", std_learning_rate=0.1)
+        LearnerConfig(kind="reinforce", baseline="zero", std_learning_rate=0.1)

@@ -38,11 +38,11 @@ def test_adaptive_exploration_example_is_the_parameter_one_plus_sigma_adaptation
     assert adaptive.replace(learner=fixed.learner) == fixed
 
 
-def test_feedback_sweep_is_the_default_learner_over_targets_and_inputs():
+def test_feedback_sweep_is_the_adaptive_learner_over_targets_and_inputs():
     sweep = load_sweep(EXAMPLES / "sweep_feedback.toml")
-    default = load_config("climb")
+    default = load_config("climb", learner="adaptive")
     assert len(sweep.cells) == 8
-    for cell in sweep.cells:  # the learner is the default one, whatever the cell
+    for cell in sweep.cells:  # the learner is --learner adaptive, whatever the cell
         assert cell.config.learner == default.learner
         assert cell.config.policy.exploration == default.policy.exploration
         assert cell.config.policy.exploration_std == default.policy.exploration_std

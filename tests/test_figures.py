@@ -43,7 +43,7 @@ def run_dir(tmp_path_factory, config):
     from proleg.learning.trainer import Trainer
 
     path = tmp_path_factory.mktemp("runs") / "climb__0"
-    tiny = load_config(overrides=[*FAST, "training.episodes=2"])
+    tiny = load_config(overrides=[*FAST, "training.episodes=2"], learner="adaptive")
     Trainer.create(tiny, [0], [path]).train()
     return path
 

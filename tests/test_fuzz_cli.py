@@ -21,7 +21,7 @@ import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from helpers import folder_digest
+from helpers import ADAPTIVE, folder_digest
 from proleg.config import Config
 from proleg.shell.cli import main
 
@@ -119,7 +119,17 @@ class World:
 def world(tmp_path_factory) -> World:
     root = tmp_path_factory.mktemp("fuzz")
     run = root / "run"
-    argv = ["train", "--episodes", "2", "--set", "episode.steps=4", *FAST, "--out", str(run)]
+    argv = [
+        "train",
+        *ADAPTIVE,
+        "--episodes",
+        "2",
+        "--set",
+        "episode.steps=4",
+        *FAST,
+        "--out",
+        str(run),
+    ]
     assert main([*argv, "--quiet"]) == 0
     (root / "binary.toml").write_bytes(b"\x00\xff\xfe")
     (root / "folder.toml").mkdir()
@@ -213,7 +223,7 @@ def test_run_a_few_steps(world, data, sets):
 @given(data=st.data(), sets=few_overrides)
 def test_train_one_tiny_episode(world, data, sets):
     steps = data.draw(st.integers(2, 5))
-    argv = ["train", "--episodes", "1", "--quiet", *_set(sets)]
+    argv = ["train", *ADAPTIVE, "--episodes", "1", "--quiet", *_set(sets)]
     argv += ["--set", f"episode.steps={steps}", *FAST]  # after the drawn ones: they win
     out = data.draw(
         st.sampled_from([str(world.fresh()), str(world.root / "afile"), "/proc/x", str(world.run)])
@@ -240,7 +250,7 @@ def test_refused_commands_leave_the_run_folder_alone(world, data, sets):
                 ["train", "--resume", run, "--episodes", "0"],
                 ["train", "--resume", run, "--episodes", "-1"],
                 ["train", "--resume", run, "--threads", "0"],
-                ["train", "--out", run, "--episodes", "1", "--quiet"],
+                ["train", *ADAPTIVE, "--out", run, "--episodes", "1", "--quiet"],
                 ["evaluate", run, "--episodes", "0"],
                 ["evaluate", run, "--jitter", "nan"],
                 ["evaluate", run, "--steps", "0"],

@@ -40,6 +40,7 @@ SHORT = [
 ]
 #: The paper's learner (eq. 9 as published), which the default was until issue 12.
 PAPER_LEARNER = [
+    'learner.kind="reinforce"',
     'policy.exploration="output"',
     "policy.exploration_std=0.1",
     "learner.learning_rate=0.1",
@@ -51,8 +52,11 @@ CASES: dict[str, tuple[str | None, list[str]]] = {
     # the paper's learner: recorded when it was the default, before issue 12
     "paper": ("paper_learner.toml", SHORT),
     "adaptive": ("adaptive_exploration.toml", [*SHORT, "training.episodes_per_update=2"]),
-    # the default learner (issue 12) with its own setting of one update per episode
-    "default": (None, SHORT),
+    # the adaptive learner with one update per episode: the default from issue 12's first
+    # comparison until ARS (recorded then as default.json; the same bits)
+    "adaptive_per_episode": ("adaptive_exploration.toml", SHORT),
+    # the default learner, ARS: 8 episodes = one update of 8 candidates per seed
+    "default": (None, [*SHORT[1:], "training.episodes=8"]),
     # the world before issue 11 (no servo armature): recorded by the code before it
     "world_v1": ("world_v1.toml", [*SHORT, *PAPER_LEARNER]),
 }

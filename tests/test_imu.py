@@ -8,6 +8,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from helpers import ADAPTIVE
 from proleg.config import ConfigError, load_config
 from proleg.control import GaussianPolicy, NeuralFeedback, PolicyConfig
 from proleg.control.imu import (
@@ -220,7 +221,7 @@ def test_a_batch_of_three_equals_three_singles():
 
 def test_a_sensor_input_the_robot_lacks_is_one_line_exit_2(tmp_path, capsys):
     out = tmp_path / "run"
-    args = ["train", "--quiet", "--episodes", "1", "--out", str(out)]
+    args = ["train", *ADAPTIVE, "--quiet", "--episodes", "1", "--out", str(out)]
     assert main([*args, "--set", 'policy.inputs=["module_state", "pitch"]']) == 2
     _one_line_error(capsys, r"policy\.inputs lists 'pitch'.*set robot\.imu = true")
     assert main([*args, *PITCH, "--set", 'policy.inputs=["module_state", "yaw"]']) == 2
@@ -258,7 +259,16 @@ def _rows(run):
 
 def test_training_on_the_pitch_checkpoints_and_resumes_bit_for_bit(tmp_path):
     full, cut = tmp_path / "full", tmp_path / "cut"
-    args = ["train", "--quiet", "--seed", "2", "--set", "training.checkpoint_every=2", *SHORT]
+    args = [
+        "train",
+        *ADAPTIVE,
+        "--quiet",
+        "--seed",
+        "2",
+        "--set",
+        "training.checkpoint_every=2",
+        *SHORT,
+    ]
     assert main([*args, "--episodes", "4", "--out", str(full)]) == 0
     rows = _rows(full)
     assert len(rows) == 4 and len({r["reward"] for r in rows}) == 4
@@ -294,13 +304,16 @@ def test_the_gym_observation_appends_the_pitch_with_the_imu():
 
 def test_plot_draws_the_imu_figure_for_a_run_with_the_imu(tmp_path, capsys):
     run = tmp_path / "run"
-    assert main(["train", "--quiet", "--episodes", "1", "--out", str(run), *SHORT]) == 0
+    assert main(["train", *ADAPTIVE, "--quiet", "--episodes", "1", "--out", str(run), *SHORT]) == 0
     assert main(["plot", str(run), "--steps", "40", "-o", str(tmp_path / "fig")]) == 0
     written = capsys.readouterr().out.split()
     assert str(tmp_path / "fig" / "imu.png") in written
     assert (tmp_path / "fig" / "imu.png").stat().st_size > 10_000
     plain = tmp_path / "plain"
-    assert main(["train", "--quiet", "--episodes", "1", "--out", str(plain), *SHORT[:4]]) == 0
+    assert (
+        main(["train", *ADAPTIVE, "--quiet", "--episodes", "1", "--out", str(plain), *SHORT[:4]])
+        == 0
+    )
     assert main(["plot", str(plain), "--steps", "40", "-o", str(tmp_path / "f2")]) == 0
     assert not (tmp_path / "f2" / "imu.png").exists()
 

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helpers import ADAPTIVE
 from proleg.control.policy_file import load_policy
 from proleg.learning.checkpoint import list_checkpoints, load_checkpoint
 from proleg.learning.run_folder import RunFolderLocked, RunLock
@@ -44,8 +45,9 @@ def _default_signals() -> None:
 
 
 def _start(args: list[str]) -> subprocess.Popen:
+    learner = [] if "--resume" in args else ADAPTIVE  # a resumed run keeps its learner
     return subprocess.Popen(
-        [sys.executable, "-m", "proleg", "train", "--quiet", *args],
+        [sys.executable, "-m", "proleg", "train", "--quiet", *learner, *args],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -110,7 +112,7 @@ def _finish_and_compare(tmp_path: Path, run: Path, extra: list[str]) -> None:
     assert main(["train", "--quiet", "--resume", str(run), "--episodes", str(total)]) == 0
     reference = tmp_path / "reference"
     args = ["--out", str(reference), "--episodes", str(total), *SETTINGS, *extra]
-    assert main(["train", "--quiet", *args]) == 0
+    assert main(["train", *ADAPTIVE, "--quiet", *args]) == 0
     _same_run(run, reference)
 
 
@@ -161,7 +163,7 @@ def test_a_second_process_on_a_run_folder_is_refused_until_the_first_dies(tmp_pa
         assert main(["train", "--resume", str(run)]) == 2
         err = capsys.readouterr().err
         assert f"in use by process {child.pid}" in err and "Traceback" not in err
-        assert main(["train", "--out", str(run)]) == 2  # a new run on top: refused too
+        assert main(["train", *ADAPTIVE, "--out", str(run)]) == 2  # a new run on top: refused too
         assert f"in use by process {child.pid}" in capsys.readouterr().err
         assert (run / "metrics.csv").read_text().startswith(before)  # untouched by them
     finally:
@@ -194,7 +196,7 @@ TINY = [
 
 def _stop_after(run: Path, episode: int) -> None:
     """A run interrupted after ``episode`` episodes (metrics and checkpoints as then)."""
-    assert main(["train", "--quiet", "--out", str(run), *TINY]) == 0
+    assert main(["train", *ADAPTIVE, "--quiet", "--out", str(run), *TINY]) == 0
     for path in list_checkpoints(run):
         if load_checkpoint(path).episode > episode:
             path.unlink()
@@ -208,7 +210,7 @@ def _stop_after(run: Path, episode: int) -> None:
 
 def test_resume_without_metrics_reruns_the_lost_episodes(tmp_path, capsys):
     reference = tmp_path / "reference"
-    assert main(["train", "--quiet", "--out", str(reference), *TINY]) == 0
+    assert main(["train", *ADAPTIVE, "--quiet", "--out", str(reference), *TINY]) == 0
     run = tmp_path / "run"
     _stop_after(run, 4)
     lines = (run / "metrics.csv").read_text().splitlines()
@@ -247,6 +249,7 @@ seeds = [0, 1]
 "reward.flat_steps" = 100
 "training.episodes" = 8
 "training.checkpoint_every" = 3
+"learner.kind" = "reinforce"   # one episode an update: interrupts fall between updates
 """
 
 
@@ -294,7 +297,7 @@ def test_a_checkpoint_folder_that_cannot_be_written_fails_in_one_line(tmp_path, 
     run = tmp_path / "run"
     run.mkdir()
     (run / "checkpoints").write_text("a file where the checkpoint folder goes")
-    assert main(["train", "--quiet", "--out", str(run), *TINY]) == 1
+    assert main(["train", *ADAPTIVE, "--quiet", "--out", str(run), *TINY]) == 1
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "Traceback" not in err
     assert f"cannot write or read {run / 'checkpoints'}" in err
@@ -337,9 +340,12 @@ def test_resume_names_the_logged_episodes_that_run_again(tmp_path, capsys):
 
 def test_train_option_conflicts_are_refused(tmp_path, capsys):
     run = tmp_path / "run"
-    assert main(["train", "--quiet", "--out", str(run), *TINY]) == 0
+    assert main(["train", *ADAPTIVE, "--quiet", "--out", str(run), *TINY]) == 0
     for argv, needle in (
-        (["train", "--seed", "1", "--seeds", "0-1"], "give --seed N or --seeds LIST, not both"),
+        (
+            ["train", *ADAPTIVE, "--seed", "1", "--seeds", "0-1"],
+            "give --seed N or --seeds LIST, not both",
+        ),
         (["train", "--resume", str(run), "--out", str(tmp_path / "x")], "give no --out"),
         (["train", "--resume", str(run), str(run)], "given more than once"),
         (["train", "--resume", str(tmp_path / "nothing")], "no such folder"),

@@ -69,12 +69,16 @@ def test_every_preset_builds_a_valid_config_on_climb(name):
     assert config.replace(policy=plain.policy, learner=plain.learner) == plain
 
 
-def test_the_default_is_the_adaptive_preset_and_its_example():
+def test_the_default_is_the_ars_preset_and_its_example():
     default = load_config("climb")
+    assert default == load_config("climb", learner="ars")
+    example = load_config("climb", EXAMPLES / "ars.toml")
+    assert (example.policy, example.learner) == (default.policy, default.learner)
+    # the default before it: --learner adaptive, examples/adaptive_exploration.toml
     adaptive = load_config("climb", learner="adaptive")
     example = load_config("climb", EXAMPLES / "adaptive_exploration.toml")
-    assert adaptive == default
-    assert (example.policy, example.learner) == (default.policy, default.learner)
+    assert (example.policy, example.learner) == (adaptive.policy, adaptive.learner)
+    assert adaptive.learner.kind == "reinforce" and adaptive.policy.exploration == "parameter"
 
 
 def test_reinforce_is_the_papers_learner_and_paper_learner_toml():

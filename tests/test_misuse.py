@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from helpers import folder_digest
+from helpers import ADAPTIVE, folder_digest
 from proleg.config import load_config
 from proleg.learning.sweep import SweepError, load_sweep
 from proleg.shell.cli import main
@@ -50,7 +50,17 @@ def _gl_or_skip() -> None:
 def run_dir(tmp_path_factory) -> Path:
     """A finished 2-episode run folder on the flat scenario (5 steps an episode)."""
     path = tmp_path_factory.mktemp("runs") / "flat__0"
-    argv = ["train", "--scenario", "flat", "--episodes", "2", "--out", str(path), "--quiet"]
+    argv = [
+        "train",
+        *ADAPTIVE,
+        "--scenario",
+        "flat",
+        "--episodes",
+        "2",
+        "--out",
+        str(path),
+        "--quiet",
+    ]
     assert main([*argv, "--set", "episode.steps=5", "--set", "reward.flat_steps=20"]) == 0
     return path
 
@@ -91,16 +101,24 @@ def test_binary_or_unreadable_toml_names_the_file(tmp_path, capsys, monkeypatch)
 def test_train_out_that_cannot_be_a_run_folder(tmp_path, capsys, a_file):
     tiny = ["--episodes", "1", *TINY, "--quiet"]
     _refused(
-        capsys, ["train", "--out", str(a_file), *tiny], "cannot create run folder", str(a_file)
-    )
-    _refused(
         capsys,
-        ["train", "--out", str(a_file), "--seeds", "0-1", *tiny],
+        ["train", *ADAPTIVE, "--out", str(a_file), *tiny],
         "cannot create run folder",
         str(a_file),
     )
-    _refused(capsys, ["train", "--out", str(a_file / "sub"), *tiny], str(a_file / "sub"))
-    _refused(capsys, ["train", "--out", "/proc/x", *tiny], "cannot create run folder", "/proc/x")
+    _refused(
+        capsys,
+        ["train", *ADAPTIVE, "--out", str(a_file), "--seeds", "0-1", *tiny],
+        "cannot create run folder",
+        str(a_file),
+    )
+    _refused(capsys, ["train", *ADAPTIVE, "--out", str(a_file / "sub"), *tiny], str(a_file / "sub"))
+    _refused(
+        capsys,
+        ["train", *ADAPTIVE, "--out", "/proc/x", *tiny],
+        "cannot create run folder",
+        "/proc/x",
+    )
     assert a_file.read_text() == "not a folder\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]
 
@@ -158,11 +176,24 @@ def test_a_sweep_of_seeds_alone_is_still_a_sweep(tmp_path):
 @pytest.mark.parametrize("threads", ["0", "-3", "10000"])
 def test_threads_out_of_range(tmp_path, capsys, threads):
     out = tmp_path / "run"
-    argv = ["train", "--threads", threads, "--episodes", "1", *TINY, "--out", str(out), "--quiet"]
+    argv = [
+        "train",
+        *ADAPTIVE,
+        "--threads",
+        threads,
+        "--episodes",
+        "1",
+        *TINY,
+        "--out",
+        str(out),
+        "--quiet",
+    ]
     _refused(capsys, argv, "--threads", threads, "1..")
     assert not out.exists()
     sweep = tmp_path / "s.toml"
-    sweep.write_text('[set]\n"training.episodes" = 1\n"episode.steps" = 3\n')
+    sweep.write_text(
+        '[set]\n"training.episodes" = 1\n"learner.kind" = "reinforce"\n"episode.steps" = 3\n'
+    )
     argv = ["sweep", str(sweep), "--threads", threads, "--out", str(tmp_path / "sw"), "--quiet"]
     _refused(capsys, argv, "--threads", "1..")
     assert not (tmp_path / "sw").exists()
@@ -211,9 +242,11 @@ def test_render_says_when_a_strip_has_fewer_frames_than_asked(tmp_path, capsys):
 # -- D: messages that name the wrong thing ------------------------------------------------------
 def test_train_episodes_and_seed_are_named_as_given(capsys, run_dir, tmp_path):
     out = str(tmp_path / "run")
-    line = _refused(capsys, ["train", "--episodes", "0", "--out", out], "--episodes", ">= 1")
+    line = _refused(
+        capsys, ["train", *ADAPTIVE, "--episodes", "0", "--out", out], "--episodes", ">= 1"
+    )
     assert "--set" not in line
-    line = _refused(capsys, ["train", "--seed", "-1", "--out", out], "--seed", ">= 0")
+    line = _refused(capsys, ["train", *ADAPTIVE, "--seed", "-1", "--out", out], "--seed", ">= 0")
     assert "--set" not in line
     before = folder_digest(run_dir)
     line = _refused(capsys, ["train", "--resume", str(run_dir), "--episodes", "0"], "--episodes")
@@ -354,7 +387,7 @@ def test_names_with_control_characters_stay_on_one_line(capsys, tmp_path):
 def test_argparse_refusals_are_one_line_too(capsys):
     for argv, needle in (
         (["run", "--steps", "x"], "argument --steps: invalid int value: 'x'"),
-        (["train", "--seed"], "argument --seed: expected one argument"),
+        (["train", *ADAPTIVE, "--seed"], "argument --seed: expected one argument"),
         (["render"], "the following arguments are required"),
     ):
         assert main(argv) == 2  # argparse's SystemExit becomes the return value
@@ -366,7 +399,7 @@ def test_argparse_refusals_are_one_line_too(capsys):
 def test_set_controller_with_a_policy_says_it_is_not_applied(tmp_path, capsys):
     run = tmp_path / "run"
     tiny = ["--set", "episode.steps=20", "--set", "reward.flat_steps=40"]
-    assert main(["train", "--quiet", "--episodes", "1", "--out", str(run), *tiny]) == 0
+    assert main(["train", *ADAPTIVE, "--quiet", "--episodes", "1", "--out", str(run), *tiny]) == 0
     capsys.readouterr()
     assert main(["run", "--controller", str(run), "--steps", "5", *tiny]) == 0
     assert "note" not in capsys.readouterr().err  # nothing to say without controller.*
@@ -394,11 +427,28 @@ def test_set_controller_with_a_policy_says_it_is_not_applied(tmp_path, capsys):
 def test_plot_warns_when_the_runs_are_not_one_experiment(tmp_path, capsys):
     tiny = ["--episodes", "2", "--set", "reward.flat_steps=40"]
     a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
-    assert main(["train", "--quiet", "--out", str(a), *tiny, "--set", "episode.steps=30"]) == 0
-    assert main(["train", "--quiet", "--out", str(b), *tiny, "--set", "episode.steps=40"]) == 0
+    assert (
+        main(["train", *ADAPTIVE, "--quiet", "--out", str(a), *tiny, "--set", "episode.steps=30"])
+        == 0
+    )
+    assert (
+        main(["train", *ADAPTIVE, "--quiet", "--out", str(b), *tiny, "--set", "episode.steps=40"])
+        == 0
+    )
     assert (
         main(
-            ["train", "--quiet", "--out", str(c), "--seed", "1", *tiny, "--set", "episode.steps=30"]
+            [
+                "train",
+                *ADAPTIVE,
+                "--quiet",
+                "--out",
+                str(c),
+                "--seed",
+                "1",
+                *tiny,
+                "--set",
+                "episode.steps=30",
+            ]
         )
         == 0
     )
@@ -435,25 +485,29 @@ def test_train_out_into_a_folder_of_other_files_or_a_run_is_refused(tmp_path, ca
     notes.mkdir()
     (notes / "notes.txt").write_text("mine")
     tiny = ["--episodes", "1", "--set", "episode.steps=5", "--set", "reward.flat_steps=20"]
-    assert main(["train", "--quiet", "--out", str(notes), *tiny]) == 2
+    assert main(["train", *ADAPTIVE, "--quiet", "--out", str(notes), *tiny]) == 2
     assert "a folder with other files in it (notes.txt)" in capsys.readouterr().err
     assert sorted(p.name for p in notes.iterdir()) == ["notes.txt"]
     run = tmp_path / "run"
-    assert main(["train", "--quiet", "--out", str(run), *tiny]) == 0
+    assert main(["train", *ADAPTIVE, "--quiet", "--out", str(run), *tiny]) == 0
     before = sorted(p.name for p in run.iterdir())
-    assert main(["train", "--quiet", "--seeds", "0-1", "--out", str(run), *tiny]) == 2
+    assert main(["train", *ADAPTIVE, "--quiet", "--seeds", "0-1", "--out", str(run), *tiny]) == 2
     assert "a run folder; the run folders of --seeds go into a parent" in capsys.readouterr().err
     assert sorted(p.name for p in run.iterdir()) == before
     empty = tmp_path / "empty"
     empty.mkdir()
-    assert main(["train", "--quiet", "--out", str(empty), *tiny]) == 0  # an empty folder is fine
+    assert (
+        main(["train", *ADAPTIVE, "--quiet", "--out", str(empty), *tiny]) == 0
+    )  # an empty folder is fine
 
 
 def test_a_sweep_that_cannot_start_leaves_no_folder(tmp_path, capsys):
     import socket
 
     sweep = tmp_path / "sweep.toml"
-    sweep.write_text('[sweep]\nseeds = [0]\n[set]\n"training.episodes" = 1\n')
+    sweep.write_text(
+        '[sweep]\nseeds = [0]\n[set]\n"training.episodes" = 1\n"learner.kind" = "reinforce"\n'
+    )
     with socket.socket() as free:
         free.bind(("127.0.0.1", 0))
         port = free.getsockname()[1]

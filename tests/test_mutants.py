@@ -138,7 +138,7 @@ REFUSED = [
     (lambda: LearnerConfig(std_learning_rate=-1), r"^learner\.std_learning_rate must be >= 0"),
     (lambda: LearnerConfig(std_min=0), r"^learner\.std_min must be > 0"),
     (
-        lambda: LearnerConfig(baseline="zero", std_learning_rate=0.1),
+        lambda: LearnerConfig(kind="reinforce", baseline="zero", std_learning_rate=0.1),
         r"^learner\.std_learning_rate > 0 needs learner\.baseline = 'moving_average'$",
     ),
     (lambda: SinusoidalGenerator.uniform(0, 20, 20, 120), r"^n_joints must be >= 1, got 0$"),

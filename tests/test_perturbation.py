@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pytest
 
+from helpers import ADAPTIVE
 from proleg.config import load_config
 from proleg.shell.cli import main
 from proleg.world import episode
@@ -33,7 +34,9 @@ def test_worlds_are_nominal_first_within_their_ranges_and_the_same_for_a_seed():
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     folder = tmp_path_factory.mktemp("perturb") / "run"
-    assert main(["train", "--quiet", "--out", str(folder), "--episodes", "1", *TINY]) == 0
+    assert (
+        main(["train", *ADAPTIVE, "--quiet", "--out", str(folder), "--episodes", "1", *TINY]) == 0
+    )
     return folder
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import metrics_without_wall_time
+from helpers import ADAPTIVE, metrics_without_wall_time
 from proleg.config import ConfigError, dumps, load_config, read_config
 from proleg.control.learner import LearnerConfig
 from proleg.control.population import (
@@ -140,7 +140,10 @@ def test_wrong_reward_shapes_and_order_are_refused():
             ["learner.kind='ars'", "learner.std_learning_rate=0", "training.episodes=1001"],
             "multiple of learner.population",
         ),
-        (["learner.kind='ars'"], r"learner.std_learning_rate: ARS keeps its noise ν fixed"),
+        (
+            ["learner.kind='ars'", "learner.std_learning_rate=0.5"],
+            r"learner.std_learning_rate: ARS keeps its noise ν fixed",
+        ),
         (
             ["learner.kind='cmaes'", "policy.antithetic=true", "training.episodes_per_update=2"],
             r"policy.antithetic = True is an option of learner.kind = 'reinforce'",
@@ -235,6 +238,7 @@ seeds = "0-1"
 "training.checkpoint_every" = 4
 
 [cells.reinforce]
+"learner.kind" = "reinforce"
 
 [cells.pgpe]
 "learner.kind" = "pgpe"
@@ -255,7 +259,7 @@ def test_a_sweep_of_named_cells_compares_learners_in_one_figure(tmp_path):
 
     rows = {row["cell"]: row for row in csv.DictReader(summary.splitlines())}
     assert float(rows["pgpe"]["median_wall_s"]) > 0 and rows["pgpe"]["learner.kind"] == "pgpe"
-    assert load_config("climb").learner.kind == "reinforce"
+    assert load_config("climb").learner.kind == "ars"  # the sweep changed no default
 
 
 @pytest.mark.parametrize(
@@ -281,7 +285,7 @@ def test_bad_named_cells_name_the_table(tmp_path, capsys, extra, message):
 def test_resume_refuses_another_learner(tmp_path, capsys):
     run = tmp_path / "run"
     short = ["--set", "episode.steps=30", "--set", "reward.flat_steps=30"]
-    assert main(["train", "--quiet", *short, "--episodes", "1", "--out", str(run)]) == 0
+    assert main(["train", *ADAPTIVE, "--quiet", *short, "--episodes", "1", "--out", str(run)]) == 0
     assert main(["train", "--quiet", "--resume", str(run), "--learner", "pgpe"]) == 2
     assert "its own configuration" in capsys.readouterr().err
 
@@ -342,5 +346,5 @@ def test_progress_hears_of_every_candidate_episode_as_metrics_csv_has_it(tmp_pat
 
 
 def test_population_options_are_refused_under_reinforce():
-    with pytest.raises(ConfigError, match="learner.top_directions = 2 is an option of the pop"):
-        load_config("climb", overrides=["learner.top_directions=2"])
+    with pytest.raises(ConfigError, match="learner.population = 4 is an option of the pop"):
+        load_config("climb", overrides=["learner.kind='reinforce'", "learner.population=4"])

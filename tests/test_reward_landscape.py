@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+from helpers import ADAPTIVE
 from proleg.shell.cli import main
 
 SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "reward_landscape.py"
@@ -14,7 +15,7 @@ TINY = ["--set", "episode.steps=40", "--set", "reward.flat_steps=40"]
 
 def test_s_zero_is_the_open_loop_and_s_one_the_trained_policy(tmp_path, capsys):
     run = tmp_path / "run"
-    assert main(["train", "--episodes", "2", "--quiet", "--out", str(run), *TINY]) == 0
+    assert main(["train", *ADAPTIVE, "--episodes", "2", "--quiet", "--out", str(run), *TINY]) == 0
     out = tmp_path / "landscape.csv"
     command = [sys.executable, str(SCRIPT), str(run), "--scales", "0,1", "--csv", str(out)]
     subprocess.run(command, capture_output=True, text=True, timeout=120, check=True)
@@ -39,8 +40,18 @@ def test_bad_scales_are_one_line(tmp_path):
 
 def test_runs_on_different_terrains_are_refused(tmp_path):
     climb, flat = tmp_path / "climb", tmp_path / "flat"
-    assert main(["train", "--episodes", "1", "--quiet", "--out", str(climb), *TINY]) == 0
-    args = ["train", "--scenario", "flat", "--episodes", "1", "--quiet", "--out", str(flat)]
+    assert main(["train", *ADAPTIVE, "--episodes", "1", "--quiet", "--out", str(climb), *TINY]) == 0
+    args = [
+        "train",
+        *ADAPTIVE,
+        "--scenario",
+        "flat",
+        "--episodes",
+        "1",
+        "--quiet",
+        "--out",
+        str(flat),
+    ]
     assert main([*args, *TINY]) == 0
     command = [sys.executable, str(SCRIPT), str(climb), str(flat), "--scales", "0,1"]
     done = subprocess.run(command, capture_output=True, text=True, timeout=120)

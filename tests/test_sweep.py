@@ -29,6 +29,7 @@ seeds = [0, 1]
 "training.episodes" = 4
 "training.checkpoint_every" = 2
 # the paper's learner (--learner reinforce): the hold is of its noise on the outputs
+"learner.kind" = "reinforce"
 "policy.exploration" = "output"
 "policy.exploration_std" = 0.1
 "learner.learning_rate" = 0.1

@@ -6,6 +6,7 @@ import json
 import numpy as np
 import pytest
 
+from helpers import ADAPTIVE
 from proleg.config import load_config
 from proleg.control.policy_file import load_policy
 from proleg.learning.checkpoint import CheckpointError, list_checkpoints, load_checkpoint
@@ -21,7 +22,8 @@ TINY = [
 
 
 def _config(*extra):
-    return load_config("climb", overrides=TINY + list(extra))
+    """The adaptive learner (one episode an update) on TINY, then ``extra``."""
+    return load_config("climb", overrides=TINY + list(extra), learner="adaptive")
 
 
 def _metrics(run_dir):
@@ -84,7 +86,7 @@ def test_resume_after_interrupt_equals_uninterrupted(tmp_path, stop_at):
     np.testing.assert_array_equal(_weights(cut), _weights(whole))
 
 
-ADAPTIVE = [
+ANTITHETIC_PAIRS = [
     "policy.exploration=parameter",
     "policy.exploration_std=0.5",
     "policy.antithetic=true",
@@ -97,8 +99,8 @@ ADAPTIVE = [
 
 def test_resume_with_adaptive_exploration_equals_uninterrupted(tmp_path):
     whole, cut = tmp_path / "whole", tmp_path / "cut"
-    assert _train(_config(*ADAPTIVE, "episode.steps=120"), [0], [whole])
-    assert not _train(_config(*ADAPTIVE, "episode.steps=120"), [0], [cut], stop_at=3)
+    assert _train(_config(*ANTITHETIC_PAIRS, "episode.steps=120"), [0], [whole])
+    assert not _train(_config(*ANTITHETIC_PAIRS, "episode.steps=120"), [0], [cut], stop_at=3)
     Trainer.resume([cut]).train()
     assert _metrics(cut) == _metrics(whole)
     np.testing.assert_array_equal(_weights(cut), _weights(whole))
@@ -141,7 +143,7 @@ def test_episodes_per_update_averages(tmp_path):
 
 def test_train_and_evaluate_commands(tmp_path, capsys):
     run = tmp_path / "cli"
-    args = ["train", "--episodes", "2", "--out", str(run), "--quiet"]
+    args = ["train", *ADAPTIVE, "--episodes", "2", "--out", str(run), "--quiet"]
     for item in TINY[1:]:
         args += ["--set", item]
     assert main(args) == 0
@@ -152,7 +154,7 @@ def test_train_and_evaluate_commands(tmp_path, capsys):
     assert set(out["controllers"]) == {"policy", "open-loop", "reflex"}
     assert main(["evaluate", str(tmp_path / "nothing")]) == 2
     assert main(["train", "--resume", str(tmp_path)]) == 2
-    assert main(["train", "--seeds", "3-1"]) == 2
+    assert main(["train", *ADAPTIVE, "--seeds", "3-1"]) == 2
 
 
 def test_resume_with_more_episodes_extends_a_finished_run(tmp_path, capsys):

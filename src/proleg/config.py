@@ -152,7 +152,9 @@ class Config:
             defaults = LearnerConfig()
             for key in ("population", "fitness_shaping", "top_directions"):
                 value = getattr(self.learner, key)
-                if value != getattr(defaults, key):
+                # top_directions: ARS's default b, or 0, the default that run folders of
+                # "reinforce" wrote before ARS was the default
+                if value != getattr(defaults, key) and (key, value) != ("top_directions", 0):
                     raise ValueError(
                         f"learner.{key} = {value!r} is an option of the population learners "
                         "(learner.kind = 'pgpe', 'ars' or 'cmaes'), not of 'reinforce'"
@@ -178,7 +180,8 @@ class Config:
             raise ValueError(
                 f"training.episodes ({self.training.episodes}) must be a multiple of "
                 f"learner.population ({self.learner.population}) for learner.kind = "
-                f"'{kind}': every episode of an update counts, none is hidden"
+                f"'{kind}': every episode of an update counts, none is hidden (give a "
+                "multiple, or take --learner adaptive, one episode an update)"
             )
 
     def replace(self, **sections: Any) -> Config:
@@ -411,8 +414,9 @@ def parse_seeds(value: str | int | typing.Sequence[int]) -> list[int]:
 #: ``proleg train --learner NAME``: each learner with the settings measured for it
 #: (docs/learners.md). Every preset sets every key that any of them sets, so the preset
 #: alone decides the learner whatever the layers below it hold; ``--set`` still overrides.
-#: "adaptive" is the default learner (the dataclasses' defaults); "reinforce" is the
-#: paper's, exactly (eq. 9 with σ = 0.1 on the outputs, α = 0.1, b = 0).
+#: "ars" is the default learner (the dataclasses' defaults, since issue 12's comparison);
+#: "adaptive" the default before it; "reinforce" is the paper's, exactly (eq. 9 with
+#: σ = 0.1 on the outputs, α = 0.1, b = 0).
 LEARNER_PRESETS: dict[str, dict[str, dict[str, Any]]] = {
     "adaptive": {
         "learner": {
@@ -551,7 +555,12 @@ def from_dict(data: dict[str, Any], source: str = "config") -> Config:
 #: those runs had: a resolved configuration (``dumps`` writes every key) that lacks one was
 #: written before the key existed, in a world where it had this value. Issue 11 gave the
 #: servos an armature (default 3e-3 kg·m²); runs trained before it had none.
-KEYS_ADDED_LATER: dict[tuple[str, str], Any] = {("robot", "joint_armature_kgm2"): 0.0}
+KEYS_ADDED_LATER: dict[tuple[str, str], Any] = {
+    ("robot", "joint_armature_kgm2"): 0.0,
+    # the population learners (issue 12; ARS the default since): a folder written before
+    # learner.kind existed trained eq. 9 (their other keys are unused by it)
+    ("learner", "kind"): "reinforce",
+}
 
 
 def read_config(path: str | Path, overrides: typing.Sequence[str] = ()) -> Config:

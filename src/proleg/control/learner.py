@@ -51,24 +51,24 @@ class LearnerConfig:
     """The learner: the episodic update of eq. 9, or a population learner.
 
     Attributes:
-        kind: "reinforce", the paper's eq. 9 (the default; with ``policy.exploration``,
-            ``policy.antithetic`` and ``training.episodes_per_update`` as its options), or
-            a population learner of ``proleg.control.population``: "pgpe" (symmetric
-            PGPE, Sehnke et al. 2010), "ars" (augmented random search, Mania et al. 2018)
-            or "cmaes" (CMA-ES through the ``cma`` package). These three draw their own
+        kind: "ars" (the default since issue 12's comparison, docs/learners.md:
+            augmented random search, Mania et al. 2018, V1-t), "pgpe" (symmetric PGPE,
+            Sehnke et al. 2010) or "cmaes" (CMA-ES through the ``cma`` package): the
+            population learners of ``proleg.control.population``, which draw their own
             weight perturbations and run ``population`` deterministic episodes per update,
-            side by side in one batch; ``policy.exploration``, ``policy.antithetic`` and
-            ``training.episodes_per_update`` belong to "reinforce" and must stay at
-            their defaults with them.
-        learning_rate: α' of eq. 9 (default 1.0, the adaptive learner's; the paper: 0.1);
-            α of PGPE's and ARS's mean update.
+            side by side in one batch; or "reinforce", the paper's eq. 9 (the learner of
+            ``--learner reinforce`` and ``--learner adaptive``), whose options
+            ``policy.exploration``, ``policy.antithetic`` and
+            ``training.episodes_per_update`` must stay at their defaults with the others.
+        learning_rate: α of ARS's and PGPE's mean update (default 0.05, ARS's); α' of
+            eq. 9 with "reinforce" (the adaptive learner's 1.0; the paper's 0.1).
         baseline: "zero" for the paper's b = 0, or "moving_average" of past rewards (the
             default).
         baseline_decay: weight of the old baseline in the moving average.
         eligibility: "sum" over the episode's steps (the paper's Σ_t) or their "mean".
         std_learning_rate: α_σ of the parameter-exploration σ update (Sehnke et al.
             2010) Δσ = α_σ (r - b)(ε² - σ²)/σ per weight, ε = w̃ - w; 0 keeps σ fixed
-            (the paper's learner has no σ to adapt; default 0.5). Needs
+            (default 0; the adaptive learner's 0.5; the paper's has no σ to adapt). Needs
             ``policy.exploration = "parameter"`` and a moving-average baseline with
             "reinforce".
         std_min: the least σ the update may leave.
@@ -76,19 +76,20 @@ class LearnerConfig:
             must be even: ± pairs); unused by "reinforce".
         fitness_shaping: how PGPE shapes a population's rewards before its update:
             "std" (divided by their standard deviation), "centered_rank" or "none".
-        top_directions: ARS's b, the best directions an update uses (0: all of them).
+        top_directions: ARS's b, the best directions an update uses (0: all of them;
+            default 2 of the 4 ± directions).
     """
 
-    kind: LearnerKind = "reinforce"
-    learning_rate: float = 1.0
+    kind: LearnerKind = "ars"
+    learning_rate: float = 0.05
     baseline: BaselineKind = "moving_average"
     baseline_decay: float = 0.9
     eligibility: EligibilityKind = "sum"
-    std_learning_rate: float = 0.5
+    std_learning_rate: float = 0.0
     std_min: float = 0.05
     population: int = 8
     fitness_shaping: FitnessShaping = "std"
-    top_directions: int = 0
+    top_directions: int = 2
 
     def __post_init__(self) -> None:
         if self.kind not in ("reinforce", "pgpe", "ars", "cmaes"):
@@ -107,7 +108,8 @@ class LearnerConfig:
                 "learner.fitness_shaping must be 'none', 'std' or 'centered_rank', "
                 f"got {self.fitness_shaping!r}"
             )
-        in_range("learner.top_directions", self.top_directions, 0, self.population // 2)
+        if self.kind == "ars":  # (unused by the others, whatever its value)
+            in_range("learner.top_directions", self.top_directions, 0, self.population // 2)
         if self.baseline not in ("zero", "moving_average"):
             raise ValueError(
                 f"learner.baseline must be 'zero' or 'moving_average', got {self.baseline!r}"

@@ -75,8 +75,9 @@ class PolicyConfig:
     """Parameters of the network and its Gaussian units.
 
     Attributes:
-        exploration_std: σ of the Gaussian units (eq. 6; the paper: 0.1), or the initial
-            σ of the weight perturbations with "parameter" exploration (default 0.5).
+        exploration_std: σ of the Gaussian units (eq. 6; the paper: 0.1), the initial
+            σ of the weight perturbations with "parameter" exploration (the adaptive
+            learner: 0.5), or the population learners' ν / σ₀ (default 0.3, ARS's).
         use_bias: append a constant input unit (the paper has none).
         init_weight_std: standard deviation of the random initial weights.
         noise_hold_steps: control steps for which each draw of the Gaussian noise n is
@@ -108,7 +109,7 @@ class PolicyConfig:
             reward difference alone sets the step.
     """
 
-    exploration_std: float = 0.5
+    exploration_std: float = 0.3
     use_bias: bool = False
     init_weight_std: float = 0.1
     noise_hold_steps: int = 1

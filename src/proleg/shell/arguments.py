@@ -113,7 +113,7 @@ def config_arguments(parser: argparse.ArgumentParser, scenario_help: str | None 
 
 
 #: ``--learner``'s choices: the learner presets of ``proleg.config.LEARNER_PRESETS``.
-LEARNERS = ("adaptive", "reinforce", "pgpe", "ars", "cmaes")
+LEARNERS = ("ars", "adaptive", "reinforce", "pgpe", "cmaes")
 
 
 def learner_argument(parser: argparse.ArgumentParser) -> None:
@@ -122,8 +122,8 @@ def learner_argument(parser: argparse.ArgumentParser) -> None:
         "--learner",
         choices=LEARNERS,
         help="a learner with its measured settings, applied over --config and under --set: "
-        "adaptive (the default), reinforce (the paper's, exactly), pgpe, ars, cmaes "
-        "(docs/learners.md)",
+        "ars (the default), adaptive (the default before it), reinforce (the paper's, "
+        "exactly), pgpe, cmaes (docs/learners.md)",
     )
 
 

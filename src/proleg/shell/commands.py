@@ -444,10 +444,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         "train",
         help="train the paper's policy by episodic policy gradient",
         description="With no arguments: the paper's experiment on the default scenario "
-        "(Table II, eta 0.8, 1000 episodes) with the default learner, 'adaptive' "
-        "(parameter exploration with adapted sigma; docs/learners.md compares the "
-        "learners); --learner reinforce is the paper's own (sigma 0.1 on the outputs, "
-        "alpha 0.1, b 0).",
+        "(Table II, eta 0.8, 1000 episodes) with the default learner, 'ars' "
+        "(augmented random search: 8 episodes an update, on every core; docs/learners.md "
+        "compares the learners); --learner adaptive is the default before it (one "
+        "episode an update), --learner reinforce the paper's own (sigma 0.1 on the "
+        "outputs, alpha 0.1, b 0).",
     )
     arguments.config_arguments(train)
     train.add_argument("--seed", type=int, help="seed (default: training.seed, 0)")

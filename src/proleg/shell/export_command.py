@@ -15,10 +15,11 @@ def control_step_s(run_config: Path | None) -> float | None:
 
     None (the export then names no control step) where the run's config.toml cannot be read.
     """
-    from proleg.config import ConfigError, load_config
+    from proleg.config import ConfigError, load_config, read_config
 
-    try:
-        return float(load_config(None, run_config, []).physics.control_step_s)
+    try:  # a run folder's resolved configuration, read as resume reads it
+        config = load_config() if run_config is None else read_config(run_config)
+        return float(config.physics.control_step_s)
     except ConfigError as error:
         print(f"proleg export: note: no control step written ({error})", file=sys.stderr)
         return None
