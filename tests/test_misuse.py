@@ -248,6 +248,9 @@ def test_train_episodes_and_seed_are_named_as_given(capsys, run_dir, tmp_path):
     assert "--set" not in line
     line = _refused(capsys, ["train", *ADAPTIVE, "--seed", "-1", "--out", out], "--seed", ">= 0")
     assert "--set" not in line
+    # the default learner (ARS) takes whole updates of 8: the line says what to do
+    line = _refused(capsys, ["train", "--episodes", "5", "--out", out], "--episodes 5", "multiple")
+    assert "--set" not in line and "--learner adaptive" in line
     before = folder_digest(run_dir)
     line = _refused(capsys, ["train", "--resume", str(run_dir), "--episodes", "0"], "--episodes")
     assert "--set" not in line

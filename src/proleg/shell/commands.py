@@ -155,6 +155,7 @@ def _resumed_trainer(args: argparse.Namespace) -> Trainer:
 
 def _new_trainer(args: argparse.Namespace) -> Trainer:
     """New run folders for the configuration and seeds the options name."""
+    from proleg.config import ConfigError
     from proleg.learning.run_folder import default_run_dir
     from proleg.learning.trainer import Trainer
 
@@ -163,11 +164,24 @@ def _new_trainer(args: argparse.Namespace) -> Trainer:
         overrides.append(f"training.episodes={args.episodes}")
     if args.seed is not None:
         overrides.append(f"training.seed={args.seed}")
-    config = arguments.load_config_from(
-        argparse.Namespace(
-            scenario=args.scenario, config=args.config, overrides=overrides, learner=args.learner
+    try:
+        config = arguments.load_config_from(
+            argparse.Namespace(
+                scenario=args.scenario,
+                config=args.config,
+                overrides=overrides,
+                learner=args.learner,
+            )
         )
-    )
+    except ConfigError as error:  # name --episodes and --seed as the user gave them
+        message = str(error)
+        if args.episodes is not None:
+            message = message.replace(
+                f"--set training.episodes={args.episodes}", f"--episodes {args.episodes}"
+            )
+        if args.seed is not None:
+            message = message.replace(f"--set training.seed={args.seed}", f"--seed {args.seed}")
+        raise ConfigError(message) from None
     if config.learner.kind == "cmaes":  # before any folder is made
         from proleg.control.population import import_cma
 
