@@ -134,11 +134,12 @@ _FREE_RUNS: OrderedDict[tuple, _FreeRun] = OrderedDict()
 _FREE_RUNS_LOCK = threading.Lock()
 
 
-def _free_run(key: tuple) -> _FreeRun:
+def _free_run(key: tuple, initial_state: np.ndarray) -> _FreeRun:
+    """The shared free run of the setting ``key``, which starts at ``initial_state``."""
     with _FREE_RUNS_LOCK:
         run = _FREE_RUNS.get(key)
         if run is None:
-            run = _FREE_RUNS[key] = _FreeRun(np.frombuffer(key[-1], dtype=key[-2]).reshape(key[-3]))
+            run = _FREE_RUNS[key] = _FreeRun(initial_state)
             if len(_FREE_RUNS) > 32:
                 _FREE_RUNS.popitem(last=False)
         _FREE_RUNS.move_to_end(key)
@@ -177,7 +178,7 @@ class _OdeGenerator:
         initial = np.broadcast_to(initial_state, (self.batch_size, *initial_state.shape))
         self._initial = initial.copy()
         row = np.ascontiguousarray(initial_state)
-        self._free_key = (
+        key = (
             type(self).__name__,
             self.substeps,
             amplitude_rad.tobytes(),
@@ -186,7 +187,7 @@ class _OdeGenerator:
             row.dtype.str,
             row.tobytes(),
         )
-        self._run = _free_run(self._free_key)  # kept here: the table may drop it
+        self._run = _free_run(key, row)  # kept here: the table may drop it
         self._free = True  # every row still on the undriven trajectory (``_FreeRun``)
         self._state = self._initial.copy()
         self.t = 0
