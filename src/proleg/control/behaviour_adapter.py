@@ -19,6 +19,14 @@ import numpy as np
 from proleg.control._checks import batch_array, positive
 
 
+def _clip_unit(value: np.ndarray) -> np.ndarray:
+    """``np.clip(value, -1, 1)`` in two ufunc calls.
+
+    The same values; np.clip's Python wrapper costs more than its arithmetic at B = 1.
+    """
+    return np.minimum(np.maximum(value, -1.0), 1.0)
+
+
 class BehaviourAdapter:
     """Eq. 4 for a batch of robots.
 
@@ -59,7 +67,7 @@ class BehaviourAdapter:
 
     def update(self, sensory_input: np.ndarray) -> np.ndarray:
         """``step`` without the input check, for callers that checked the shape already."""
-        target = self.amplitude_rad * np.clip(sensory_input, -1.0, 1.0)
+        target = self.amplitude_rad * _clip_unit(sensory_input)
         self.offset_rad += self.gain * (target - self.offset_rad)
         return self.offset_rad.copy()
 
@@ -93,5 +101,5 @@ class LeakyIntegrator:
 
     def update(self, sensory_input: np.ndarray) -> np.ndarray:
         """One step under λ (B, n), unchecked; returns u (a copy)."""
-        self.state += self.gain * (np.clip(sensory_input, -1.0, 1.0) - self.state)
+        self.state += self.gain * (_clip_unit(sensory_input) - self.state)
         return self.state.copy()

@@ -331,11 +331,16 @@ class PhaseOscillatorChain(_OdeGenerator):
         if not np.isfinite(self.coupling) or self.coupling < 0:
             raise ValueError(f"coupling_per_step must be >= 0, got {coupling_per_step}")
         # the coupling on i is w (c_i - c_(i-1)), c_k = sin(φ_(k+1) - φ_k - θ), c_0 = c_J = 0
-        self._edge = np.zeros((int(batch_size), 1))
         self._load: np.ndarray | None = None  # σ N_i of this step, or None
         initial = np.arange(1, n + 1) * self.theta
         setting = (self.omega, self.theta, self.coupling)
         super().__init__(amplitude, initial, batch_size, substeps, setting)
+        self._modulated()
+
+    def _modulated(self) -> None:
+        """This step's lags θ + Δ_i and frequencies ω f_i (computed once, not per call)."""
+        self._theta_step = self.theta if self._lag is None else self.theta + self._lag
+        self._omega_step = self.omega if self._frequency is None else self.omega * self._frequency
 
     def _driven(self) -> bool:
         return self._load is not None or super()._driven()
@@ -346,11 +351,9 @@ class PhaseOscillatorChain(_OdeGenerator):
         Under ``modulate``: ω_i = ω f_i (``frequency_scale``) and θ_(i,i+1) = θ + Δ_i
         (``lag_shift_rad``) for this step.
         """
-        theta = self.theta if self._lag is None else self.theta + self._lag
-        c = np.sin(phase[:, 1:] - phase[:, :-1] - theta)
-        padded = np.concatenate((self._edge[: phase.shape[0]], c, self._edge[: phase.shape[0]]), 1)
-        omega = self.omega if self._frequency is None else self.omega * self._frequency
-        rate = (padded[:, 1:] - padded[:, :-1]) * self.coupling + omega
+        padded = np.zeros((phase.shape[0], phase.shape[1] + 1))  # c_0 = c_J = 0
+        np.sin(phase[:, 1:] - phase[:, :-1] - self._theta_step, out=padded[:, 1:-1])
+        rate = (padded[:, 1:] - padded[:, :-1]) * self.coupling + self._omega_step
         if self._load is not None:
             rate = rate - self._load * np.cos(phase)
         return rate
