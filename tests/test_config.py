@@ -7,6 +7,7 @@ import pytest
 from proleg.config import (
     Config,
     ConfigError,
+    Override,
     dumps,
     load_config,
     read_config,
@@ -101,6 +102,14 @@ def test_bad_override_and_scenario():
         load_config(overrides=["tau_steps"])
     with pytest.raises(ConfigError, match="unknown scenario 'moon'"):
         load_config("moon")
+
+
+def test_an_override_names_its_own_source():
+    with pytest.raises(ConfigError, match=r"^--episodes 0: training.episodes") as error:
+        load_config(overrides=[Override("training.episodes=0", "--episodes 0")])
+    assert "--set" not in str(error.value)
+    config = load_config(overrides=["training.seed=4", Override("training.episodes=16", "x")])
+    assert (config.training.seed, config.training.episodes) == (4, 16)
 
 
 def test_cli_refuses_in_one_line_with_status_2(capsys):

@@ -352,6 +352,17 @@ def scenario_path(name_or_path: str) -> Path:
     return Path(str(shipped))
 
 
+class Override(typing.NamedTuple):
+    """A ``section.key=value`` override with the source its errors name.
+
+    A command option that sets a key (``proleg train --episodes N``) passes one, so that
+    an error names the option as the user gave it, not ``--set``.
+    """
+
+    text: str
+    source: str
+
+
 def parse_override(text: str) -> tuple[list[str], Any]:
     """Parse ``section.key=value``; the value is read as TOML, else taken as a string."""
     if "=" not in text:
@@ -482,7 +493,7 @@ def _complete_presets() -> None:
 def load_config(
     scenario: str | None = None,
     config_file: str | Path | None = None,
-    overrides: typing.Sequence[str] = (),
+    overrides: typing.Sequence[str | Override] = (),
     learner: str | None = None,
 ) -> Config:
     """Resolve the layers into one checked ``Config`` (see the module docstring).
@@ -491,7 +502,7 @@ def load_config(
         scenario: a shipped scenario name or a scenario file; None takes the one the
             config file names, or ``climb``.
         config_file: the user's TOML file, or None.
-        overrides: ``section.key=value`` strings.
+        overrides: ``section.key=value`` strings (source ``--set TEXT``) or ``Override``s.
         learner: a name of ``LEARNER_PRESETS``, or None.
 
     Raises:
@@ -520,15 +531,23 @@ def load_config(
 
 
 def _apply_overrides(
-    data: dict[str, Any], overrides: typing.Sequence[str], sources: dict[str, str]
+    data: dict[str, Any], overrides: typing.Sequence[str | Override], sources: dict[str, str]
 ) -> None:
-    """Merge ``section.key=value`` strings into ``data`` (in place), each its own source."""
-    for text in overrides:
+    """Merge ``section.key=value`` overrides into ``data`` (in place), each its own source.
+
+    A plain string's source is ``--set TEXT``; an ``Override`` names its own.
+    """
+    for override in overrides:
+        text, source = (
+            (override.text, override.source)
+            if isinstance(override, Override)
+            else (override, f"--set {override}")
+        )
         parts, value = parse_override(text)
         nested: dict[str, Any] = {parts[-1]: value}
         for part in reversed(parts[:-1]):
             nested = {part: nested}
-        _merge(data, nested, f"--set {text}", sources)
+        _merge(data, nested, source, sources)
 
 
 def to_dict(config: Any) -> dict[str, Any]:

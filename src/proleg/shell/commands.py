@@ -155,33 +155,24 @@ def _resumed_trainer(args: argparse.Namespace) -> Trainer:
 
 def _new_trainer(args: argparse.Namespace) -> Trainer:
     """New run folders for the configuration and seeds the options name."""
-    from proleg.config import ConfigError
+    from proleg.config import Override
     from proleg.learning.run_folder import default_run_dir
     from proleg.learning.trainer import Trainer
 
-    overrides = list(args.overrides)
-    if args.episodes is not None:
-        overrides.append(f"training.episodes={args.episodes}")
+    overrides: list[str | Override] = list(args.overrides)
+    if args.episodes is not None:  # an error names the option as given
+        episodes = f"training.episodes={args.episodes}"
+        overrides.append(Override(episodes, f"--episodes {args.episodes}"))
     if args.seed is not None:
-        overrides.append(f"training.seed={args.seed}")
-    try:
-        config = arguments.load_config_from(
-            argparse.Namespace(
-                scenario=args.scenario,
-                config=args.config,
-                overrides=overrides,
-                learner=args.learner,
-            )
+        overrides.append(Override(f"training.seed={args.seed}", f"--seed {args.seed}"))
+    config = arguments.load_config_from(
+        argparse.Namespace(
+            scenario=args.scenario,
+            config=args.config,
+            overrides=overrides,
+            learner=args.learner,
         )
-    except ConfigError as error:  # name --episodes and --seed as the user gave them
-        message = str(error)
-        if args.episodes is not None:
-            message = message.replace(
-                f"--set training.episodes={args.episodes}", f"--episodes {args.episodes}"
-            )
-        if args.seed is not None:
-            message = message.replace(f"--set training.seed={args.seed}", f"--seed {args.seed}")
-        raise ConfigError(message) from None
+    )
     if config.learner.kind == "cmaes":  # before any folder is made
         from proleg.control.population import import_cma
 
