@@ -9,7 +9,8 @@ last 20 episodes), the share of training episodes in which the head never got pa
 first hill's crest (``distance_m < --crest-m``; on ``climb`` the first crest is 1.0 m
 ahead of the head's start), the training's wall time, and the deterministic policy over
 the perturbed worlds of ``scripts/perturbed_study.py`` (its per-world CSVs, whose
-``controller`` column names the run folder; world 0 is the nominal world). Writes one
+``controller`` column names the run folder; world 0 is the nominal world, whose reward
+is the policy's own: a population learner's training reward is its candidates'). Writes one
 per-seed CSV per cell (``PREFIX_<cell>.csv``) and prints the table in Markdown, medians
 [IQR] over the seeds.
 """
@@ -54,6 +55,7 @@ def seed_row(run: Path, worlds: list[dict[str, str]], crest_m: float) -> dict[st
         "wall_s": round(sum(float(m["wall_s"]) for m in metrics), 1),
         "nominal_crossed": "" if nominal is None else nominal["crossed"],
         "nominal_steps_to_cross": "" if nominal is None else nominal["steps_to_cross"],
+        "nominal_reward": "" if nominal is None else nominal.get("reward", ""),
         "perturbed_worlds": len(worlds),
         "perturbed_crossed": len(steps),
         "perturbed_median_steps": statistics.median(steps) if steps else "",
@@ -74,9 +76,10 @@ def main() -> None:
     print(
         "| cell | seeds crossing in training | first crossing: median [IQR] | final reward "
         "| episodes stuck before the first crest | policy crosses, perturbed worlds "
-        "| of those within 3200 steps | steps to cross: median | wall time per seed (min) |"
+        "| of those within 3200 steps | steps to cross: median | policy's reward, nominal world "
+        "| wall time per seed (min) |"
     )
-    print("| --- | ---: | --- | --- | --- | ---: | ---: | ---: | ---: |")
+    print("| --- | ---: | --- | --- | --- | ---: | ---: | ---: | --- | ---: |")
     for cell in cells:
         runs = sorted(p for p in (args.sweep / cell).iterdir() if (p / "metrics.csv").is_file())
         rows = [seed_row(r, worlds.get("/".join(r.parts[-2:]), []), args.crest_m) for r in runs]
@@ -87,6 +90,7 @@ def main() -> None:
                 writer.writeheader()
                 writer.writerows(rows)
         firsts = [int(r["first_crossing"]) for r in rows if r["first_crossing"] != ""]
+        nominal = [float(r["nominal_reward"]) for r in rows if r["nominal_reward"] != ""]
         total = sum(int(r["perturbed_worlds"]) for r in rows)
         crossed = sum(int(r["perturbed_crossed"]) for r in rows)
         within = sum(int(r["perturbed_within_3200"]) for r in rows)
@@ -102,6 +106,7 @@ def main() -> None:
             f"| {quartiles([float(r['stuck_share']) for r in rows], 2)} "
             f"| {crossed} / {total} | {within} / {total} "
             f"| {statistics.median(steps) if steps else '-'} "
+            f"| {quartiles(nominal) if nominal else '-'} "
             f"| {statistics.median(float(r['wall_s']) for r in rows) / 60:.0f} |"
         )
 

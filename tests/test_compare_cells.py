@@ -25,11 +25,11 @@ def test_a_cell_row_counts_crossings_stuck_episodes_and_perturbed_worlds(tmp_pat
     perturbed = tmp_path / "worlds.csv"
     with open(perturbed, "w", newline="") as handle:
         writer = csv.writer(handle)
-        writer.writerow(["controller", "world", "crossed", "steps_to_cross"])
-        writer.writerow(["runs/sweep/a/climb__0", 0, True, 3000])
-        writer.writerow(["runs/sweep/a/climb__0", 1, True, 3400])
-        writer.writerow(["runs/sweep/a/climb__1", 0, False, ""])
-        writer.writerow(["runs/sweep/a/climb__1", 1, True, 3100])
+        writer.writerow(["controller", "world", "crossed", "steps_to_cross", "reward"])
+        writer.writerow(["runs/sweep/a/climb__0", 0, True, 3000, 0.7])
+        writer.writerow(["runs/sweep/a/climb__0", 1, True, 3400, 0.6])
+        writer.writerow(["runs/sweep/a/climb__1", 0, False, "", 0.3])
+        writer.writerow(["runs/sweep/a/climb__1", 1, True, 3100, 0.65])
     prefix = tmp_path / "out"
     command = [sys.executable, str(SCRIPT), str(sweep), "--perturbed", str(perturbed),
                "--csv-prefix", str(prefix)]  # fmt: skip
@@ -37,10 +37,11 @@ def test_a_cell_row_counts_crossings_stuck_episodes_and_perturbed_worlds(tmp_pat
     row = done.stdout.strip().splitlines()[-1]
     # 1 of 2 seeds crossed, first at episode 3; 3 of 4 worlds, 2 of them within 3200 steps
     assert row.startswith("| a | 1 / 2 | 3 [3, 3] |")
-    assert "| 3 / 4 | 2 / 4 | 3100 |" in row
+    assert "| 3 / 4 | 2 / 4 | 3100 | 0.5 [0.4, 0.6] |" in row  # world 0's rewards 0.7, 0.3
     seeds = list(csv.DictReader(open(f"{prefix}_a.csv")))
     assert [s["first_crossing"] for s in seeds] == ["3", ""]
     assert [s["stuck_share"] for s in seeds] == ["0.333", "0.667"]  # distance < 1.0 m
     assert [s["final_reward"] for s in seeds] == ["0.3", "0.1667"]
     assert [s["nominal_crossed"] for s in seeds] == ["True", "False"]
+    assert [s["nominal_reward"] for s in seeds] == ["0.7", "0.3"]
     assert [s["perturbed_crossed"] for s in seeds] == ["2", "1"]
