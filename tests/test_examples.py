@@ -2,6 +2,8 @@
 
 from pathlib import Path
 
+import pytest
+
 from proleg.config import load_config
 from proleg.learning.sweep import load_sweep
 
@@ -38,16 +40,23 @@ def test_adaptive_exploration_example_is_the_parameter_one_plus_sigma_adaptation
     assert adaptive.replace(learner=fixed.learner) == fixed
 
 
-def test_feedback_sweep_is_the_adaptive_learner_over_targets_and_inputs():
-    sweep = load_sweep(EXAMPLES / "sweep_feedback.toml")
-    default = load_config("climb", learner="adaptive")
+GRID_TARGETS = {("offset",), ("offset", "amplitude"), ("offset", "phase_difference"),
+                ("offset", "amplitude", "phase_difference")}  # fmt: skip
+GRID_INPUTS = {"module_state", ("module_state", "pitch")}
+
+
+@pytest.mark.parametrize(
+    ("name", "learner"),
+    [("sweep_feedback.toml", "ars"), ("sweep_feedback_adaptive.toml", "adaptive")],
+)
+def test_feedback_sweeps_are_one_learner_over_targets_and_inputs(name, learner):
+    sweep = load_sweep(EXAMPLES / name)
+    default = load_config("climb", learner=learner)
     assert len(sweep.cells) == 8
-    for cell in sweep.cells:  # the learner is --learner adaptive, whatever the cell
+    for cell in sweep.cells:  # the learner is --learner LEARNER, whatever the cell
         assert cell.config.learner == default.learner
         assert cell.config.policy.exploration == default.policy.exploration
         assert cell.config.policy.exploration_std == default.policy.exploration_std
+        assert cell.config.training.episodes == 200
     grid = {(cell.config.controller.feedback, cell.config.policy.inputs) for cell in sweep.cells}
-    targets = {("offset",), ("offset", "amplitude"), ("offset", "phase_difference"),
-               ("offset", "amplitude", "phase_difference")}  # fmt: skip
-    inputs = {"module_state", ("module_state", "pitch")}
-    assert grid == {(t, i) for t in targets for i in inputs}
+    assert grid == {(t, i) for t in GRID_TARGETS for i in GRID_INPUTS}
