@@ -36,6 +36,17 @@ def perturbed_worlds(paths: list[Path]) -> dict[str, list[dict[str, str]]]:
     return worlds
 
 
+def worlds_of(run: Path, worlds: dict[str, list[dict[str, str]]]) -> list[dict[str, str]]:
+    """The perturbed worlds of a run folder, by its own path or by the one it links to.
+
+    A cell folder may hold links to runs trained elsewhere (a study reused as a cell).
+    """
+    key = "/".join(run.parts[-2:])
+    if key in worlds:
+        return worlds[key]
+    return worlds.get("/".join(run.resolve().parts[-2:]), [])
+
+
 def seed_row(run: Path, worlds: list[dict[str, str]], crest_m: float) -> dict[str, object]:
     """One seed's line of the per-cell CSV."""
     with open(run / "metrics.csv", newline="") as handle:
@@ -82,7 +93,7 @@ def main() -> None:
     print("| --- | ---: | --- | --- | --- | ---: | ---: | ---: | --- | ---: |")
     for cell in cells:
         runs = sorted(p for p in (args.sweep / cell).iterdir() if (p / "metrics.csv").is_file())
-        rows = [seed_row(r, worlds.get("/".join(r.parts[-2:]), []), args.crest_m) for r in runs]
+        rows = [seed_row(r, worlds_of(r, worlds), args.crest_m) for r in runs]
         if args.csv_prefix:
             path = Path(f"{args.csv_prefix}_{cell}.csv")
             with open(path, "w", newline="") as handle:
@@ -97,7 +108,7 @@ def main() -> None:
         steps = [
             int(w["steps_to_cross"])
             for r in runs
-            for w in worlds.get("/".join(r.parts[-2:]), [])
+            for w in worlds_of(r, worlds)
             if w["crossed"] == "True"
         ]
         print(

@@ -45,3 +45,17 @@ def test_a_cell_row_counts_crossings_stuck_episodes_and_perturbed_worlds(tmp_pat
     assert [s["nominal_crossed"] for s in seeds] == ["True", "False"]
     assert [s["nominal_reward"] for s in seeds] == ["0.7", "0.3"]
     assert [s["perturbed_crossed"] for s in seeds] == ["2", "1"]
+
+
+def test_a_cell_of_links_finds_the_worlds_of_the_runs_they_link_to(tmp_path):
+    _run(tmp_path / "study" / "climb__0", [(0.1, 0.5, False), (0.6, 5.0, True)])
+    (tmp_path / "cmp" / "a").mkdir(parents=True)
+    (tmp_path / "cmp" / "a" / "climb__0").symlink_to(tmp_path / "study" / "climb__0")
+    perturbed = tmp_path / "worlds.csv"
+    with open(perturbed, "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["controller", "world", "crossed", "steps_to_cross", "reward"])
+        writer.writerow(["runs/study/climb__0", 0, True, 3000, 0.7])
+    command = [sys.executable, str(SCRIPT), str(tmp_path / "cmp"), "--perturbed", str(perturbed)]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=60, check=True)
+    assert "| 1 / 1 | 1 / 1 | 3000 | 0.7 [0.7, 0.7] |" in done.stdout.strip().splitlines()[-1]
