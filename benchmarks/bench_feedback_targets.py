@@ -47,7 +47,7 @@ def main() -> None:
         f"--repeats {args.repeats}"
     )
     print(f"{'B':>2} {'generator':<17} {'targets':<44} {'µs':>7} {'physics µs':>10} {'%':>6}")
-    for batch in (1, 8):
+    for batch in (1, 4, 8):  # 4: a lane of one seed's ARS update on 2 threads
         controllers = {}
         for generator, targets in ROWS:
             control = dataclasses.replace(config.controller, generator=generator, feedback=targets)
