@@ -9,7 +9,7 @@ import pytest
 from helpers import metrics_without_wall_time
 from proleg.config import load_config
 from proleg.control import Controller, ControllerConfig, GaussianPolicy, PolicyConfig
-from proleg.control.feedback import FeedbackOutput, TouchReflex
+from proleg.control.feedback import FeedbackOutput, OpenLoop, TouchReflex
 from proleg.control.policy_file import PolicyFile, PolicyFileError, load_policy, save_policy
 from proleg.learning.checkpoint import list_checkpoints, load_checkpoint
 from proleg.shell.cli import main
@@ -162,6 +162,7 @@ def test_phase_input_scales_each_oscillators_frequency(generator):
         (["controller.amplitude_gain=1.5"], "controller.amplitude_gain must be in [0, 1]"),
         (["controller.phase_gain=1.0"], "controller.phase_gain must be in [0, 1)"),
         (["controller.phase_tau_steps=0"], "controller.phase_tau_steps must be > 0"),
+        (["controller.feedback=['amplitude']"], "TouchReflex drives the offset"),
     ],
 )
 def test_bad_combinations_are_one_line_exit_2(overrides, message, capsys):
@@ -172,9 +173,34 @@ def test_bad_combinations_are_one_line_exit_2(overrides, message, capsys):
 
 
 def test_a_high_level_of_the_wrong_width_is_refused():
-    with pytest.raises(ValueError, match="expected 12"):
-        Controller(ControllerConfig(feedback=["amplitude", "phase_difference"]), J, PADS,
-                   TouchReflex(J))  # fmt: skip
+    with pytest.raises(ValueError, match="expected 18"):
+        Controller(ControllerConfig(feedback=["offset", "amplitude", "phase_difference"]), J,
+                   PADS, OpenLoop(2 * J))  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("feedback", "targets"),
+    [
+        (TouchReflex(J), ["amplitude"]),  # the same width: it would drive the amplitude
+        (TouchReflex(J), ["amplitude", "phase_difference"]),
+        (OpenLoop(J), ["amplitude", "phase_difference"]),
+    ],
+)
+def test_a_reference_that_drives_the_offset_needs_it_listed(feedback, targets):
+    with pytest.raises(ValueError, match=r"must list 'offset', got \['amplitude'"):
+        Controller(ControllerConfig(feedback=targets), J, PADS, feedback)
+    Controller(ControllerConfig(feedback=["offset", *targets]), J, PADS, feedback)
+    Controller(ControllerConfig(feedback=["amplitude"]), J, PADS, OpenLoop(J))  # λ = 0: nominal
+
+
+def test_evaluate_runs_the_references_with_the_offset_put_first():
+    from proleg.shell.commands import _settings_by_controller
+
+    settings = _settings_by_controller(ControllerConfig(feedback=["amplitude"]))
+    assert settings["policy"].feedback == ("amplitude",)
+    assert settings["reflex"].feedback == settings["open-loop"].feedback == ("offset", "amplitude")
+    paper = ControllerConfig()
+    assert all(s is paper for s in _settings_by_controller(paper).values())
 
 
 def test_config_show_names_the_keys(capsys):

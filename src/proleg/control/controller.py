@@ -227,6 +227,14 @@ class Controller:
     ) -> None:
         targets = config.feedback
         width = n_joints * len(targets)
+        if "offset" not in targets and (
+            getattr(feedback, "drives_offset", False)
+            or (feedback.n_outputs == n_joints and width != n_joints)
+        ):
+            raise ValueError(
+                f"{type(feedback).__name__} drives the offset (eq. 4) with its {n_joints} "
+                f"outputs: controller.feedback must list 'offset', got {list(targets)}"
+            )
         if feedback.n_outputs != width and not (
             feedback.n_outputs == n_joints and "offset" in targets
         ):

@@ -88,7 +88,12 @@ class TouchReflex:
     λ_i = 1 when both pads next to joint i (pads i and i+1) are unloaded while some pad
     ahead (1..i-1) and some pad behind (i+2..I) are loaded; otherwise λ_i = 0. A positive
     offset bends the body concave up, so it pushes the unloaded middle down into the dip.
+    Its λ is the offsets' (eq. 4): a controller refuses it where ``controller.feedback``
+    does not list ``offset``.
     """
+
+    #: λ is meant for the offset (eq. 4), whatever other targets the controller has
+    drives_offset = True
 
     def __init__(self, n_outputs: int) -> None:
         self.n_outputs = int(n_outputs)

@@ -328,7 +328,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     arguments.note_policy_controller("evaluate", args.overrides, True)
     # all three with the policy's own controller settings: one gait, three high levels
     trained_with = make_feedback(str(policy), config.robot.n_joints, 1)[1]
-    names = ("policy", "open-loop", "reflex")
+    settings = _settings_by_controller(trained_with)
+    names = tuple(settings)
     worlds = None
     if not ranges.changes_the_robot:  # one batch: the worlds differ in their start only
         # episode 0 starts where training started; the others up to ±jitter away
@@ -339,14 +340,16 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         for name in names:
             source = str(policy) if name == "policy" else name
 
-            def build(lane: EpisodeRunner, rows: slice, source: str = source) -> Controller:
+            def build(
+                lane: EpisodeRunner, rows: slice, source: str = source, name: str = name
+            ) -> Controller:
                 feedback, _ = make_feedback(source, config.robot.n_joints, rows.stop - rows.start)
-                return lane.controller(feedback, trained_with)
+                return lane.controller(feedback, settings[name])
 
             # the worlds in lanes, one per core (EpisodeRunner.run_lanes)
             results[name] = runner.run_lanes(build, steps=args.steps, start_shift_m=shifts)
     else:
-        results, worlds = _perturbed_episodes(config, policy, trained_with, ranges, args)
+        results, worlds = _perturbed_episodes(config, policy, settings, ranges, args)
     if args.json:
         document = {
             "scenario": config.scenario.name,
@@ -361,6 +364,21 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     else:
         print_evaluation(config.scenario.name, results)
     return 0
+
+
+def _settings_by_controller(trained_with):
+    """The controller settings of evaluate's policy, open-loop and reflex rows.
+
+    All three run the policy's own settings (one gait, three high levels). The reflex
+    drives the offset (eq. 4): for a policy whose ``controller.feedback`` does not list
+    it, the references run with ``offset`` put first, their other targets at λ = 0.
+    """
+    import dataclasses
+
+    reference = trained_with
+    if "offset" not in trained_with.feedback:
+        reference = dataclasses.replace(trained_with, feedback=("offset", *trained_with.feedback))
+    return {"policy": trained_with, "open-loop": reference, "reflex": reference}
 
 
 def _perturbation_ranges(args: argparse.Namespace):
@@ -384,7 +402,7 @@ def _perturbation_ranges(args: argparse.Namespace):
         raise UsageError(message) from None
 
 
-def _episode_alone(config, world, source: str, trained_with, steps: int, v0: float):
+def _episode_alone(config, world, source: str, settings, steps: int, v0: float):
     """One episode of the controller ``source`` alone in the perturbed ``world``.
 
     Returns:
@@ -396,7 +414,7 @@ def _episode_alone(config, world, source: str, trained_with, steps: int, v0: flo
     from proleg.world.simulation import SimulationDiverged
 
     runner = EpisodeRunner(config.replace(robot=world.robot), 1)
-    controller = runner.controller(make_feedback(source, config.robot.n_joints, 1)[0], trained_with)
+    controller = runner.controller(make_feedback(source, config.robot.n_joints, 1)[0], settings)
     shift = np.array([world.start_shift_m])
     try:
         return runner.run(controller, steps=steps, flat_speed_m_per_s=v0, start_shift_m=shift)[0][0]
@@ -404,7 +422,7 @@ def _episode_alone(config, world, source: str, trained_with, steps: int, v0: flo
         return None
 
 
-def _perturbed_episodes(config, policy: Path, trained_with, ranges, args: argparse.Namespace):
+def _perturbed_episodes(config, policy: Path, settings, ranges, args: argparse.Namespace):
     """One episode per perturbed world and controller (each world its own model).
 
     Rewards use the nominal world's v0, so that they compare across worlds. A world whose
@@ -416,14 +434,16 @@ def _perturbed_episodes(config, policy: Path, trained_with, ranges, args: argpar
     from proleg.world.perturbation import perturbed_worlds
     from proleg.world.simulation import SimulationDiverged
 
+    trained_with = settings["policy"]
     v0 = flat_speed(config.robot, config.physics, trained_with, config.reward.flat_steps)
     worlds = perturbed_worlds(config.robot, ranges, args.episodes, np.random.default_rng(args.seed))
-    results: dict[str, list] = {"policy": [], "open-loop": [], "reflex": []}
+    results: dict[str, list] = {name: [] for name in settings}
     sources = [str(policy) if name == "policy" else name for name in results]
+    per_row = list(settings.values())
 
     def build(lane: EpisodeRunner, rows: slice) -> Controller:  # world b: controller b
         feedback, _ = make_feedback(sources[rows.start], config.robot.n_joints, 1)
-        return lane.controller(feedback, trained_with)
+        return lane.controller(feedback, per_row[rows.start])
 
     for world in worlds:
         # the three controllers side by side, one lane each (EpisodeRunner.run_lanes)
@@ -435,8 +455,8 @@ def _perturbed_episodes(config, policy: Path, trained_with, ranges, args: argpar
             )
         except SimulationDiverged:  # which of the three diverged: each again, alone
             episodes = [
-                _episode_alone(config, world, source, trained_with, args.steps, v0)
-                for source in sources
+                _episode_alone(config, world, source, row, args.steps, v0)
+                for source, row in zip(sources, per_row, strict=True)
             ]
         for name, result in zip(results, episodes, strict=True):
             results[name].append(result)
@@ -447,7 +467,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add ``train`` and ``evaluate``."""
     train = sub.add_parser(
         "train",
-        help="train the paper's policy by episodic policy gradient",
+        help="train the feedback policy (ARS; the paper's learner: --learner reinforce)",
         description="With no arguments: the paper's experiment on the default scenario "
         "(Table II, eta 0.8, 1000 episodes) with the default learner, 'ars' "
         "(augmented random search: 8 episodes an update, on every core; docs/learners.md "
