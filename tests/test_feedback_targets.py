@@ -163,6 +163,8 @@ def test_phase_input_scales_each_oscillators_frequency(generator):
         (["controller.phase_gain=1.0"], "controller.phase_gain must be in [0, 1)"),
         (["controller.phase_tau_steps=0"], "controller.phase_tau_steps must be > 0"),
         (["controller.feedback=['amplitude']"], "TouchReflex drives the offset"),
+        (["controller.feedback=offset"], "a list of one: ['offset']"),
+        (["controller.feedback=[offset,amplitude]"], "its strings need quotes"),
     ],
 )
 def test_bad_combinations_are_one_line_exit_2(overrides, message, capsys):

@@ -225,7 +225,7 @@ def test_a_sensor_input_the_robot_lacks_is_one_line_exit_2(tmp_path, capsys):
     assert main([*args, "--set", 'policy.inputs=["module_state", "pitch"]']) == 2
     _one_line_error(capsys, r"policy\.inputs lists 'pitch'.*set robot\.imu = true")
     assert main([*args, *PITCH, "--set", 'policy.inputs=["module_state", "yaw"]']) == 2
-    _one_line_error(capsys, r"policy\.inputs must be one of")
+    _one_line_error(capsys, r"policy\.inputs\[1\] must be one of .*'pitch', got 'yaw'")
     # a policy file that reads the pitch, run on a robot without IMU
     policy = tmp_path / "pitch.json"
     save_policy(

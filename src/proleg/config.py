@@ -203,6 +203,8 @@ def _check_type(value: Any, hint: Any, key: str, source: str) -> Any:
             try:
                 return _check_type(value, option, key, source)
             except ConfigError as error:
+                if typing.get_origin(option) is tuple and isinstance(value, list | tuple):
+                    raise  # a list is told what the list option wants
                 errors.append(error)
         raise errors[0]
     if hint is bool:
@@ -223,7 +225,12 @@ def _check_type(value: Any, hint: Any, key: str, source: str) -> Any:
         return value
     if origin is tuple:
         if not isinstance(value, list | tuple):
-            raise ConfigError(f"{source}: {key} must be a list, got {value!r}")
+            hint = ""
+            if isinstance(value, str) and value.startswith("["):
+                hint = " (its strings need quotes, e.g. ['offset', 'amplitude'])"
+            elif isinstance(value, str):
+                hint = f" (a list of one: [{value!r}])"
+            raise ConfigError(f"{source}: {key} must be a list, got {value!r}{hint}")
         (item,) = typing.get_args(hint)[:1]
         return tuple(_check_type(v, item, f"{key}[{i}]", source) for i, v in enumerate(value))
     return value
