@@ -519,3 +519,9 @@ def test_a_sweep_that_cannot_start_leaves_no_folder(tmp_path, capsys):
     assert main([*argv, "--out", str(out), "--quiet"]) == 2
     assert "cannot reach a Ray cluster" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_a_gait_that_does_not_move_on_flat_ground_is_refused(capsys):
+    # amplitude 0: v0 ~1e-15 m/s of numerical drift, which eq. 10 would divide by
+    argv = ["run", "--steps", "5", "--set", "controller.amplitude_deg=0"]
+    _refused(capsys, [*argv, "--set", "reward.flat_steps=20"], "does not move forward", "v0 =")

@@ -508,6 +508,12 @@ def evaluate_weights(
     return runner.run_lanes(build, steps=steps)
 
 
+#: The least v0 that eq. 10 divides by: 0.1 mm/s, 1/350 of Table II's gait (35 mm/s). A
+#: gait of amplitude 0 measures ~1e-15 m/s (numerical drift), which would make a robot
+#: that does not move score rewards of 10 and more.
+MIN_FLAT_SPEED_M_PER_S = 1e-4
+
+
 @functools.lru_cache(maxsize=32)
 def flat_speed(
     robot: RobotConfig, physics: PhysicsConfig, controller: ControllerConfig, steps: int
@@ -528,6 +534,10 @@ def flat_speed(
     for _ in range(steps):
         kernel.step()
     speed = kernel.results()[0].speed_m_per_s
-    if speed <= 0:
-        raise ValueError(f"the open-loop gait does not move forward on flat ground (v0 = {speed})")
+    if speed < MIN_FLAT_SPEED_M_PER_S:
+        raise ValueError(
+            f"the open-loop gait does not move forward on flat ground (v0 = {speed:.3g} m/s, "
+            f"under {MIN_FLAT_SPEED_M_PER_S * 1e3:g} mm/s): eq. 10 divides the speed by it "
+            "(see controller.amplitude_deg and controller.period_steps)"
+        )
     return speed
