@@ -1,4 +1,4 @@
-"""Open loop and the touch reflex on a scenario, over perturbed starts, for several settings.
+"""Reference controllers (open loop, reflex, local rules) over perturbed starts, per setting.
 
 Run:  python scripts/reference_controllers.py --scenario paper \
           --set robot.pad_adhesion_per_contact_n=0,0.5,1,2 --episodes 20 --csv OUT.csv

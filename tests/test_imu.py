@@ -232,7 +232,7 @@ def test_a_sensor_input_the_robot_lacks_is_one_line_exit_2(tmp_path, capsys):
         policy, PolicyFile(np.zeros((14, 6)), PolicyConfig(inputs=["module_state", "pitch"]))
     )
     assert main(["run", "--controller", str(policy), "--steps", "3"]) == 2
-    _one_line_error(capsys, r"policy\.inputs lists 'pitch'.*robot\.imu = true")
+    _one_line_error(capsys, r"pitch\.json: policy\.inputs lists 'pitch'.*robot\.imu = true")
     assert (
         main(["run", "--controller", str(policy), "--steps", "3", "--set", "robot.imu=true"]) == 0
     )

@@ -45,7 +45,13 @@ def cmd_run(args: argparse.Namespace) -> int:
         controller, config.robot.n_joints, 1, rngs, robot=config.robot
     )
     note_policy_controller("run", args.overrides, trained_with is not None)
-    result = runner.run(runner.controller(feedback, trained_with), steps=args.steps)[0][0]
+    try:
+        built = runner.controller(feedback, trained_with)
+    except ValueError as error:  # a policy file's settings that the robot cannot run
+        if trained_with is None:
+            raise
+        raise ValueError(f"{controller}: {error}") from None
+    result = runner.run(built, steps=args.steps)[0][0]
     if args.json:
         print(json.dumps(result.as_dict()))
     else:
