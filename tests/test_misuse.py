@@ -525,3 +525,14 @@ def test_a_gait_that_does_not_move_on_flat_ground_is_refused(capsys):
     # amplitude 0: v0 ~1e-15 m/s of numerical drift, which eq. 10 would divide by
     argv = ["run", "--steps", "5", "--set", "controller.amplitude_deg=0"]
     _refused(capsys, [*argv, "--set", "reward.flat_steps=20"], "does not move forward", "v0 =")
+
+
+def test_a_policy_file_of_the_wrong_input_count_is_named(tmp_path, capsys):
+    import numpy as np
+
+    from proleg.control import PolicyConfig
+    from proleg.control.policy_file import PolicyFile, save_policy
+
+    path = save_policy(tmp_path / "p.json", PolicyFile(np.zeros((14, 6)), PolicyConfig()))
+    argv = ["run", "--controller", str(path), "--steps", "3", "--set", "reward.flat_steps=20"]
+    _refused(capsys, argv, "p.json: the policy has 14 inputs, the robot 7 modules")

@@ -178,6 +178,13 @@ def make_feedback(
             f"{n_outputs} joints and controller.feedback {list(targets)} "
             f"{len(targets)} target(s) per joint"
         )
+    names = policy_file.policy.input_names
+    if robot is not None and policy_file.n_inputs != robot.n_segments * len(names):
+        raise ValueError(
+            f"{controller}: the policy has {policy_file.n_inputs} inputs, the robot "
+            f"{robot.n_segments} modules and policy.inputs {list(names)} {len(names)} "
+            "value(s) per module"
+        )
     weights = np.repeat(policy_file.weights[None], batch_size, axis=0)
     policy = GaussianPolicy(weights, policy_file.policy, rngs, deterministic=rngs is None)
     return NeuralFeedback(policy), policy_file.controller
