@@ -38,7 +38,11 @@ def test_run_json_has_exactly_the_result_keys(capsys):
 
 def test_run_table_and_bad_input(capsys):
     assert main(["run", "--steps", "20"]) == 0
-    assert "open-loop" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "open-loop" in out and "generator sine, feedback ['offset']" in out
+    amplitude = ["--set", "controller.feedback=['offset', 'amplitude']"]
+    assert main(["run", "--steps", "5", "--controller", "reflex", *amplitude]) == 0
+    assert "feedback ['offset', 'amplitude']" in capsys.readouterr().out
     assert main(["run", "--steps", "0"]) == 2
     assert main(["run", "--scenario", "moon"]) == 2
     assert main(["run", "--controller", "missing.json"]) == 2

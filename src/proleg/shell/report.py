@@ -10,9 +10,14 @@ from rich.table import Table
 from proleg.world.reward import EpisodeResult
 
 
-def print_results(scenario: str, results: Mapping[str, EpisodeResult]) -> None:
-    """One row per controller: crossed, steps to cross, reward and its terms."""
-    table = Table(title=f"scenario {scenario}")
+def print_results(
+    scenario: str, results: Mapping[str, EpisodeResult], caption: str | None = None
+) -> None:
+    """One row per controller: crossed, steps to cross, reward and its terms.
+
+    ``caption`` goes under the table (``proleg run``: the generator and feedback targets).
+    """
+    table = Table(title=f"scenario {scenario}", caption=caption)
     for column in (
         "controller",
         "crossed",

@@ -55,7 +55,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(result.as_dict()))
     else:
-        print_results(config.scenario.name, {args.controller: result})
+        settings = built.config
+        caption = f"generator {settings.generator}, feedback {list(settings.feedback)}"
+        print_results(config.scenario.name, {args.controller: result}, caption)
     return 0
 
 
