@@ -13,7 +13,7 @@ from proleg.shell import arguments
 from proleg.shell.arguments import UsageError
 
 if TYPE_CHECKING:
-    from proleg.control import Controller
+    from proleg.control import Controller, ControllerConfig
     from proleg.learning.trainer import Trainer
     from proleg.world.episode import EpisodeRunner
 
@@ -366,7 +366,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _settings_by_controller(trained_with):
+def _settings_by_controller(trained_with: ControllerConfig) -> dict[str, ControllerConfig]:
     """The controller settings of evaluate's policy, open-loop and reflex rows.
 
     All three run the policy's own settings (one gait, three high levels). The reflex
