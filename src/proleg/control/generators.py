@@ -193,6 +193,7 @@ class _OdeGenerator:
         self.t = 0
         self._frequency: np.ndarray | None = None  # ω's factor for this step, (B, J)
         self._lag: np.ndarray | None = None  # the neighbour lags' shift, (B, J - 1)
+        self._modulated()  # the hook's values for an unmodulated step
 
     @property
     def state(self) -> np.ndarray:
@@ -335,7 +336,6 @@ class PhaseOscillatorChain(_OdeGenerator):
         initial = np.arange(1, n + 1) * self.theta
         setting = (self.omega, self.theta, self.coupling)
         super().__init__(amplitude, initial, batch_size, substeps, setting)
-        self._modulated()
 
     def _modulated(self) -> None:
         """This step's lags θ + Δ_i and frequencies ω f_i (computed once, not per call)."""
