@@ -25,7 +25,7 @@ from proleg.control import (
     SinusoidalGenerator,
     TouchReflex,
 )
-from proleg.control._checks import batch_array, in_range
+from proleg.control._checks import all_finite, batch_array, in_range
 from proleg.control.policy import log_density
 from proleg.control.policy_file import (
     PolicyFile,
@@ -244,6 +244,28 @@ def test_array_checks_name_the_argument_and_the_batch():
     with pytest.raises(ValueError, match=r"^module_state must have shape \(2, 7\)"):
         policy.act(np.zeros((1, 7)))
     assert batch_array("v", [[1, 2]], 2).dtype == np.float64  # integers become float64
+
+
+@pytest.mark.parametrize(
+    ("entries", "finite"),
+    [
+        ([1e308, 1e308, -5.0], True),  # the sum overflows; every entry is finite
+        ([1.0, NAN, 2.0], False),
+        ([1.0, float("inf")], False),
+        ([-float("inf"), 0.0], False),
+        ([float("inf"), -float("inf")], False),  # their sum is NaN
+        ([], True),
+    ],
+)
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
+@pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")
+def test_all_finite_is_the_entrywise_check(entries, finite):
+    array = np.array([entries], dtype=np.float64)
+    assert all_finite(array) is finite
+    assert finite == bool(np.isfinite(array).all())
+    if not finite:
+        with pytest.raises(ValueError, match=r"^v contains NaN or infinite values$"):
+            batch_array("v", array, array.shape[1])
 
 
 # ---------------------------------------------------------------------------------------------

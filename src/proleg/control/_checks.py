@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -29,6 +31,18 @@ def in_range(name: str, value: int, low: int, high: int) -> int:
     return value
 
 
+def all_finite(array: np.ndarray) -> bool:
+    """Whether every entry of a float array is finite (no NaN, no ±inf).
+
+    The sum first: one ufunc call, which NaN or ±inf makes non-finite, so a finite sum
+    answers at once; only a non-finite sum (a non-finite entry, or finite entries whose
+    sum overflows) runs the entrywise check. At B = 1 that is ~1 µs less a call than
+    ``np.isfinite(array).all()``, which the controller pays several times a step. Such a
+    sum warns (numpy's RuntimeWarning) where it overflows or meets +inf and -inf.
+    """
+    return math.isfinite(np.add.reduce(array, axis=None)) or bool(np.isfinite(array).all())
+
+
 def batch_array(name: str, value: np.ndarray, width: int, batch: int | None = None) -> np.ndarray:
     """Return ``value`` as a float64 (batch, width) array of finite numbers.
 
@@ -49,6 +63,6 @@ def batch_array(name: str, value: np.ndarray, width: int, batch: int | None = No
     ):
         want = f"({'batch' if batch is None else batch}, {width})"
         raise ValueError(f"{name} must have shape {want}, got {array.shape}")
-    if not np.isfinite(array).all():
+    if not all_finite(array):
         raise ValueError(f"{name} contains NaN or infinite values")
     return array

@@ -34,7 +34,7 @@ from typing import Literal, get_args
 
 import numpy as np
 
-from proleg.control._checks import batch_array, positive
+from proleg.control._checks import all_finite, batch_array, positive
 from proleg.control.behaviour_adapter import BehaviourAdapter, LeakyIntegrator
 from proleg.control.feedback import GeneratorInput, SensoryFeedback
 from proleg.control.generators import GENERATOR_NAMES, GeneratorKind, make_generator
@@ -276,8 +276,12 @@ class Controller:
                 "phase": config.phase_tau_steps,
             }
             columns = np.arange(width).reshape(len(targets), n_joints)
-            self._other_columns = np.concatenate(
-                [columns[targets.index(name)] for name in self._others]
+            others = np.concatenate([columns[targets.index(name)] for name in self._others])
+            #: their columns of λ: a slice (a view, not a gather) where they are side by side
+            self._other_columns: slice | np.ndarray = (
+                slice(int(others[0]), int(others[-1]) + 1)
+                if np.array_equal(others, np.arange(others[0], others[-1] + 1))
+                else others
             )
             if "offset" in targets:
                 k = targets.index("offset")
@@ -362,7 +366,7 @@ class Controller:
         """
         lam = np.asarray(sensory_input, dtype=np.float64)
         expected = (self.batch_size, self.n_outputs)
-        if lam.shape != expected or not np.isfinite(lam).all():
+        if lam.shape != expected or not all_finite(lam):
             raise ValueError(
                 f"sensory_input of shape {lam.shape} with non-finite values or the wrong "
                 f"shape (expected {expected}, finite)"
