@@ -14,7 +14,7 @@ Two local rules act on the generator instead of the offset (λ = 0), through
 - ``Tegotae``: each phase oscillator's own load slows or speeds its phase,
   dφ_i/dt = ω + (coupling) - σ N_i cos φ_i (Owaki et al. 2013);
 - ``TouchAmplitude``: a joint next to a pad that lost touch swings wider,
-  A_i (1 + κ_A a_i), a_i a leaky integrator of the share of its two pads off the ground.
+  A_i (1 + κ_T a_i), a_i a leaky integrator of the share of its two pads off the ground.
 """
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ class GeneratorInput(NamedTuple):
     Attributes:
         phase_load: σ N_i, (B, J), rad per control step: the tegotae term -σ N_i cos φ_i
             of the phase-oscillator chain (``PhaseOscillatorChain.step``).
-        amplitude_scale: 1 + κ_A a_i, (B, J): the factor on each joint's oscillation.
+        amplitude_scale: 1 + κ_T a_i, (B, J): the factor on each joint's oscillation.
     """
 
     phase_load: np.ndarray | None = None
@@ -228,17 +228,18 @@ class Tegotae:
 class TouchAmplitude:
     """A touch-to-amplitude rule: joints next to a pad off the ground swing wider.
 
-        a_i ← a_i + (1 - e^(-1/τ)) ((2 - s_i - s_(i+1))/2 - a_i),   A_i ← A_i (1 + κ_A a_i),
+        a_i ← a_i + (1 - e^(-1/τ)) ((2 - s_i - s_(i+1))/2 - a_i),   A_i ← A_i (1 + κ_T a_i),
 
     a_i the share of joint i's two pads without contact (s of eq. 2), smoothed like eq. 4
-    (τ in control steps). With κ_A = 1 a joint whose pads are both in the air swings at
+    (τ in control steps). With κ_T = 1 a joint whose pads are both in the air swings at
     2 A (40° for Table II); on flat ground (all pads touching) the gait is eq. 1's.
     Offsets stay 0 (λ = 0). Works with every generator (it scales the oscillation).
 
     Args:
         n_outputs: J.
         batch_size: B.
-        gain: κ_A (>= 0; 1 went farthest of 0.25, 0.5 and 1 on one climb episode).
+        gain: κ_T (>= 0), the rule's own constant, not ``controller.amplitude_gain``
+            (1 went farthest of 0.25, 0.5 and 1 on one climb episode).
         tau_steps: τ of the smoothing, control steps (> 0).
     """
 
@@ -266,7 +267,7 @@ class TouchAmplitude:
     def modulate(
         self, force_n: np.ndarray, contact: np.ndarray, module_state: np.ndarray
     ) -> GeneratorInput:
-        """1 + κ_A a_i after this step's contacts s."""
+        """1 + κ_T a_i after this step's contacts s."""
         off = 1.0 - 0.5 * (contact[:, :-1] + contact[:, 1:])
         self.share += self.smoothing * (off - self.share)
         return GeneratorInput(amplitude_scale=1.0 + self.gain * self.share)
