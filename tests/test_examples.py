@@ -1,5 +1,6 @@
 """The shipped example files stay valid as the schema changes."""
 
+import dataclasses
 from pathlib import Path
 
 import pytest
@@ -60,3 +61,40 @@ def test_feedback_sweeps_are_one_learner_over_targets_and_inputs(name, learner):
         assert cell.config.training.episodes == 200
     grid = {(cell.config.controller.feedback, cell.config.policy.inputs) for cell in sweep.cells}
     assert grid == {(t, i) for t in GRID_TARGETS for i in GRID_INPUTS}
+
+
+DOC_SWEEPS = EXAMPLES.parent / "docs" / "sweeps"
+
+
+@pytest.mark.parametrize("name", ["fb_ars_a", "fb_ars_b", "fb_ars_c", "fb_ars_d"])
+def test_the_sweeps_that_ran_the_grid_are_cuts_of_the_example(name):
+    """docs/feedback.md: each sweep that ran ARS cells is sweep_feedback.toml cut to them."""
+    grid = {cell.name: cell for cell in load_sweep(EXAMPLES / "sweep_feedback.toml").cells}
+    sweep = load_sweep(DOC_SWEEPS / f"{name}.toml")
+    assert sweep.name == name and sweep.seeds == load_sweep(EXAMPLES / "sweep_feedback.toml").seeds
+    for cell in sweep.cells:
+        assert cell.config == grid[cell.name].config, cell.name
+
+
+def test_the_grid_ran_once_per_cell_over_the_sweeps_and_offset_s():
+    """Every cell of the grid ran in one of the recorded sweeps, offset_S in issue 12's study."""
+    ran = [c.name for n in "abcd" for c in load_sweep(DOC_SWEEPS / f"fb_ars_{n}.toml").cells]
+    grid = [cell.name for cell in load_sweep(EXAMPLES / "sweep_feedback.toml").cells]
+    assert sorted(ran + ["offset_S"]) == sorted(grid)
+
+
+def test_the_paper_sweeps_are_the_grid_on_paper():
+    grid = {cell.name: cell.config for cell in load_sweep(EXAMPLES / "sweep_feedback.toml").cells}
+    on_paper = load_config("paper")
+    world = ("scenario", "terrain", "robot", "episode")
+    for cell in load_sweep(DOC_SWEEPS / "fb_ars_paper.toml").cells:
+        assert (cell.config.terrain, cell.config.robot) == (on_paper.terrain, on_paper.robot)
+        climb = grid[cell.name]
+        assert cell.config.replace(**{key: getattr(climb, key) for key in world}) == climb
+    for cell in load_sweep(DOC_SWEEPS / "fb_ars_adh6.toml").cells:
+        assert cell.config.terrain == on_paper.terrain
+        assert cell.config.robot == dataclasses.replace(
+            on_paper.robot, pad_adhesion_per_contact_n=6.0
+        )
+        climb = grid[cell.name]
+        assert cell.config.replace(**{key: getattr(climb, key) for key in world}) == climb
