@@ -91,7 +91,8 @@ def test_the_paper_sweeps_are_the_grid_on_paper():
         assert (cell.config.terrain, cell.config.robot) == (on_paper.terrain, on_paper.robot)
         climb = grid[cell.name]
         assert cell.config.replace(**{key: getattr(climb, key) for key in world}) == climb
-    for cell in load_sweep(DOC_SWEEPS / "fb_ars_adh6.toml").cells:
+    strong = [c for n in ("", "_b") for c in load_sweep(DOC_SWEEPS / f"fb_ars_adh6{n}.toml").cells]
+    for cell in strong:
         assert cell.config.terrain == on_paper.terrain
         assert cell.config.robot == dataclasses.replace(
             on_paper.robot, pad_adhesion_per_contact_n=6.0
