@@ -92,10 +92,8 @@ def test_the_paper_sweeps_are_the_grid_on_paper():
         climb = grid[cell.name]
         assert cell.config.replace(**{key: getattr(climb, key) for key in world}) == climb
     strong = [c for n in ("", "_b") for c in load_sweep(DOC_SWEEPS / f"fb_ars_adh6{n}.toml").cells]
-    for cell in strong:
-        assert cell.config.terrain == on_paper.terrain
-        assert cell.config.robot == dataclasses.replace(
-            on_paper.robot, pad_adhesion_per_contact_n=6.0
-        )
+    for cell in strong:  # the grid's cell on paper's terrain, with 6 N of adhesion
         climb = grid[cell.name]
+        assert cell.config.terrain == on_paper.terrain
+        assert cell.config.robot == dataclasses.replace(climb.robot, pad_adhesion_per_contact_n=6.0)
         assert cell.config.replace(**{key: getattr(climb, key) for key in world}) == climb
