@@ -69,9 +69,10 @@ DOC_SWEEPS = EXAMPLES.parent / "docs" / "sweeps"
 @pytest.mark.parametrize("name", ["fb_ars_a", "fb_ars_b", "fb_ars_c", "fb_ars_d"])
 def test_the_sweeps_that_ran_the_grid_are_cuts_of_the_example(name):
     """docs/feedback.md: each sweep that ran ARS cells is sweep_feedback.toml cut to them."""
-    grid = {cell.name: cell for cell in load_sweep(EXAMPLES / "sweep_feedback.toml").cells}
+    example = load_sweep(EXAMPLES / "sweep_feedback.toml")
+    grid = {cell.name: cell for cell in example.cells}
     sweep = load_sweep(DOC_SWEEPS / f"{name}.toml")
-    assert sweep.name == name and sweep.seeds == load_sweep(EXAMPLES / "sweep_feedback.toml").seeds
+    assert sweep.name == name and sweep.seeds == example.seeds
     for cell in sweep.cells:
         assert cell.config == grid[cell.name].config, cell.name
 
