@@ -5,7 +5,9 @@ Run:  python scripts/reference_controllers.py --scenario paper \
 
 ``--controllers`` picks the high levels (default: open-loop,reflex; also the local rules on
 the generator, ``tegotae`` (with ``--set controller.generator=phase_oscillator``) and
-``touch-amplitude``, see ``proleg.world.episode.make_feedback``).
+``touch-amplitude``, see ``proleg.world.episode.make_feedback``). ``--set`` may be given
+more than once (e.g. ``--set robot.pad_adhesion_per_contact_n=6 --set
+controller.generator=phase_oscillator``): the settings are every combination of the values.
 
 Each setting runs N episodes of each controller in one lockstep batch: the first from the
 training start, the others shifted along x by up to ±0.1 m (seed 0), as ``proleg evaluate
@@ -17,6 +19,7 @@ falls.
 from __future__ import annotations
 
 import argparse
+import itertools
 import statistics
 
 import numpy as np
@@ -29,19 +32,28 @@ from proleg.world.episode import EpisodeRunner, make_feedback
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="paper")
-    parser.add_argument("--set", dest="setting", required=True, metavar="KEY=V1,V2,...")
+    parser.add_argument(
+        "--set", dest="settings", action="append", required=True, metavar="KEY=V1,V2,..."
+    )
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--jitter", type=float, default=0.1)
     parser.add_argument("--csv", help="also write the rows here")
     parser.add_argument("--controllers", default="open-loop,reflex", help="comma-separated")
     args = parser.parse_args()
-    key, values = args.setting.split("=", 1)
+    keys, value_lists = [], []
+    for setting in args.settings:
+        key, separator, values = setting.partition("=")
+        if not separator or not key or not values:
+            parser.error(f"--set {setting!r}: expected KEY=V1,V2,...")
+        keys.append(key)
+        value_lists.append(values.split(","))
     n = args.episodes
     shifts = np.zeros(n)
     shifts[1:] = np.random.default_rng(0).uniform(-args.jitter, args.jitter, n - 1)
     rows = []
-    for value in values.split(","):
-        config = load_config(args.scenario, overrides=[f"{key}={value}"])
+    for combination in itertools.product(*value_lists):
+        setting = dict(zip(keys, combination, strict=True))
+        config = load_config(args.scenario, overrides=[f"{k}={v}" for k, v in setting.items()])
         runner = EpisodeRunner(config, batch_size=n)
         for name in args.controllers.split(","):
             feedback = make_feedback(name, config.robot.n_joints, n, robot=config.robot)[0]
@@ -51,7 +63,7 @@ def main() -> None:
             rows.append(
                 {
                     "scenario": args.scenario,
-                    key: value,
+                    **setting,
                     "controller": name,
                     "episodes": n,
                     "crossing_rate": f"{len(crossed) / n:.2f}",
