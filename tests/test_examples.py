@@ -84,6 +84,10 @@ def test_the_grid_ran_once_per_cell_over_the_sweeps_and_offset_s():
     assert sorted(ran + ["offset_S"]) == sorted(grid)
 
 
+#: the sweeps that ran the grid on paper's hills with 6 N of adhesion: fb_ars_adh6{_b,_c}.toml
+STRONG = ("", "_b", "_c")
+
+
 def test_the_paper_sweeps_are_the_grid_on_paper():
     grid = {cell.name: cell.config for cell in load_sweep(EXAMPLES / "sweep_feedback.toml").cells}
     on_paper = load_config("paper")
@@ -92,7 +96,8 @@ def test_the_paper_sweeps_are_the_grid_on_paper():
         assert (cell.config.terrain, cell.config.robot) == (on_paper.terrain, on_paper.robot)
         climb = grid[cell.name]
         assert cell.config.replace(**{key: getattr(climb, key) for key in world}) == climb
-    strong = [c for n in ("", "_b") for c in load_sweep(DOC_SWEEPS / f"fb_ars_adh6{n}.toml").cells]
+    strong = [c for n in STRONG for c in load_sweep(DOC_SWEEPS / f"fb_ars_adh6{n}.toml").cells]
+    assert sorted(c.name for c in strong) == sorted(grid)  # the whole grid at 6 N, once
     for cell in strong:  # the grid's cell on paper's terrain, with 6 N of adhesion
         climb = grid[cell.name]
         assert cell.config.terrain == on_paper.terrain
