@@ -45,6 +45,8 @@ def main() -> None:
         key, separator, values = setting.partition("=")
         if not separator or not key or not values:
             parser.error(f"--set {setting!r}: expected KEY=V1,V2,...")
+        if key in keys:
+            parser.error(f"--set {key}: given twice (list its values in one --set)")
         keys.append(key)
         value_lists.append(values.split(","))
     n = args.episodes

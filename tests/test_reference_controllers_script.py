@@ -27,8 +27,10 @@ def test_repeated_set_runs_every_combination_and_writes_each_key(tmp_path):
     assert all(r["crossing_rate"] == "0.00" and float(r["median_distance_m"]) < 0.2 for r in rows)
 
 
-def test_a_set_without_a_value_is_a_usage_error():
+def test_a_set_without_a_value_or_given_twice_is_a_usage_error():
     done = _run("--set", "episode.steps")
     assert done.returncode == 2
     assert "expected KEY=V1,V2" in done.stderr
     assert "Traceback" not in done.stderr
+    twice = _run("--set", "episode.steps=20", "--set", "episode.steps=30")
+    assert twice.returncode == 2 and "given twice" in twice.stderr
