@@ -1,4 +1,6 @@
-"""Shared test set-up: no test writes to the user's own cache folder."""
+"""Shared test set-up: no test writes to the user's own cache folder; Ctrl-C is Ctrl-C."""
+
+import signal
 
 import pytest
 
@@ -9,3 +11,17 @@ def _private_cache(tmp_path_factory):
     patch.setenv("PROLEG_CACHE_DIR", str(tmp_path_factory.mktemp("proleg-cache")))
     yield
     patch.undo()
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _ctrl_c_raises():
+    """SIGINT raises KeyboardInterrupt here and in the subprocesses, as in a terminal.
+
+    A shell starts a background job (``cmd &``, ``nohup``) with SIGINT ignored, and Python
+    then leaves it ignored: the Ctrl-C tests would wait forever for an interrupt that never
+    comes. A handler (unlike "ignore") is reset to the default in a child at exec.
+    """
+    previous = signal.getsignal(signal.SIGINT)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)

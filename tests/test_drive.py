@@ -515,9 +515,7 @@ def test_a_port_that_vanishes_is_reported_in_one_line_and_the_log_is_kept(
 def test_ctrl_c_commands_the_safe_posture_and_exits_130(config, policy, tmp_path, capsys):
     def hook(count, reply):
         if count == FAULT_AT:
-            # to the main thread itself (the drive): a signal raised in this thread can sit
-            # unhandled on CPython 3.11 while the main thread runs on without contention
-            signal.pthread_kill(threading.main_thread().ident, signal.SIGINT)
+            signal.raise_signal(signal.SIGINT)  # (delivered to the main thread: the drive)
         return reply
 
     log = tmp_path / "drive.csv"
