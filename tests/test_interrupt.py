@@ -40,8 +40,11 @@ SETTINGS = [
 
 
 def _default_signals() -> None:
+    """The child's signals as in a terminal, even under ``nohup`` (which ignores SIGHUP)."""
     signal.signal(signal.SIGINT, signal.SIG_DFL)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if hasattr(signal, "SIGHUP"):
+        signal.signal(signal.SIGHUP, signal.SIG_DFL)
 
 
 def _start(args: list[str]) -> subprocess.Popen:
