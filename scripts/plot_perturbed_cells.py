@@ -1,14 +1,15 @@
 """Where each cell's policies end up over the perturbed worlds: distance per world, by cell.
 
 Run:  python scripts/plot_perturbed_cells.py LABEL=WORLDS.csv [LABEL=WORLDS.csv ...] \
-          -o cells.png [--mark-m 1.0 --mark-m 2.5] [--title TITLE]
+          -o cells.png [--mark-m 1.0 --mark-m 2.5] [--past-m 1.5] [--title TITLE]
 
 Each ``WORLDS.csv`` is a per-world CSV of ``scripts/perturbed_study.py`` (its ``controller``
 column names the seed's run folder, ``distance_m`` and ``crossed`` the world's outcome).
 One row of points per cell (top to bottom in the order given): every world's distance,
 the worlds the policy crossed filled, the others hollow, the seeds one above the other in
 the row; the label gives the crossed worlds' count. ``--mark-m`` draws vertical lines at
-distances worth seeing (a crest of the terrain). Prints one line per cell.
+distances worth seeing (a crest of the terrain). Prints one line per cell: the crossed
+worlds, the median distance and, with ``--past-m``, the worlds that got farther than it.
 """
 
 from __future__ import annotations
@@ -82,6 +83,7 @@ def main() -> None:
     parser.add_argument("-o", "--output", type=Path, required=True, help="the PNG to write")
     parser.add_argument("--mark-m", type=float, action="append", default=[],
                         help="a distance to mark with a vertical line (repeatable)")  # fmt: skip
+    parser.add_argument("--past-m", type=float, help="also count the worlds farther than this")
     parser.add_argument("--title", default="perturbed worlds per cell")
     args = parser.parse_args()
     cells = []
@@ -96,8 +98,10 @@ def main() -> None:
     for label, seeds in cells:
         worlds = [w for ws in seeds.values() for w in ws]
         median = float(np.median([d for d, _ in worlds]))
+        past = "" if args.past_m is None else (
+            f", {sum(d > args.past_m for d, _ in worlds)} past {args.past_m:g} m")  # fmt: skip
         print(f"{label}: {sum(c for _, c in worlds)} / {len(worlds)} crossed, "
-              f"median distance {median:.2f} m, {len(seeds)} seeds")  # fmt: skip
+              f"median distance {median:.2f} m{past}, {len(seeds)} seeds")  # fmt: skip
     print(f"wrote {plot_cells(cells, args.output, args.mark_m, args.title)}")
 
 

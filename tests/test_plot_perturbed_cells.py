@@ -34,6 +34,8 @@ def test_each_cell_is_counted_and_the_figure_written(tmp_path):
     lines = done.stdout.splitlines()
     assert lines[0] == "first: 1 / 3 crossed, median distance 3.00 m, 2 seeds"
     assert lines[1] == "second: 0 / 1 crossed, median distance 0.50 m, 1 seeds"
+    past = _run(f"first={a}", "-o", str(out), "--past-m", "2.5").stdout.splitlines()
+    assert past[0] == "first: 1 / 3 crossed, median distance 3.00 m, 2 past 2.5 m, 2 seeds"
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 5000
 
 
