@@ -25,6 +25,7 @@ import mujoco
 import numpy as np
 
 from proleg.config import load_config
+from proleg.shell.interrupts import run_script
 from proleg.world.episode import flat_speed
 from proleg.world.model import RobotIndex, build_model
 
@@ -131,4 +132,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

@@ -19,6 +19,7 @@ import numpy as np
 
 from proleg.config import read_config
 from proleg.learning.checkpoint import list_checkpoints, load_checkpoint
+from proleg.shell.interrupts import run_script
 from proleg.world.episode import evaluate_weights
 
 
@@ -82,4 +83,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

@@ -22,6 +22,7 @@ import csv
 import statistics
 from pathlib import Path
 
+from proleg.shell.interrupts import run_script
 from study_summary import FINAL, quartiles  # scripts/ is on sys.path when run
 
 
@@ -123,4 +124,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

@@ -21,6 +21,7 @@ import numpy as np
 
 from proleg.config import load_config
 from proleg.control import GaussianPolicy, NeuralFeedback, PolicyConfig
+from proleg.shell.interrupts import run_script
 from proleg.world.episode import EpisodeRunner
 
 #: (label, generator, target, λ of the target's block)
@@ -95,4 +96,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

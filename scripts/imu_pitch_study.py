@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from proleg.config import load_config
+from proleg.shell.interrupts import run_script
 from proleg.world.episode import EpisodeRunner, make_feedback
 
 
@@ -86,4 +87,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from proleg.config import load_config, read_config
+from proleg.shell.interrupts import run_script
 from proleg.world.episode import EpisodeRunner, make_feedback
 from proleg.world.terrain import height_m
 
@@ -78,4 +79,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

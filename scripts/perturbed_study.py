@@ -29,6 +29,7 @@ import numpy as np
 from proleg.config import load_config, read_config
 from proleg.control import Controller, GaussianPolicy, NeuralFeedback
 from proleg.control.policy_file import load_policy
+from proleg.shell.interrupts import run_script
 from proleg.world.episode import EpisodeRunner, flat_speed, make_feedback
 from proleg.world.perturbation import PerturbationRanges, perturbed_worlds
 from proleg.world.simulation import SimulationDiverged
@@ -124,4 +125,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

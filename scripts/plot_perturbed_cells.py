@@ -22,6 +22,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from proleg.shell.interrupts import run_script
+
 
 def read_worlds(path: Path) -> dict[str, list[tuple[float, bool]]]:
     """(distance, crossed) of each world, by seed (the run folder's name), in file order.
@@ -106,4 +108,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

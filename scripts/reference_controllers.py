@@ -26,6 +26,7 @@ import numpy as np
 
 from _csv_rows import write_rows
 from proleg.config import load_config
+from proleg.shell.interrupts import run_script
 from proleg.world.episode import EpisodeRunner, make_feedback
 
 
@@ -80,4 +81,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

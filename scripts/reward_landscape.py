@@ -22,6 +22,7 @@ import numpy as np
 from _csv_rows import write_rows
 from proleg.config import read_config
 from proleg.control.policy_file import load_policy
+from proleg.shell.interrupts import run_script
 from proleg.world.episode import evaluate_weights
 
 
@@ -102,4 +103,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

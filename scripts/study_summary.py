@@ -18,6 +18,7 @@ import numpy as np
 
 from proleg.config import read_config
 from proleg.learning.run_folder import read_metrics
+from proleg.shell.interrupts import run_script
 from proleg.world.episode import evaluate_policy_files
 
 FINAL = 20
@@ -116,4 +117,4 @@ def _write_csv(path: str, rows: list[dict], evaluated: list) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from proleg.config import load_config
+from proleg.shell.interrupts import run_script
 from proleg.world.episode import EpisodeRunner, flat_speed, make_feedback
 
 POLICY = Path(__file__).parents[1] / "tests" / "data" / "run_before_task_refactor" / "policy.json"
@@ -96,4 +97,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

@@ -13,8 +13,10 @@ from __future__ import annotations
 
 import contextlib
 import signal
+import sys
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from pathlib import Path
 
 
 class Terminated(KeyboardInterrupt):
@@ -75,3 +77,23 @@ def how_stopped(interrupt: KeyboardInterrupt) -> tuple[str, int]:
     if isinstance(interrupt, Terminated):
         return f"terminated ({interrupt.signal_name})", interrupt.exit_status
     return "interrupted", EXIT_INTERRUPTED
+
+
+def run_script(main: Callable[[], object]) -> None:
+    """Run a study script's ``main``; Ctrl-C, SIGTERM or SIGHUP end it in one line.
+
+    The scripts under ``scripts/`` write their CSV or figure when their work is done, so a
+    stopped script leaves what was there before untouched. Instead of Python's traceback
+    the user reads ``NAME: interrupted (no file written)`` on stderr, and the exit status is
+    130 (Ctrl-C), 143 (SIGTERM) or 129 (SIGHUP), as for ``proleg`` itself.
+
+    Args:
+        main: the script's entry point, called with no arguments.
+    """
+    try:
+        with terminate_as_interrupt():
+            main()
+    except KeyboardInterrupt as interrupt:
+        how, status = how_stopped(interrupt)
+        print(f"{Path(sys.argv[0]).name}: {how} (no file written)", file=sys.stderr)
+        raise SystemExit(status) from None
