@@ -28,8 +28,11 @@ ROWS = [
     ("sine", ("offset", "amplitude")),
     ("sine", ("offset", "amplitude", "phase_difference")),
     ("phase_oscillator", ("offset",)),
+    ("phase_oscillator", ("offset", "phase")),
     ("phase_oscillator", ("offset", "amplitude", "phase_difference", "phase")),
+    ("hopf", ("offset", "phase")),
     ("hopf", ("offset", "amplitude", "phase_difference", "phase")),
+    ("matsuoka", ("offset", "phase")),
     ("matsuoka", ("offset", "amplitude", "phase")),
 ]
 
