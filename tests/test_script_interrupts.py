@@ -67,3 +67,18 @@ def test_every_study_script_runs_its_main_through_run_script():
         if p.name != "train_ppo.py" and "\n    run_script(main)\n" not in p.read_text()
     ]
     assert len(scripts) > 10 and missing == []
+
+
+def test_an_error_that_a_signal_turned_into_counts_as_the_signal(capsys):
+    def swallowed() -> None:  # what pybind11 does to an interrupt in argument conversion
+        try:
+            signal.raise_signal(signal.SIGTERM)
+        except KeyboardInterrupt:
+            raise TypeError("incompatible function arguments") from None
+
+    with pytest.raises(SystemExit) as raised:
+        run_script(swallowed)
+    assert raised.value.code == 143
+    assert capsys.readouterr().err.endswith(": terminated (SIGTERM) (no file written)\n")
+    with pytest.raises(ZeroDivisionError):  # without a signal an error stays an error
+        run_script(lambda: 1 / 0)

@@ -85,15 +85,36 @@ def run_script(main: Callable[[], object]) -> None:
     The scripts under ``scripts/`` write their CSV or figure when their work is done, so a
     stopped script leaves what was there before untouched. Instead of Python's traceback
     the user reads ``NAME: interrupted (no file written)`` on stderr, and the exit status is
-    130 (Ctrl-C), 143 (SIGTERM) or 129 (SIGHUP), as for ``proleg`` itself.
+    130 (Ctrl-C), 143 (SIGTERM) or 129 (SIGHUP), as for ``proleg`` itself. A signal that
+    arrives while a C extension converts a call's arguments can surface as another error
+    (pybind11, under MuJoCo's ``MjSpec``, turns the raised interrupt into a ``TypeError``),
+    so any error after a signal counts as that signal. Signals ignored at the start (as
+    under ``nohup``) stay ignored.
 
     Args:
         main: the script's entry point, called with no arguments.
     """
+    received: list[int] = []
+
+    def on_signal(signum: int, frame: object) -> None:
+        received.append(signum)
+        raise KeyboardInterrupt if signum == signal.SIGINT else Terminated(signum)
+
+    previous = {}
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, *SIGNALS):
+            if signal.getsignal(sig) is not signal.SIG_IGN:
+                previous[sig] = signal.signal(sig, on_signal)
     try:
-        with terminate_as_interrupt():
-            main()
-    except KeyboardInterrupt as interrupt:
-        how, status = how_stopped(interrupt)
+        main()
+    except (KeyboardInterrupt, Exception) as error:
+        if not received and not isinstance(error, KeyboardInterrupt):
+            raise
+        first = received[0] if received else signal.SIGINT
+        stop = KeyboardInterrupt() if first == signal.SIGINT else Terminated(first)
+        how, status = how_stopped(stop)
         print(f"{Path(sys.argv[0]).name}: {how} (no file written)", file=sys.stderr)
         raise SystemExit(status) from None
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
