@@ -52,24 +52,33 @@ def _raise_terminated(signum: int, frame: object) -> None:
 
 
 @contextlib.contextmanager
-def terminate_as_interrupt() -> Iterator[None]:
-    """SIGTERM and SIGHUP raise ``Terminated`` in the block (main thread only; else no change).
+def _handled(signals: tuple[int, ...], handler: Callable[[int, object], None]) -> Iterator[None]:
+    """``handler`` for ``signals`` in the block (main thread only; else no change).
 
     A signal whose disposition is "ignore" when the block starts (``nohup`` ignores SIGHUP)
-    stays ignored.
+    stays ignored; the previous handlers come back at the end.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     previous = {}
-    for sig in SIGNALS:
+    for sig in signals:
         if signal.getsignal(sig) is not signal.SIG_IGN:
-            previous[sig] = signal.signal(sig, _raise_terminated)
+            previous[sig] = signal.signal(sig, handler)
     try:
         yield
     finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        for sig, handler_before in previous.items():
+            signal.signal(sig, handler_before)
+
+
+def terminate_as_interrupt() -> contextlib.AbstractContextManager[None]:
+    """SIGTERM and SIGHUP raise ``Terminated`` in the block (main thread only; else no change).
+
+    A signal whose disposition is "ignore" when the block starts (``nohup`` ignores SIGHUP)
+    stays ignored.
+    """
+    return _handled(SIGNALS, _raise_terminated)
 
 
 def how_stopped(interrupt: KeyboardInterrupt) -> tuple[str, int]:
@@ -100,13 +109,9 @@ def run_script(main: Callable[[], object]) -> None:
         received.append(signum)
         raise KeyboardInterrupt if signum == signal.SIGINT else Terminated(signum)
 
-    previous = {}
-    if threading.current_thread() is threading.main_thread():
-        for sig in (signal.SIGINT, *SIGNALS):
-            if signal.getsignal(sig) is not signal.SIG_IGN:
-                previous[sig] = signal.signal(sig, on_signal)
     try:
-        main()
+        with _handled((signal.SIGINT, *SIGNALS), on_signal):
+            main()
     except (KeyboardInterrupt, Exception) as error:
         if not received and not isinstance(error, KeyboardInterrupt):
             raise
@@ -115,6 +120,3 @@ def run_script(main: Callable[[], object]) -> None:
         how, status = how_stopped(stop)
         print(f"{Path(sys.argv[0]).name}: {how} (no file written)", file=sys.stderr)
         raise SystemExit(status) from None
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
