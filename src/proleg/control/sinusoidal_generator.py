@@ -79,9 +79,18 @@ class SinusoidalGenerator:
         """The ``Generator`` interface: ``oscillation_rad(t)`` as (1, n), for any batch."""
         return self.oscillation_rad(t)[None, :]
 
+    def _phase_rad(self, step: int) -> np.ndarray:
+        """2π (t mod T_i)/T_i, shape (n,): eq. 1's phase with t reduced mod T_i.
+
+        The reduction is exact (``np.fmod`` of an integer step), so the sine's argument
+        stays below 2π + nθ at any t, as in the C export; without it the argument's rounding
+        grows with t (9e-12 rad at 10^6 steps).
+        """
+        return np.fmod(float(step), self.period_steps) * self._angular_rate
+
     def oscillation_rad(self, step: int) -> np.ndarray:
         """The sine part A_i sin(2π t/T_i + i θ) of eq. 1 at control step t, shape (n,)."""
-        return self.amplitude_rad * np.sin(step * self._angular_rate + self._joint_phase)
+        return self.amplitude_rad * np.sin(self._phase_rad(step) + self._joint_phase)
 
     def shifted_oscillation_rad(self, step: int, lag_shift_rad: np.ndarray) -> np.ndarray:
         """Eq. 1's sine with the neighbour lags shifted, (B, n) (``phase_difference``).
@@ -95,7 +104,7 @@ class SinusoidalGenerator:
         """
         shift = np.cumsum(lag_shift_rad, axis=1)
         psi = np.concatenate((np.zeros((shift.shape[0], 1)), shift), axis=1)
-        return self.amplitude_rad * np.sin(step * self._angular_rate + self._joint_phase + psi)
+        return self.amplitude_rad * np.sin(self._phase_rad(step) + self._joint_phase + psi)
 
     def joint_angles_rad(self, step: int, offset_rad: np.ndarray) -> np.ndarray:
         """Eq. 1: the desired joint angles φ at control step t.

@@ -52,6 +52,34 @@ def versions() -> dict[str, str]:
     }
 
 
+#: The packages whose versions decide the bits of a result (the golden runs check them).
+DECIDING_PACKAGES = ("numpy", "mujoco")
+
+
+def version_drift(run_dir: Path) -> str | None:
+    """One line if ``run_dir`` was recorded under other numpy or MuJoCo versions, else None.
+
+    Another numpy or MuJoCo may round differently, so a continuation or evaluation of such a
+    run is not bit-identical to what the run recorded (``requirements/lock.txt`` pins the
+    versions that reproduce this project's documented results). A run folder without
+    ``run.json``, or one whose versions cannot be read, gives None: nothing to compare.
+    """
+    try:
+        recorded = json.loads((Path(run_dir) / "run.json").read_text())["versions"]
+        recorded = {name: str(recorded[name]) for name in DECIDING_PACKAGES}
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    now = {name: versions()[name] for name in DECIDING_PACKAGES}
+    if recorded == now:
+        return None
+    then = ", ".join(f"{name} {recorded[name]}" for name in DECIDING_PACKAGES)
+    this = ", ".join(f"{name} {now[name]}" for name in DECIDING_PACKAGES)
+    return (
+        f"note: {run_dir} was recorded under {then}; this is {this}, so what follows is "
+        "not bit-identical to the recorded run"
+    )
+
+
 def default_run_dir(root: Path, scenario: str, seed: int) -> Path:
     """``root/<scenario>__<seed>__<time>``, unique."""
     stamp = time.strftime("%Y%m%d-%H%M%S")

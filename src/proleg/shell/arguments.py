@@ -158,3 +158,16 @@ def note_policy_controller(command: str, overrides: list[str], is_policy: bool) 
             f"proleg {command}: note: {', '.join(keys)} not applied to {whom} (in its policy file)",
             file=sys.stderr,
         )
+
+
+def note_version_drift(command: str, run_dir: Path) -> None:
+    """Say in one line that ``run_dir`` was recorded under other numpy/MuJoCo versions.
+
+    The command goes on: a continuation or evaluation is still meaningful, only not
+    bit-identical to the recorded run (``proleg.learning.run_folder.version_drift``).
+    """
+    from proleg.learning.run_folder import version_drift
+
+    message = version_drift(run_dir)
+    if message:
+        print(f"proleg {command}: {message}", file=sys.stderr)

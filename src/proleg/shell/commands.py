@@ -141,6 +141,8 @@ def _resumed_trainer(args: argparse.Namespace) -> Trainer:
     for run in args.resume:
         if not (Path(run) / "config.toml").is_file():
             raise UsageError(f"{run}: not a proleg run folder (no config.toml)")
+    for run in args.resume:
+        arguments.note_version_drift("train", Path(run))
     try:
         return Trainer.resume(
             [Path(r) for r in args.resume],
@@ -311,6 +313,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
     policy, run_config = resolve_policy(args.target)
     config = evaluation_config(args, run_config)
+    if run_config is not None:
+        arguments.note_version_drift("evaluate", run_config.parent)
     from proleg.config import MAX_SEED, MAX_STEPS
 
     arguments.check_range("--episodes", args.episodes, 1, MAX_EVALUATION_EPISODES)

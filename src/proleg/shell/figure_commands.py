@@ -161,6 +161,8 @@ def cmd_plot(args: argparse.Namespace) -> int:
         plots.LearningCurve.read(run)  # refuses an unreadable metrics.csv
     for message in _incomparable(runs):
         print(f"proleg plot: warning: {message}", file=sys.stderr)
+    if loaded is not None:  # the figures of one episode are computed anew from the policy
+        arguments.note_version_drift("plot", first)
     out_dir = Path(args.output) if args.output else first / "figures"
     _make_folder(out_dir, "-o" if args.output else "figures folder")
     written = [plots.plot_learning_curves(runs, out_dir / "learning_curve.png")]

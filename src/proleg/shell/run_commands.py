@@ -15,6 +15,7 @@ from proleg.shell.arguments import (
     learner_argument,
     load_config_from,
     note_policy_controller,
+    note_version_drift,
 )
 
 
@@ -32,6 +33,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         policy, run_config = resolve_policy(controller)  # a run folder: its policy and config
         config = evaluation_config(args, run_config)
+        note_version_drift("run", Path(controller))
         controller = str(policy)
     else:
         config = load_config_from(args)
