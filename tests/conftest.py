@@ -25,3 +25,23 @@ def _ctrl_c_raises():
     signal.signal(signal.SIGINT, signal.default_int_handler)
     yield
     signal.signal(signal.SIGINT, previous)
+
+
+#: Every skip of a golden run for versions says this (tests/test_golden.py and
+#: tests/test_old_run_folders.py), so the summary can count them.
+VERSION_SKIP = "results may differ in the last bits"
+
+
+def pytest_terminal_summary(terminalreporter):
+    """One line for the golden runs skipped under other numpy/MuJoCo versions, if any."""
+    skipped = terminalreporter.stats.get("skipped", [])
+    count = sum(VERSION_SKIP in str(report.longrepr) for report in skipped)
+    if count:
+        import mujoco
+        import numpy
+
+        terminalreporter.write_line(
+            f"{count} golden run(s) skipped: recorded under other versions than numpy "
+            f"{numpy.__version__}, MuJoCo {mujoco.__version__} (the lock, "
+            "requirements/lock.txt, runs them)"
+        )

@@ -50,6 +50,26 @@ def test_generator_hand_values():
     assert np.allclose(gen.joint_angles_rad(5, offset), phi + 0.1)
 
 
+@pytest.mark.parametrize("period_steps", [20, 37, 20.5])
+def test_the_generator_does_not_drift_over_any_length(period_steps):
+    """Eq. 1's phase is reduced mod T (as the C export does): t and t + kT give the same bits.
+
+    Unreduced, 2π t/T rounds worse as t grows: 9e-12 rad at 10^6 steps, 5.5e-11 at 10^7,
+    past the export's documented 1e-12.
+    """
+    gen = SinusoidalGenerator.uniform(6, 20, period_steps, 100)
+    whole_periods = 2 * period_steps  # an integer number of steps for T = 20.5 too
+    for far in (10**6, 10**7, 10**9):
+        start = int(far // whole_periods * whole_periods)
+        for t in range(int(whole_periods)):
+            np.testing.assert_array_equal(gen.oscillation_rad(start + t), gen.oscillation_rad(t))
+    shift = np.full((1, 5), 0.1)
+    np.testing.assert_array_equal(
+        gen.shifted_oscillation_rad(int(10**7 // whole_periods * whole_periods) + 3, shift),
+        gen.shifted_oscillation_rad(3, shift),
+    )
+
+
 def test_positive_phase_runs_wave_tail_to_head():
     gen = SinusoidalGenerator.uniform(6, 20, 20, 120)
     lag = 120 / 360 * 20  # steps by which joint i+1 leads joint i

@@ -8,14 +8,20 @@ message that says so and names the command that records the files anew:
 
     python tests/test_golden.py --record [CASE ...]
 
+In the locked environment (``requirements/lock.txt``) CI sets ``PROLEG_REQUIRE_GOLDEN=1``,
+which turns that skip into a failure: there the golden runs must execute.
+
 The files were recorded anew when the world changed on purpose (issue 11: servo armature
-3e-3 kg·m² by default); ``world_v1.json`` is the earlier ``paper.json``, recorded before
+3e-3 kg·m² by default), and under the lock (issue 25: MuJoCo 4.2.0, numpy 2.4.6, with eq.
+1's phase reduced mod T, which changes the last bits of every joint target after one
+period); ``world_v1.json`` is the earlier ``paper.json``, recorded before
 that change, and keeps the previous world (``examples/world_v1.toml``) checked bit for bit.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import sys
 import tempfile
 from pathlib import Path
@@ -49,7 +55,7 @@ PAPER_LEARNER = [
 ]
 #: name -> (config file or None, overrides)
 CASES: dict[str, tuple[str | None, list[str]]] = {
-    # the paper's learner: recorded when it was the default, before issue 12
+    # the paper's learner: first recorded when it was the default, before issue 12
     "paper": ("paper_learner.toml", SHORT),
     "adaptive": ("adaptive_exploration.toml", [*SHORT, "training.episodes_per_update=2"]),
     # the adaptive learner with one update per episode: the default from issue 12's first
@@ -57,10 +63,13 @@ CASES: dict[str, tuple[str | None, list[str]]] = {
     "adaptive_per_episode": ("adaptive_exploration.toml", SHORT),
     # the default learner, ARS: 8 episodes = one update of 8 candidates per seed
     "default": (None, [*SHORT[1:], "training.episodes=8"]),
-    # the world before issue 11 (no servo armature): recorded by the code before it
+    # the world before issue 11 (no servo armature): first recorded by the code before it,
+    # which this code reproduced bit for bit until the lock (issue 25) recorded it anew
     "world_v1": ("world_v1.toml", [*SHORT, *PAPER_LEARNER]),
 }
 SEEDS = [0, 1]
+#: Set by ``.ci/run`` in the locked environment: a golden run that cannot execute fails.
+REQUIRE_GOLDEN = os.environ.get("PROLEG_REQUIRE_GOLDEN") == "1"
 
 
 def versions() -> dict[str, str]:
@@ -91,10 +100,13 @@ def test_training_reproduces_the_golden_run(name):
     assert path.is_file(), f"{path} is missing; record it with: {RECORD}"
     golden = json.loads(path.read_text())
     if golden["versions"] != versions():
-        pytest.skip(
+        message = (
             f"{path.name} was recorded with {golden['versions']}, this is {versions()}: "
             f"results may differ in the last bits; record anew with: {RECORD}"
         )
+        if REQUIRE_GOLDEN:
+            pytest.fail(f"PROLEG_REQUIRE_GOLDEN=1: {message}")
+        pytest.skip(message)
     run = golden_run(name)
     for seed in map(str, SEEDS):
         assert run[seed]["metrics"] == golden[seed]["metrics"], f"seed {seed}: metrics differ"

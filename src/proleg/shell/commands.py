@@ -141,10 +141,8 @@ def _resumed_trainer(args: argparse.Namespace) -> Trainer:
     for run in args.resume:
         if not (Path(run) / "config.toml").is_file():
             raise UsageError(f"{run}: not a proleg run folder (no config.toml)")
-    for run in args.resume:
-        arguments.note_version_drift("train", Path(run))
     try:
-        return Trainer.resume(
+        trainer = Trainer.resume(
             [Path(r) for r in args.resume],
             args.threads,
             warn=lambda m: print(f"proleg train: warning: {m}", file=sys.stderr),
@@ -153,6 +151,9 @@ def _resumed_trainer(args: argparse.Namespace) -> Trainer:
         )
     except CheckpointError as error:
         raise UsageError(str(error)) from None
+    for run in args.resume:  # (after every refusal: a refused resume is one line)
+        arguments.note_version_drift("train", Path(run))
+    return trainer
 
 
 def _new_trainer(args: argparse.Namespace) -> Trainer:
@@ -313,8 +314,6 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
     policy, run_config = resolve_policy(args.target)
     config = evaluation_config(args, run_config)
-    if run_config is not None:
-        arguments.note_version_drift("evaluate", run_config.parent)
     from proleg.config import MAX_SEED, MAX_STEPS
 
     arguments.check_range("--episodes", args.episodes, 1, MAX_EVALUATION_EPISODES)
@@ -329,7 +328,6 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
             "the first (the nominal world): give --episodes N with N >= 2 (e.g. 20)"
         )
     n = args.episodes
-    arguments.note_policy_controller("evaluate", args.overrides, True)
     # all three with the policy's own controller settings: one gait, three high levels
     trained_with = make_feedback(str(policy), config.robot.n_joints, 1)[1]
     settings = _settings_by_controller(trained_with)
@@ -354,6 +352,10 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
             results[name] = runner.run_lanes(build, steps=args.steps, start_shift_m=shifts)
     else:
         results, worlds = _perturbed_episodes(config, policy, settings, ranges, args)
+    # the notes once the episodes ran (a refusal, e.g. of a world whose v0 is 0, is one line)
+    arguments.note_policy_controller("evaluate", args.overrides, True)
+    if run_config is not None:
+        arguments.note_version_drift("evaluate", run_config.parent)
     if args.json:
         document = {
             "scenario": config.scenario.name,

@@ -161,8 +161,6 @@ def cmd_plot(args: argparse.Namespace) -> int:
         plots.LearningCurve.read(run)  # refuses an unreadable metrics.csv
     for message in _incomparable(runs):
         print(f"proleg plot: warning: {message}", file=sys.stderr)
-    if loaded is not None:  # the figures of one episode are computed anew from the policy
-        arguments.note_version_drift("plot", first)
     out_dir = Path(args.output) if args.output else first / "figures"
     _make_folder(out_dir, "-o" if args.output else "figures folder")
     written = [plots.plot_learning_curves(runs, out_dir / "learning_curve.png")]
@@ -180,6 +178,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
     feedback, trained_with = loaded
     control = runner.controller(feedback, trained_with)
     results, evaluation = runner.run(control, steps=args.steps, record=True)
+    arguments.note_version_drift("plot", first)  # its episode's figures are computed anew
     print(f"policy: {_summary(results[0])}", file=sys.stderr)
     open_loop = runner.controller(make_feedback("open-loop", n_joints, 1)[0], trained_with)
     results, reference = runner.run(open_loop, steps=args.steps, record=True)

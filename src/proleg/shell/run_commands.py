@@ -33,7 +33,6 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         policy, run_config = resolve_policy(controller)  # a run folder: its policy and config
         config = evaluation_config(args, run_config)
-        note_version_drift("run", Path(controller))
         controller = str(policy)
     else:
         config = load_config_from(args)
@@ -46,7 +45,6 @@ def cmd_run(args: argparse.Namespace) -> int:
     feedback, trained_with = make_feedback(
         controller, config.robot.n_joints, 1, rngs, robot=config.robot
     )
-    note_policy_controller("run", args.overrides, trained_with is not None)
     try:
         built = runner.controller(feedback, trained_with)
     except ValueError as error:  # a policy file's settings that the robot cannot run
@@ -54,6 +52,10 @@ def cmd_run(args: argparse.Namespace) -> int:
             raise
         raise ValueError(f"{controller}: {error}") from None
     result = runner.run(built, steps=args.steps)[0][0]
+    # the notes once the episode ran (a refusal, e.g. of a world whose v0 is 0, is one line)
+    note_policy_controller("run", args.overrides, trained_with is not None)
+    if Path(args.controller).is_dir():
+        note_version_drift("run", Path(args.controller))
     if args.json:
         print(json.dumps(result.as_dict()))
     else:
