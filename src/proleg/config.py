@@ -396,7 +396,6 @@ def parse_seeds(value: str | int | typing.Sequence[int]) -> list[int]:
         ConfigError: for anything else (the message quotes ``value``).
     """
     shape = ConfigError(f"seeds {value!r}: expected distinct integers >= 0, e.g. 0-9 or 0,3,5")
-    too_many = TooManySeeds(f"seeds {value!r}: at most {MAX_SEEDS} seeds at once")
     if isinstance(value, bool):
         raise shape
     if isinstance(value, int):
@@ -412,10 +411,12 @@ def parse_seeds(value: str | int | typing.Sequence[int]) -> list[int]:
                 if "-" in part.strip()[1:]:
                     low, high = part.split("-", 1)
                     if int(high) - int(low) >= MAX_SEEDS:
-                        raise too_many
+                        raise _too_many(value, int(high) - int(low) + 1)
                     seeds.extend(range(int(low), int(high) + 1))
                 else:
                     seeds.append(int(part))
+        except TooManySeeds:
+            raise  # (a ValueError too: the reason, not the shape)
         except ValueError:
             raise ConfigError(f"seeds {value!r}: expected e.g. 0-9 or 0,3,5") from None
     else:
@@ -423,10 +424,14 @@ def parse_seeds(value: str | int | typing.Sequence[int]) -> list[int]:
     if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
         raise shape
     if len(seeds) > MAX_SEEDS:
-        raise too_many
+        raise _too_many(value, len(seeds))
     if max(seeds) > MAX_SEED:
         raise ConfigError(f"seeds {value!r}: a seed must be <= 2**63 - 1, got {max(seeds)}")
     return seeds
+
+
+def _too_many(value: Any, count: int) -> TooManySeeds:
+    return TooManySeeds(f"seeds {value!r}: at most {MAX_SEEDS} seeds at once, got {count}")
 
 
 #: ``proleg train --learner NAME``: each learner with the settings measured for it
