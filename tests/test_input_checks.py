@@ -30,3 +30,13 @@ def test_too_many_seeds_says_so_with_the_limit(capsys, tmp_path):
     assert "got 2000" in line
     _refused(capsys, ["train", "--seeds", "0-x"], "--seeds '0-x'", "expected e.g. 0-9")
     assert not (tmp_path / "x").exists()
+
+
+def test_an_unknown_key_of_another_section_points_there(capsys):
+    line = _refused(capsys, ["config", "--show", "--set", "terrain.friction=0"])
+    assert "unknown key 'terrain.friction'" in line and "did you mean robot.friction?" in line
+    show = ["config", "--show", "--set"]
+    _refused(capsys, [*show, "physics.steps=3"], "did you mean episode.steps?")
+    _refused(capsys, [*show, "robot.kind=x"], "terrain.kind or learner.kind")
+    # a near name of the same section is still suggested as before
+    _refused(capsys, [*show, "terrain.heigth_m=0"], "did you mean 'height_m'")

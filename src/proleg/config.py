@@ -252,7 +252,12 @@ def build(cls: type, table: dict[str, Any], where: str, sources: dict[str, str])
         dotted = f"{where}.{key}" if where else key
         source = sources.get(dotted, "config")
         if key not in names:
-            hint = did_you_mean(key, names, "known keys")
+            elsewhere = _sections_with(key, where)
+            hint = (
+                f" (did you mean {' or '.join(elsewhere)}?)"
+                if elsewhere
+                else did_you_mean(key, names, "known keys")
+            )
             raise ConfigError(f"{source}: unknown key '{dotted}'{hint}")
         if dataclasses.is_dataclass(hints[key]):
             if not isinstance(value, dict):
@@ -267,6 +272,24 @@ def build(cls: type, table: dict[str, Any], where: str, sources: dict[str, str])
         mentioned = [k for k in sources if k in message]
         culprit = sources[max(mentioned, key=len)] if mentioned else "config"
         raise ConfigError(f"{culprit}: {message}") from None
+
+
+def _sections_with(key: str, section: str) -> list[str]:
+    """``other.key`` for every other section of ``Config`` that has a key ``key``.
+
+    An unknown key of one section that exists in another (``terrain.friction``:
+    ``robot.friction``) was most likely meant there.
+    """
+    if not section or "." in section:
+        return []
+    hints = typing.get_type_hints(Config)
+    return [
+        f"{name}.{key}"
+        for name, hint in hints.items()
+        if name != section
+        and dataclasses.is_dataclass(hint)
+        and key in {f.name for f in dataclasses.fields(hint)}
+    ]
 
 
 def _merge(
