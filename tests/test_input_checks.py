@@ -6,6 +6,9 @@ line, ``proleg <command>: error: ...``, naming the input.
 
 from __future__ import annotations
 
+import pytest
+
+from proleg.config import load_config, scenario_names
 from proleg.shell.cli import main
 
 
@@ -40,3 +43,58 @@ def test_an_unknown_key_of_another_section_points_there(capsys):
     _refused(capsys, [*show, "robot.kind=x"], "terrain.kind or learner.kind")
     # a near name of the same section is still suggested as before
     _refused(capsys, [*show, "terrain.heigth_m=0"], "did you mean 'height_m'")
+
+
+@pytest.mark.parametrize(
+    ("override", "needle"),
+    [
+        ("terrain.height_m=1e300", "terrain.height_m must be in [0, 100] m"),
+        ("terrain.width_m=1e6", "terrain.width_m must be in (0, 100] m"),
+        ("terrain.step_height_m=1e4", "terrain.step_height_m"),
+        ("terrain.piece_length_m=1e300", "terrain.piece_length_m must be <= 200 m"),
+        ("robot.segment_length_m=1e9", "robot.segment_length_m must be in (0, 100] m"),
+        ("robot.gap_m=1e9", "robot.gap_m"),
+        ("robot.segment_mass_kg=1e300", "robot.segment_mass_kg must be in (0, 1000] kg"),
+        ("robot.pad_mass_kg=1e5", "robot.pad_mass_kg"),
+        ("robot.servo_force_limit_nm=1e300", "robot.servo_force_limit_nm"),
+        ("robot.servo_kp_nm_per_rad=1e300", "robot.servo_kp_nm_per_rad"),
+        ("robot.servo_kv_nms_per_rad=1e300", "robot.servo_kv_nms_per_rad"),
+        ("robot.servo_timeconst_s=1e9", "robot.servo_timeconst_s"),
+        ("robot.friction=1e300", "robot.friction must be in (0, 10]"),
+        ("robot.pad_adhesion_per_contact_n=1e300", "robot.pad_adhesion_per_contact_n"),
+        ("robot.joint_armature_kgm2=1e300", "robot.joint_armature_kgm2"),
+        ("robot.joint_damping_nms_per_rad=1e300", "robot.joint_damping_nms_per_rad"),
+        ("robot.joint_frictionloss_nm=1e300", "robot.joint_frictionloss_nm"),
+        ("physics.control_step_s=5000", "physics.control_step_s must be in (0, 1] s"),
+        ("physics.contact_timeconst_s=1e300", "physics.contact_timeconst_s"),
+        ("physics.gravity_m_per_s2=-1e300", "physics.gravity_m_per_s2 must be in [-1000, 1000]"),
+        ("episode.head_x_m=1e300", "episode.head_x_m must be in [-200, 200] m"),
+        ("episode.success_x_m=1e300", "episode.success_x_m"),
+        ("controller.touch_threshold_n=1e300", "controller.touch_threshold_n"),
+        ("controller.period_steps=100000000", "controller.period_steps"),
+        ("controller.tau_steps=1e300", "controller.tau_steps"),
+        ("controller.phase_difference_deg=1e300", "controller.phase_difference_deg"),
+        ("controller.filter_k=1000000", "controller.filter_k"),
+        ("imu.accel_noise_std_m_per_s2=1e300", "imu.accel_noise_std_m_per_s2"),
+        ("imu.gyro_bias_std_rad_per_s=1e300", "imu.gyro_bias_std_rad_per_s"),
+        ("imu.filter_time_constant_s=1e300", "imu.filter_time_constant_s"),
+    ],
+)
+def test_absurd_physical_values_are_refused_naming_key_and_range(capsys, override, needle):
+    line = _refused(capsys, ["config", "--show", "--set", override], needle)
+    assert f"--set {override}" in line and ("must be in" in line or "<=" in line)
+
+
+def test_the_physical_bounds_themselves_still_load():
+    config = load_config(
+        overrides=[
+            "terrain.height_m=100",
+            "robot.segment_mass_kg=1000",
+            "robot.friction=10",
+            "physics.gravity_m_per_s2=-1000",
+            "controller.touch_threshold_n=1e5",
+        ]
+    )
+    assert config.terrain.height_m == 100 and config.robot.friction == 10
+    for name in scenario_names():  # and every shipped scenario (examples: test_examples.py)
+        load_config(name)

@@ -6,6 +6,65 @@ import math
 
 import numpy as np
 
+# -- physical bounds of the configuration: generous but finite. A value beyond one is a typo
+# (1e300 for 0.3), not an experiment: the world it would build is nothing the robot meets,
+# and its simulation overflows or never ends. Each layer's section checks its keys against
+# these (``bounded``), after its own checks of sign and kind.
+#: The longest length of a robot part, the widest track and the highest terrain feature (m).
+MAX_LENGTH_M = 100.0
+#: The heaviest segment or pad (kg).
+MAX_MASS_KG = 1000.0
+#: The largest force: a pad's adhesion, the touch threshold (N).
+MAX_FORCE_N = 1e5
+#: The largest torque: a servo's limit, a joint's dry friction (N·m).
+MAX_TORQUE_NM = 1e5
+#: The stiffest servo gain (N·m/rad).
+MAX_GAIN_NM_PER_RAD = 1e5
+#: The largest servo or joint damping (N·m·s/rad).
+MAX_DAMPING_NMS_PER_RAD = 1e5
+#: The largest servo armature, reflected rotor inertia (kg·m²).
+MAX_INERTIA_KGM2 = 1000.0
+#: The largest sliding friction coefficient (rubber on rough ground is about 1).
+MAX_FRICTION = 10.0
+#: The longest physics timestep and control step (s).
+MAX_TIMESTEP_S = 1.0
+#: The longest time constant: a servo's command filter, a contact, the IMU filter (s).
+MAX_TIME_CONSTANT_S = 100.0
+#: The largest acceleration: gravity, the accelerometers' noise and bias (m/s²).
+MAX_ACCELERATION_M_PER_S2 = 1000.0
+#: The largest angular rate: the gyros' noise and bias (rad/s).
+MAX_ANGULAR_RATE_RAD_PER_S = 1000.0
+
+
+def bounded(
+    name: str, value: float, low: float, high: float, unit: str = "", open_low: bool = False
+) -> float:
+    """Refuse a number outside ``[low, high]`` (``(low, high]`` if ``open_low``), naming both.
+
+    Used after a key's own check of its lower side (whose message the tests know), so that
+    what it adds is the physical upper bound: ``terrain.height_m must be in [0, 100] m,
+    got 1e+300``. NaN and ±inf are refused too.
+
+    Raises:
+        ValueError: naming ``name`` and the range.
+    """
+    value = float(value)
+    above = value > low if open_low else value >= low
+    if not (math.isfinite(value) and above and value <= high):
+        left = "(" if open_low else "["
+        units = f" {unit}" if unit else ""
+        raise ValueError(
+            f"{name} must be in {left}{_plain(low)}, {_plain(high)}]{units}, got {_plain(value)}"
+        )
+    return value
+
+
+def _plain(number: float) -> str:
+    """A bound or value as written: 1000000 (not 1e+06), 0.005, 1e+300."""
+    if math.isfinite(number) and number == int(number) and abs(number) < 1e9:
+        return str(int(number))
+    return f"{number:g}"
+
 
 class MissingOptionalPackage(ImportError):
     """An optional package that a chosen option needs is missing; the message says how.

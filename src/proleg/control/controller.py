@@ -34,7 +34,7 @@ from typing import Literal, get_args
 
 import numpy as np
 
-from proleg.control._checks import all_finite, batch_array, positive
+from proleg.control._checks import MAX_FORCE_N, all_finite, batch_array, bounded, positive
 from proleg.control.behaviour_adapter import BehaviourAdapter, LeakyIntegrator
 from proleg.control.feedback import GeneratorInput, SensoryFeedback
 from proleg.control.generators import GENERATOR_NAMES, GeneratorKind, make_generator
@@ -49,6 +49,13 @@ FEEDBACK_TARGETS: tuple[str, ...] = get_args(FeedbackTarget)
 PHASE_GENERATORS = ("phase_oscillator", "hopf", "matsuoka")
 #: The generators whose neighbour lag the ``phase_difference`` target can drive.
 LAG_GENERATORS = ("sine", "phase_oscillator", "hopf")
+#: The longest gait period and τ, in control steps: an episode's most steps
+#: (``proleg.world.task.MAX_STEPS``); a period that long never completes within one.
+MAX_PERIOD_STEPS = 1_000_000
+#: The largest neighbour lag θ, either way (degrees): one more period is the same lag.
+MAX_PHASE_DIFFERENCE_DEG = 360.0
+#: The longest window of eq. 3, in gait periods.
+MAX_FILTER_K = 1000
 
 
 @dataclass(frozen=True)
@@ -77,6 +84,9 @@ class ControllerConfig:
         phase_gain: κ_φ of the phase target, in [0, 1): each oscillator's frequency
             ω (1 + κ_φ u_i^φ).
         phase_tau_steps: τ of the phase target's smoothing, control steps.
+
+    T and each τ are at most ``MAX_PERIOD_STEPS`` (10⁶), θ within ±``MAX_PHASE_DIFFERENCE_DEG``
+    (360°), k at most ``MAX_FILTER_K`` (1000) and Θ at most ``MAX_FORCE_N`` (1e5 N).
     """
 
     amplitude_deg: float = 20.0
@@ -118,6 +128,17 @@ class ControllerConfig:
                 f"got {self.generator!r}"
             )
         self._check_feedback()
+        self._check_bounds()
+
+    def _check_bounds(self) -> None:
+        """The upper bounds of the gait's times, lag and threshold (their sign checked before)."""
+        in_steps = ("period_steps", "tau_steps", "amplitude_tau_steps")
+        for key in (*in_steps, "phase_difference_tau_steps", "phase_tau_steps"):
+            bounded(f"controller.{key}", getattr(self, key), 0, MAX_PERIOD_STEPS, "steps", True)
+        lag = MAX_PHASE_DIFFERENCE_DEG
+        bounded("controller.phase_difference_deg", self.phase_difference_deg, -lag, lag, "°")
+        bounded("controller.touch_threshold_n", self.touch_threshold_n, 0, MAX_FORCE_N, "N")
+        bounded("controller.filter_k", self.filter_k, 1, MAX_FILTER_K, "periods")
 
     def _check_feedback(self) -> None:
         """The targets, their gains and τ's, and whether the generator can take them."""

@@ -56,9 +56,15 @@ from typing import NamedTuple
 
 import numpy as np
 
+from proleg.control._checks import MAX_ACCELERATION_M_PER_S2, MAX_ANGULAR_RATE_RAD_PER_S, bounded
+
 #: The ``SeedSequence`` spawn key of the IMU's noise stream of a seed: children 0 and 1 are
 #: the trainer's initial weights and exploration noise (``seed_generators``).
 IMU_STREAM = 2
+
+#: The longest τ of the complementary filter (s): α = 1 - 5e-11 at a 0.05 s step, the gyro
+#: alone (the accelerometer's correction gone), a filter that can still be asked for.
+MAX_FILTER_TIME_CONSTANT_S = 1e9
 
 #: The gravity an IMU's filter assumes (m/s²): the magnitude of a still accelerometer.
 STANDARD_GRAVITY_M_PER_S2 = 9.81
@@ -81,6 +87,10 @@ class ImuConfig:
             magnitude is within γ g of g (> 0; inf: always, the plain filter).
         pitch_range_deg: θ_max, the pitch that the network input reads as ±1 (clipped
             beyond), in (0, 180].
+
+    The accelerometer's σ's are at most ``MAX_ACCELERATION_M_PER_S2`` (1000 m/s²), the
+    gyro's ``MAX_ANGULAR_RATE_RAD_PER_S`` (1000 rad/s) and τ ``MAX_FILTER_TIME_CONSTANT_S``
+    (1e9 s).
     """
 
     accel_noise_std_m_per_s2: float = 0.016
@@ -104,6 +114,14 @@ class ImuConfig:
         tau = self.filter_time_constant_s
         if not math.isfinite(tau) or tau <= 0:
             raise ValueError(f"imu.filter_time_constant_s must be > 0, got {tau}")
+        for name, high, unit in (
+            ("accel_noise_std_m_per_s2", MAX_ACCELERATION_M_PER_S2, "m/s²"),
+            ("accel_bias_std_m_per_s2", MAX_ACCELERATION_M_PER_S2, "m/s²"),
+            ("gyro_noise_std_rad_per_s", MAX_ANGULAR_RATE_RAD_PER_S, "rad/s"),
+            ("gyro_bias_std_rad_per_s", MAX_ANGULAR_RATE_RAD_PER_S, "rad/s"),
+        ):
+            bounded(f"imu.{name}", getattr(self, name), 0, high, unit)
+        bounded("imu.filter_time_constant_s", tau, 0, MAX_FILTER_TIME_CONSTANT_S, "s", True)
         if math.isnan(self.accel_gate) or self.accel_gate <= 0:
             raise ValueError(f"imu.accel_gate must be > 0 (inf: no gate), got {self.accel_gate}")
         if not math.isfinite(self.pitch_range_deg) or not 0 < self.pitch_range_deg <= 180:

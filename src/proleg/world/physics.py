@@ -7,6 +7,13 @@ from dataclasses import dataclass
 
 import mujoco
 
+from proleg.control._checks import (
+    MAX_ACCELERATION_M_PER_S2,
+    MAX_TIME_CONSTANT_S,
+    MAX_TIMESTEP_S,
+    bounded,
+)
+
 #: The most physics steps per control step (``control_step_s / timestep_s``).
 MAX_SUBSTEPS = 1000
 
@@ -41,6 +48,10 @@ class PhysicsConfig:
             than MuJoCo's default 0.02 s, because soft contacts let the stance pads creep
             downhill: the open-loop gait climbs 20 / 25 / 28 degree inclines at 25 / 20 / 9
             mm per period with 0.005 s, but 14 / 3 / -11 with 0.02 s (flat: 34 vs 33).
+
+    The steps are at most ``MAX_TIMESTEP_S`` (1 s), the contact's time constant
+    ``MAX_TIME_CONSTANT_S`` (100 s) and gravity ``MAX_ACCELERATION_M_PER_S2`` (1000 m/s²)
+    either way (``proleg.control._checks``).
     """
 
     timestep_s: float = 0.002
@@ -55,6 +66,16 @@ class PhysicsConfig:
             value = getattr(self, name)
             if not math.isfinite(value) or value <= 0:
                 raise ValueError(f"physics.{name} must be > 0, got {value}")
+        for name in ("timestep_s", "control_step_s"):
+            bounded(f"physics.{name}", getattr(self, name), 0, MAX_TIMESTEP_S, "s", True)
+        bounded(
+            "physics.contact_timeconst_s",
+            self.contact_timeconst_s,
+            0,
+            MAX_TIME_CONSTANT_S,
+            "s",
+            True,
+        )
         ratio = self.control_step_s / self.timestep_s
         if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-6:
             raise ValueError(
@@ -82,6 +103,8 @@ class PhysicsConfig:
             raise ValueError(
                 f"physics.gravity_m_per_s2 must be finite, got {self.gravity_m_per_s2}"
             )
+        g_max = MAX_ACCELERATION_M_PER_S2
+        bounded("physics.gravity_m_per_s2", self.gravity_m_per_s2, -g_max, g_max, "m/s²")
 
     @property
     def substeps(self) -> int:

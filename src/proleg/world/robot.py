@@ -32,6 +32,19 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from proleg.control._checks import (
+    MAX_DAMPING_NMS_PER_RAD,
+    MAX_FORCE_N,
+    MAX_FRICTION,
+    MAX_GAIN_NM_PER_RAD,
+    MAX_INERTIA_KGM2,
+    MAX_LENGTH_M,
+    MAX_MASS_KG,
+    MAX_TIME_CONSTANT_S,
+    MAX_TORQUE_NM,
+    bounded,
+)
+
 #: The most segments of a robot (the model, the network and the filters grow with them).
 MAX_SEGMENTS = 100
 
@@ -48,6 +61,34 @@ _IMU_RGBA = (0.2, 0.3, 0.9, 0.6)
 
 #: Radius of the (invisible by default, group 4) sphere that marks an IMU site (m).
 IMU_SITE_RADIUS_M = 0.005
+
+
+#: Each float key of ``RobotConfig`` but the joint range: its upper bound and unit.
+_BOUNDS: dict[str, tuple[float, str]] = {
+    **dict.fromkeys(
+        (
+            "segment_length_m",
+            "segment_width_m",
+            "segment_height_m",
+            "pad_length_m",
+            "pad_width_m",
+            "pad_height_m",
+            "gap_m",
+        ),
+        (MAX_LENGTH_M, "m"),
+    ),
+    "segment_mass_kg": (MAX_MASS_KG, "kg"),
+    "pad_mass_kg": (MAX_MASS_KG, "kg"),
+    "servo_kp_nm_per_rad": (MAX_GAIN_NM_PER_RAD, "N·m/rad"),
+    "servo_kv_nms_per_rad": (MAX_DAMPING_NMS_PER_RAD, "N·m·s/rad"),
+    "servo_timeconst_s": (MAX_TIME_CONSTANT_S, "s"),
+    "servo_force_limit_nm": (MAX_TORQUE_NM, "N·m"),
+    "friction": (MAX_FRICTION, ""),
+    "pad_adhesion_per_contact_n": (MAX_FORCE_N, "N"),
+    "joint_armature_kgm2": (MAX_INERTIA_KGM2, "kg·m²"),
+    "joint_damping_nms_per_rad": (MAX_DAMPING_NMS_PER_RAD, "N·m·s/rad"),
+    "joint_frictionloss_nm": (MAX_TORQUE_NM, "N·m"),
+}
 
 
 @dataclass(frozen=True)
@@ -92,6 +133,10 @@ class RobotConfig:
             noise, bias and filter are the configuration's ``[imu]`` section
             (``proleg.control.imu``), added in numpy: MuJoCo's sensor ``noise``
             attribute adds nothing in simulation.
+
+    Every length is at most ``MAX_LENGTH_M`` (100 m), every mass ``MAX_MASS_KG`` (1000 kg),
+    torque ``MAX_TORQUE_NM`` and force ``MAX_FORCE_N`` (1e5), the friction ``MAX_FRICTION``
+    (10), and so on (``_BOUNDS``; the limits are in ``proleg.control._checks``).
     """
 
     n_segments: int = 7
@@ -153,6 +198,8 @@ class RobotConfig:
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0:
                 raise ValueError(f"robot.{name} must be >= 0, got {value}")
+        for name, (high, unit) in _BOUNDS.items():  # the physical upper bounds
+            bounded(f"robot.{name}", getattr(self, name), 0, high, unit, name in positive)
         if not 0 < self.joint_range_deg <= 180:
             raise ValueError(
                 f"robot.joint_range_deg must be in (0, 180], got {self.joint_range_deg}"

@@ -22,13 +22,13 @@ import numpy as np
 
 from proleg import DEFAULT_EPISODE_STEPS
 from proleg.control import Controller, ControllerConfig
-from proleg.control._checks import in_range
+from proleg.control._checks import bounded, in_range
 from proleg.control.imu import ImuConfig
 from proleg.world.physics import PhysicsConfig
 from proleg.world.reward import EpisodeResult, eq10_reward
 from proleg.world.robot import RobotConfig
 from proleg.world.simulation import Simulation
-from proleg.world.terrain import TerrainConfig, obstacle_end_x_m
+from proleg.world.terrain import MAX_TRACK_LENGTH_M, TerrainConfig, obstacle_end_x_m
 
 #: A robot whose centre of mass is this far below the flat ground has fallen off the track.
 FALL_DEPTH_M = 0.2
@@ -50,6 +50,8 @@ class EpisodeConfig:
         head_x_m: x of the head segment's centre at the start (finite).
         success_x_m: the episode is crossed once the tail passes this x; a negative value
             means the end of the terrain's obstacles (finite).
+
+    Both are within ±``MAX_TRACK_LENGTH_M`` (200 m, the longest track) of x = 0.
     """
 
     steps: int = DEFAULT_EPISODE_STEPS
@@ -61,6 +63,8 @@ class EpisodeConfig:
         for name in ("head_x_m", "success_x_m"):
             if not math.isfinite(getattr(self, name)):
                 raise ValueError(f"episode.{name} must be finite, got {getattr(self, name)}")
+            x_max = MAX_TRACK_LENGTH_M
+            bounded(f"episode.{name}", getattr(self, name), -x_max, x_max, "m")
 
 
 @dataclass(frozen=True)

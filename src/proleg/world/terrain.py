@@ -34,6 +34,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from proleg.control._checks import MAX_LENGTH_M, bounded
+
 KINDS = ("flat", "sine", "slope", "steps", "random")
 
 #: Slope of each step riser of the ``steps`` terrain (degrees).
@@ -88,7 +90,8 @@ class TerrainConfig:
         lead_back_m: Flat ground also reaches this far behind x = 0.
 
     The whole track (``lead_in_m``, the obstacles and ``run_out_m``), and each length, is at
-    most ``MAX_TRACK_LENGTH_M`` (200 m; the default is 5.5 m), ``periods`` and ``n_steps``
+    most ``MAX_TRACK_LENGTH_M`` (200 m; the default is 5.5 m), the width and each height at
+    most ``MAX_LENGTH_M`` (100 m, ``proleg.control._checks``), ``periods`` and ``n_steps``
     at most ``MAX_REPEATS`` (1000), and the track at most ``MAX_PIECES`` (20 000) boxes:
     longer tracks or finer pieces build models that take minutes (or all the memory).
     """
@@ -168,6 +171,7 @@ class TerrainConfig:
             "ramp_length_m",
             "step_length_m",
             "random_length_m",
+            "piece_length_m",
         )
         for name in lengths:
             if getattr(self, name) > MAX_TRACK_LENGTH_M:
@@ -175,6 +179,8 @@ class TerrainConfig:
                     f"terrain.{name} must be <= {MAX_TRACK_LENGTH_M:g} m (the longest track), "
                     f"got {getattr(self, name)}"
                 )
+        for name in ("width_m", "height_m", "step_height_m"):  # across and up: 100 m
+            bounded(f"terrain.{name}", getattr(self, name), 0, MAX_LENGTH_M, "m", name == "width_m")
         for name in ("periods", "n_steps"):
             if getattr(self, name) > MAX_REPEATS:
                 raise ValueError(
