@@ -7,8 +7,10 @@ Each sub-command module (``run_commands``, ``commands``, ``figure_commands``,
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
+from collections.abc import Collection, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -92,6 +94,62 @@ def check_output_file(path: Path, option: str = "-o", make_folder: bool = False)
         raise UsageError(f"{option} {path}: cannot write it ({error.strerror or error})") from None
     except ValueError as error:  # a NUL in the name
         raise UsageError(f"{option} {path}: cannot write it ({error})") from None
+
+
+def make_run_folders(run_dirs: Sequence[Path], what: str = "run folder") -> list[Path]:
+    """Create the run folders before anything runs, or refuse with one line naming one.
+
+    Args:
+        run_dirs: the folders.
+        what: what they are, for the message ("cannot create run folder X: ...").
+
+    Returns:
+        The folders it created (those that did not exist, parents included), parents first.
+
+    Raises:
+        UsageError: a folder cannot be created (a file in the way, no permission, a path
+            through a file, ...); the folders made before it are removed again.
+    """
+    made: list[Path] = []
+    for run_dir in run_dirs:
+        missing = [p for p in (run_dir, *run_dir.parents) if not p.exists()]
+        try:
+            if run_dir.exists() and not run_dir.is_dir():
+                raise FileExistsError(17, "a file is in the way")
+            run_dir.mkdir(parents=True, exist_ok=True)
+            probe = run_dir / ".proleg-write-test"
+            probe.touch()
+            probe.unlink()
+        except (OSError, ValueError) as error:  # ValueError: a NUL in the name
+            remove_folders(made)
+            reason = getattr(error, "strerror", None) or str(error)
+            raise UsageError(f"cannot create {what} {run_dir}: {reason}") from None
+        made.extend(reversed(missing))
+    return made
+
+
+def remove_folders(made: Sequence[Path]) -> None:
+    """Remove again the (empty) folders that ``make_run_folders`` made, children first."""
+    for path in reversed(made):
+        with contextlib.suppress(OSError):
+            path.rmdir()
+
+
+def refuse_other_files(root: Path, own: Collection[str], option: str = "--out") -> None:
+    """Refuse an output folder that holds files other than ``own`` (names), naming a few.
+
+    A missing or empty folder, or one of ``own`` only (a start that failed, a run to go
+    on with), is accepted.
+
+    Raises:
+        UsageError: naming the folder and up to three of the other files.
+    """
+    others = sorted(p.name for p in root.iterdir() if p.name not in own) if root.is_dir() else []
+    if others:
+        raise UsageError(
+            f"{option} {root}: a folder with other files in it ({', '.join(others[:3])}"
+            f"{', ...' if len(others) > 3 else ''}); give a new or empty folder"
+        )
 
 
 def config_arguments(parser: argparse.ArgumentParser, scenario_help: str | None = None) -> None:

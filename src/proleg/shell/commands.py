@@ -53,30 +53,16 @@ def check_train_options(args: argparse.Namespace) -> None:
                 raise UsageError(f"--resume {run}: no such folder")
 
 
-def make_run_folders(run_dirs: list[Path]) -> None:
-    """Create the run folders before anything runs, or refuse with one line naming one.
-
-    Raises:
-        UsageError: a folder cannot be created (a file in the way, no permission, a path
-            through a file, ...); the folders made before it are removed again.
-    """
-    made: list[Path] = []
-    for run_dir in run_dirs:
-        missing = [p for p in (run_dir, *run_dir.parents) if not p.exists()]
-        try:
-            if run_dir.exists() and not run_dir.is_dir():
-                raise FileExistsError(17, "a file is in the way")
-            run_dir.mkdir(parents=True, exist_ok=True)
-            probe = run_dir / ".proleg-write-test"
-            probe.touch()
-            probe.unlink()
-        except (OSError, ValueError) as error:  # ValueError: a NUL in the name
-            for path in reversed(made):
-                with contextlib.suppress(OSError):
-                    path.rmdir()
-            reason = getattr(error, "strerror", None) or str(error)
-            raise UsageError(f"cannot create run folder {run_dir}: {reason}") from None
-        made.extend(reversed(missing))
+#: What a run folder (or a start that failed) holds: ``train --out`` takes a folder of these.
+RUN_FOLDER_FILES = (
+    ".lock",
+    "config.toml",
+    "run.json",
+    "metrics.csv",
+    "policy.json",
+    "checkpoints",
+    "figures",
+)
 
 
 # -- proleg train -------------------------------------------------------------------------------
@@ -183,28 +169,15 @@ def _new_trainer(args: argparse.Namespace) -> Trainer:
     root = Path(args.out) if args.out else Path("runs")
     if args.out and len(seeds) == 1:
         run_dirs = [root]
-        own = {
-            ".lock",
-            "config.toml",
-            "run.json",
-            "metrics.csv",
-            "policy.json",
-            "checkpoints",
-            "figures",
-        }  # what a run folder (or a start that failed) holds
-        others = [p.name for p in root.iterdir() if p.name not in own] if root.is_dir() else []
-        if others and not (root / "run.json").exists():  # (a run folder: Trainer.create says)
-            raise UsageError(
-                f"--out {root}: a folder with other files in it ({', '.join(sorted(others)[:3])}"
-                f"{', ...' if len(others) > 3 else ''}); give a new or empty folder"
-            )
+        if not (root / "run.json").exists():  # (a run folder: Trainer.create says)
+            arguments.refuse_other_files(root, RUN_FOLDER_FILES)
     else:
         if (root / "run.json").exists():
             raise UsageError(
                 f"--out {root}: a run folder; the run folders of --seeds go into a parent folder"
             )
         run_dirs = [default_run_dir(root, config.scenario.name, s) for s in seeds]
-    make_run_folders(run_dirs)
+    arguments.make_run_folders(run_dirs)
     return Trainer.create(config, seeds, run_dirs, args.threads)
 
 
