@@ -6,6 +6,8 @@ line, ``proleg <command>: error: ...``, naming the input.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from proleg.config import load_config, scenario_names
@@ -98,3 +100,38 @@ def test_the_physical_bounds_themselves_still_load():
     assert config.terrain.height_m == 100 and config.robot.friction == 10
     for name in scenario_names():  # and every shipped scenario (examples: test_examples.py)
         load_config(name)
+
+
+def _tiny_sweep(folder: Path) -> Path:
+    """A sweep file of one cell and one seed: 8 ARS episodes of 20 steps."""
+    path = folder / "tiny.toml"
+    path.write_text(
+        '[sweep]\nname = "tiny"\nseeds = "0"\n[set]\n"training.episodes" = 8\n'
+        '"episode.steps" = 20\n"reward.flat_steps" = 20\n'
+    )
+    return path
+
+
+def test_sweep_out_that_cannot_be_its_folder_is_refused_before_the_banner(tmp_path, capsys):
+    sweep = str(_tiny_sweep(tmp_path))
+    a_file = tmp_path / "afile"
+    a_file.write_text("mine\n")
+    for out, needle in (
+        (a_file, "cannot create sweep folder"),
+        (Path("/proc/x"), "cannot create sweep folder"),
+        (a_file / "sub", "cannot create sweep folder"),
+    ):
+        _refused(capsys, ["sweep", sweep, "--out", str(out)], needle, str(out))
+    notes = tmp_path / "notes"
+    notes.mkdir()
+    (notes / "notes.txt").write_text("mine")
+    _refused(capsys, ["sweep", sweep, "--out", str(notes)], "other files in it (notes.txt)")
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "run.json").write_text("{}")
+    (run / "config.toml").write_text("")
+    _refused(capsys, ["sweep", sweep, "--out", str(run)], f"--out {run}: a run folder")
+    assert a_file.read_text() == "mine\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile", "notes", "run", "tiny.toml"]
+    assert sorted(p.name for p in notes.iterdir()) == ["notes.txt"]
+    assert sorted(p.name for p in run.iterdir()) == ["config.toml", "run.json"]

@@ -28,6 +28,7 @@ from proleg.learning.sweep import (
     FINAL_EPISODES,
     CellSummary,
     Outcome,
+    Sweep,
     SweepListener,
     SweepResult,
     choose_backend,
@@ -36,6 +37,7 @@ from proleg.learning.sweep import (
 )
 from proleg.learning.trainer import EpisodeReport
 from proleg.shell import arguments
+from proleg.shell.arguments import UsageError
 
 
 class SweepProgress(SweepListener):
@@ -191,12 +193,47 @@ def write_learning_curves(result: SweepResult, warn: SweepListener) -> list[Path
     return written
 
 
+#: What a sweep writes into its folder besides its cells' folders (``proleg.learning.sweep``).
+SWEEP_FOLDER_FILES = (
+    ".lock",
+    "sweep.toml",
+    "cells.json",
+    "sweep.json",
+    "summary.csv",
+    "summary.json",
+    "comparison.png",
+)
+
+
+def check_sweep_folder(sweep: Sweep, out: Path) -> None:
+    """Refuse, before anything is written, an ``--out`` that cannot be this sweep's folder.
+
+    As ``train --out``: a file, a path through a file or one that cannot be created (under
+    /proc), a run folder, or a folder holding other files than a sweep's is refused. A
+    sweep's folder (it has sweep.json or cells.json) is taken as it is, to go on with: its
+    run folders are checked against the cells later (``prepare``).
+
+    Raises:
+        UsageError: naming ``out`` and why.
+    """
+    if (out / "run.json").exists():
+        raise UsageError(
+            f"--out {out}: a run folder; a sweep writes its run folders into a folder of "
+            "its own (give a new or empty folder)"
+        )
+    if not ((out / "sweep.json").is_file() or (out / "cells.json").is_file()):
+        arguments.refuse_other_files(out, {*SWEEP_FOLDER_FILES, *(c.name for c in sweep.cells)})
+    made = arguments.make_run_folders([out], "sweep folder")
+    arguments.remove_folders(made)  # run_sweep makes it: a sweep that cannot start leaves none
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Run or continue a sweep; print its summary."""
     arguments.check_threads(args.threads)
     sweep = load_sweep(args.file)
     backend = choose_backend(sweep, args.backend, args.address).name  # refuses before output
     out = Path(args.out) if args.out else sweep.default_out()
+    check_sweep_folder(sweep, out)
     listener: SweepListener = _Warnings() if args.quiet else SweepProgress()
     if not args.quiet:
         print(
