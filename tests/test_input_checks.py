@@ -135,3 +135,17 @@ def test_sweep_out_that_cannot_be_its_folder_is_refused_before_the_banner(tmp_pa
     assert sorted(p.name for p in tmp_path.iterdir()) == ["afile", "notes", "run", "tiny.toml"]
     assert sorted(p.name for p in notes.iterdir()) == ["notes.txt"]
     assert sorted(p.name for p in run.iterdir()) == ["config.toml", "run.json"]
+
+
+def test_an_empty_output_path_is_refused_not_taken_for_the_default(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # where ./runs, climb.mp4, ... would go
+    sweep = str(_tiny_sweep(tmp_path))
+    for argv, option in (
+        (["train", "--out", "", "--learner", "adaptive", "--episodes", "1"], "--out"),
+        (["train", "--seeds", "0-1", "--out", ""], "--out"),
+        (["sweep", sweep, "--out", ""], "--out"),
+        (["render", "open-loop", "-o", "", "--steps", "2"], "-o"),
+        (["export-xml", "-o", ""], "-o"),
+    ):
+        _refused(capsys, argv, f"{option} '': an empty path")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["tiny.toml"]

@@ -66,6 +66,18 @@ def check_threads(value: int | None) -> None:
         )
 
 
+def refuse_empty_path(option: str, text: str | None) -> None:
+    """Refuse an output path given as ``""`` (a shell variable that was empty, say).
+
+    Left as it is, an empty path is falsy and would be taken for the option not given: the
+    default (``./runs``, ``RUN/figures``, ``climb.mp4``) written instead, silently.
+    """
+    if text == "":
+        raise UsageError(
+            f"{option} '': an empty path (give a path, or omit {option} for the default)"
+        )
+
+
 def check_output_file(path: Path, option: str = "-o", make_folder: bool = False) -> None:
     """Refuse, before any work, an output file that cannot be written.
 

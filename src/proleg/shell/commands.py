@@ -36,6 +36,7 @@ def check_train_options(args: argparse.Namespace) -> None:
     """
     from proleg.config import MAX_EPISODES, MAX_SEED
 
+    arguments.refuse_empty_path("--out", args.out)
     arguments.check_range("--episodes", args.episodes, 1, MAX_EPISODES)
     arguments.check_range("--seed", args.seed, 0, MAX_SEED)
     arguments.check_threads(args.threads)

@@ -358,9 +358,10 @@ def _period_s(run_config: Path | None) -> float:
 
 
 def check_drive_options(args: argparse.Namespace) -> None:
-    """Refuse a bad ``--steps``, ``--baud`` or ``--timeout-s`` (one line, exit 2)."""
+    """Refuse a bad ``--steps``, ``--baud``, ``--timeout-s`` or ``--log`` (one line, exit 2)."""
     from proleg.config import MAX_STEPS
 
+    arguments.refuse_empty_path("--log", args.log)
     arguments.check_range("--steps", args.steps, 1, MAX_STEPS)
     arguments.check_range("--baud", args.baud, *BAUD_RANGE)
     if not 0 < args.timeout_s <= MAX_TIMEOUT_S:  # (NaN fails this too)

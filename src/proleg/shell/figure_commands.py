@@ -146,6 +146,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
     # every input is checked before the first file is written (into the run folder, by
     # default): a refused plot leaves it as it was
+    arguments.refuse_empty_path("-o", args.output)
     _steps(args.steps)
     runs = [_check_run_folder(Path(run)) for run in args.runs]
     first = runs[0]
@@ -259,6 +260,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     """An MP4 of one episode, or with --frames a strip of stills (PNG) instead."""
     from proleg.shell import video
 
+    arguments.refuse_empty_path("-o", args.output)
     _steps(args.steps)
     _positive("--fps", args.fps)
     _positive("--speedup", args.speedup)

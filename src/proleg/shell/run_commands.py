@@ -16,6 +16,7 @@ from proleg.shell.arguments import (
     load_config_from,
     note_policy_controller,
     note_version_drift,
+    refuse_empty_path,
 )
 
 
@@ -67,6 +68,7 @@ def cmd_export_xml(args: argparse.Namespace) -> int:
     """Write the generated MJCF of a scenario."""
     from proleg.world.model import to_xml
 
+    refuse_empty_path("-o", args.output)
     config = load_config_from(args)
     if args.output not in (None, "-"):
         check_output_file(Path(args.output))

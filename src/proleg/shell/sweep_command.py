@@ -230,6 +230,7 @@ def check_sweep_folder(sweep: Sweep, out: Path) -> None:
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Run or continue a sweep; print its summary."""
     arguments.check_threads(args.threads)
+    arguments.refuse_empty_path("--out", args.out)
     sweep = load_sweep(args.file)
     backend = choose_backend(sweep, args.backend, args.address).name  # refuses before output
     out = Path(args.out) if args.out else sweep.default_out()
