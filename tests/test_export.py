@@ -387,7 +387,7 @@ def test_the_cli_float_header_names_the_precision_and_the_control_step(tmp_path)
     ("arguments", "message"),
     [
         (["missing.json", "--target", "c"], "missing.json: no such run folder or policy file"),
-        (["EMPTY", "--target", "c"], "no policy.json (is the run finished?"),
+        (["EMPTY", "--target", "c"], "EMPTY: not a proleg run folder (no config.toml)"),
         (["BROKEN", "--target", "json"], "not a policy file or truncated"),
         ([str(TRAINED), "--target", "cobol"], "argument --target: invalid choice: 'cobol'"),
         ([str(TRAINED)], "the following arguments are required: --target"),

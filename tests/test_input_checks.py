@@ -149,3 +149,22 @@ def test_an_empty_output_path_is_refused_not_taken_for_the_default(tmp_path, cap
     ):
         _refused(capsys, argv, f"{option} '': an empty path")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["tiny.toml"]
+
+
+def test_evaluate_of_a_run_folder_without_config_names_it(tmp_path, capsys):
+    import numpy as np
+
+    from proleg.control import PolicyConfig
+    from proleg.control.policy_file import PolicyFile, save_policy
+
+    run = tmp_path / "run"
+    run.mkdir()
+    save_policy(run / "policy.json", PolicyFile(np.zeros((7, 6)), PolicyConfig()))
+    for command in (["evaluate", str(run)], ["run", "--controller", str(run)]):
+        line = _refused(capsys, [*command, "--steps", "2"], f"{run}: no config.toml")
+        assert str(run / "policy.json") in line  # what to give for the policy alone
+    # the policy file alone is evaluated (on the default world, here 2 steps)
+    assert main(["evaluate", str(run / "policy.json"), "--steps", "2", "--json"]) == 0
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    _refused(capsys, ["evaluate", str(empty)], f"{empty}: not a proleg run folder (no config.toml)")

@@ -209,11 +209,13 @@ def resolve_policy(target: str) -> tuple[Path, Path | None]:
     """
     path = Path(target)
     if path.is_dir():
-        policy = path / "policy.json"
         config = path / "config.toml"
+        if not config.is_file():  # its world unknown: not the default world, silently
+            raise UsageError(_no_config(path))
+        policy = path / "policy.json"
         if not policy.is_file():
             policy = _checkpoint_policy(path)
-        return policy, config if config.is_file() else None
+        return policy, config
     if not path.exists():
         raise UsageError(f"{target}: no such run folder or policy file")
     if path.suffix == ".npz":
@@ -222,6 +224,16 @@ def resolve_policy(target: str) -> tuple[Path, Path | None]:
             f"({path.parent.parent}): an unfinished run's newest checkpoint is used"
         )
     return path, None
+
+
+def _no_config(folder: Path) -> str:
+    """Why a folder without config.toml is no run folder to take a policy from (one line)."""
+    if (folder / "policy.json").is_file():
+        return (
+            f"{folder}: no config.toml (the world the run was trained in); to run its policy "
+            f"on the default world (or --scenario), give the policy file: {folder / 'policy.json'}"
+        )
+    return f"{folder}: not a proleg run folder (no config.toml)"
 
 
 def _checkpoint_policy(run_dir: Path) -> Path:
