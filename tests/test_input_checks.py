@@ -168,3 +168,15 @@ def test_evaluate_of_a_run_folder_without_config_names_it(tmp_path, capsys):
     empty = tmp_path / "empty"
     empty.mkdir()
     _refused(capsys, ["evaluate", str(empty)], f"{empty}: not a proleg run folder (no config.toml)")
+
+
+def test_evaluate_of_a_sweep_folder_names_a_run_folder_in_it(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["sweep", str(_tiny_sweep(tmp_path)), "--out", str(out), "--quiet"]) == 0
+    capsys.readouterr()
+    run = out / "base" / "climb__0"
+    for target in (out, out / "base"):
+        line = _refused(capsys, ["evaluate", str(target)], "not a run folder", f"e.g. {run}")
+        assert "train --resume" not in line
+    _refused(capsys, ["plot", str(out)], f"e.g. {run}")
+    assert main(["evaluate", str(run), "--steps", "2", "--json"]) == 0  # the suggestion works

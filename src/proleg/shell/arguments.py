@@ -164,6 +164,34 @@ def refuse_other_files(root: Path, own: Collection[str], option: str = "--out") 
         )
 
 
+def sweep_folder_message(folder: Path) -> str | None:
+    """What to give instead of a sweep's folder, or one of its cells', where a run is asked.
+
+    A sweep's folder (``proleg sweep --out``, with sweep.json or cells.json) holds a folder
+    per cell, each holding run folders: a message naming one of these run folders (or how
+    to make them), or None for any other folder.
+    """
+
+    def is_sweep(path: Path) -> bool:
+        return (path / "sweep.json").is_file() or (path / "cells.json").is_file()
+
+    if is_sweep(folder):
+        sweep, runs = folder, sorted(folder.glob("*/*/config.toml"))
+        what = "a sweep's folder"
+    elif is_sweep(folder.parent):
+        sweep, runs = folder.parent, sorted(folder.glob("*/config.toml"))
+        what = f"a cell of the sweep {folder.parent}"
+    else:
+        return None
+    if runs:
+        where = f"give one of its run folders, e.g. {runs[0].parent}"
+    else:
+        where = f"it has none yet: proleg sweep {sweep / 'sweep.toml'} --out {sweep} trains them"
+    summary = sweep / "summary.csv"
+    also = f" (each cell's results: {summary})" if summary.is_file() else ""
+    return f"{folder}: {what} (proleg sweep), not a run folder; {where}{also}"
+
+
 def config_arguments(parser: argparse.ArgumentParser, scenario_help: str | None = None) -> None:
     """Add ``--scenario``, ``--config`` and ``--set`` to a sub-command."""
     parser.add_argument(

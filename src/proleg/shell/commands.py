@@ -233,7 +233,9 @@ def _no_config(folder: Path) -> str:
             f"{folder}: no config.toml (the world the run was trained in); to run its policy "
             f"on the default world (or --scenario), give the policy file: {folder / 'policy.json'}"
         )
-    return f"{folder}: not a proleg run folder (no config.toml)"
+    return arguments.sweep_folder_message(folder) or (
+        f"{folder}: not a proleg run folder (no config.toml)"
+    )
 
 
 def _checkpoint_policy(run_dir: Path) -> Path:

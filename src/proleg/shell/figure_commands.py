@@ -47,7 +47,10 @@ def _check_run_folder(path: Path) -> Path:
     if not path.is_dir():
         raise UsageError(f"{path}: no such run folder")
     if not _is_run_folder(path):
-        raise UsageError(f"{path}: not a proleg run folder (it needs metrics.csv and config.toml)")
+        raise UsageError(
+            arguments.sweep_folder_message(path)
+            or f"{path}: not a proleg run folder (it needs metrics.csv and config.toml)"
+        )
     return path
 
 
