@@ -180,3 +180,24 @@ def test_evaluate_of_a_sweep_folder_names_a_run_folder_in_it(tmp_path, capsys):
         assert "train --resume" not in line
     _refused(capsys, ["plot", str(out)], f"e.g. {run}")
     assert main(["evaluate", str(run), "--steps", "2", "--json"]) == 0  # the suggestion works
+
+
+def test_evaluate_jitter_of_one_episode_is_refused(tmp_path, capsys):
+    import numpy as np
+
+    from proleg.control import PolicyConfig
+    from proleg.control.policy_file import PolicyFile, save_policy
+
+    policy = str(save_policy(tmp_path / "p.json", PolicyFile(np.zeros((7, 6)), PolicyConfig())))
+    for argv in ([policy, "--jitter", "0.5"], [policy, "--jitter", "0.1", "--episodes", "1"]):
+        _refused(
+            capsys,
+            ["evaluate", *argv, "--steps", "2"],
+            "--jitter shifts the starts of the episodes after the first",
+            "--episodes N with N >= 2",
+        )
+    _refused(capsys, ["evaluate", policy, "--jitter", "nan"], "--jitter must be in 0..1.0")
+    fast = ["--steps", "2", "--json", "--set", "reward.flat_steps=20"]
+    assert main(["evaluate", policy, *fast]) == 0  # the default jitter, one episode: fine
+    assert main(["evaluate", policy, "--jitter", "0", *fast]) == 0  # no shift asked
+    assert main(["evaluate", policy, "--jitter", "0.5", "--episodes", "2", *fast]) == 0

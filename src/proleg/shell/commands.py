@@ -290,6 +290,8 @@ MAX_EVALUATION_EPISODES = 1000
 #: The largest ``evaluate --jitter``: a shift of the start by more than a metre moves it
 #: off the track's run-up (or onto the hills).
 MAX_JITTER_M = 1.0
+#: ``evaluate --jitter``'s default (m).
+DEFAULT_JITTER_M = 0.1
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
@@ -308,6 +310,9 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     arguments.check_range("--episodes", args.episodes, 1, MAX_EVALUATION_EPISODES)
     arguments.check_range("--steps", args.steps, 1, MAX_STEPS)
     arguments.check_range("--seed", args.seed, 0, MAX_SEED)
+    jitter_given = args.jitter is not None
+    if not jitter_given:
+        args.jitter = DEFAULT_JITTER_M
     if not 0 <= args.jitter <= MAX_JITTER_M:  # (NaN fails this too)
         raise UsageError(f"--jitter must be in 0..{MAX_JITTER_M} (metres), got {args.jitter}")
     ranges = _perturbation_ranges(args)
@@ -315,6 +320,11 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         raise UsageError(
             "--friction-spread, --mass-spread and --armature-max perturb the episodes after "
             "the first (the nominal world): give --episodes N with N >= 2 (e.g. 20)"
+        )
+    if jitter_given and args.jitter > 0 and args.episodes == 1:
+        raise UsageError(
+            "--jitter shifts the starts of the episodes after the first (which starts where "
+            "training started): give --episodes N with N >= 2 (e.g. 20)"
         )
     n = args.episodes
     arguments.note_policy_controller("evaluate", args.overrides, True)
@@ -505,9 +515,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     evaluate.add_argument(
         "--jitter",
         type=float,
-        default=0.1,
         metavar="M",
-        help=f"start shift range for episodes after the first (m, 0..{MAX_JITTER_M}, default 0.1)",
+        help="start shift range for episodes after the first (m, "
+        f"0..{MAX_JITTER_M}, default {DEFAULT_JITTER_M}; with --episodes N >= 2)",
     )
     evaluate.add_argument(
         "--friction-spread",
