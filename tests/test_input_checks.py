@@ -201,3 +201,12 @@ def test_evaluate_jitter_of_one_episode_is_refused(tmp_path, capsys):
     assert main(["evaluate", policy, *fast]) == 0  # the default jitter, one episode: fine
     assert main(["evaluate", policy, "--jitter", "0", *fast]) == 0  # no shift asked
     assert main(["evaluate", policy, "--jitter", "0.5", "--episodes", "2", *fast]) == 0
+
+
+def test_view_checks_its_target_before_the_display(tmp_path, capsys, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    nope = str(tmp_path / "NOPE")
+    line = _refused(capsys, ["view", nope], f"{nope}: not a run folder, a policy file")
+    assert "desktop" not in line and "DISPLAY" not in line
+    _refused(capsys, ["view", "open-loop", "--steps", "1"], "needs a desktop")  # then the display

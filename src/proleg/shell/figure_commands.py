@@ -387,10 +387,10 @@ def cmd_view(args: argparse.Namespace) -> int:
     """MuJoCo's viewer, the controller stepping the robot in real time."""
     from proleg.world.rendering import has_display
 
+    _steps(args.steps)
+    source = resolve_source(args.source, args)  # what to show first, then where
     if not has_display():
         raise UsageError(NO_DESKTOP.format(source=args.source))
-    _steps(args.steps)
-    source = resolve_source(args.source, args)
     _start_glfw(args.source)
     import mujoco
     import mujoco.viewer
