@@ -252,7 +252,12 @@ def build(cls: type, table: dict[str, Any], where: str, sources: dict[str, str])
         dotted = f"{where}.{key}" if where else key
         source = sources.get(dotted, "config")
         if key not in names:
-            hint = did_you_mean(key, names, "known keys")
+            elsewhere = _sections_with(key, where)
+            hint = (
+                f" (did you mean {' or '.join(elsewhere)}?)"
+                if elsewhere
+                else did_you_mean(key, names, "known keys")
+            )
             raise ConfigError(f"{source}: unknown key '{dotted}'{hint}")
         if dataclasses.is_dataclass(hints[key]):
             if not isinstance(value, dict):
@@ -267,6 +272,24 @@ def build(cls: type, table: dict[str, Any], where: str, sources: dict[str, str])
         mentioned = [k for k in sources if k in message]
         culprit = sources[max(mentioned, key=len)] if mentioned else "config"
         raise ConfigError(f"{culprit}: {message}") from None
+
+
+def _sections_with(key: str, section: str) -> list[str]:
+    """``other.key`` for every other section of ``Config`` that has a key ``key``.
+
+    An unknown key of one section that exists in another (``terrain.friction``:
+    ``robot.friction``) was most likely meant there.
+    """
+    if not section or "." in section:
+        return []
+    hints = typing.get_type_hints(Config)
+    return [
+        f"{name}.{key}"
+        for name, hint in hints.items()
+        if name != section
+        and dataclasses.is_dataclass(hint)
+        and key in {f.name for f in dataclasses.fields(hint)}
+    ]
 
 
 def _merge(
@@ -396,7 +419,6 @@ def parse_seeds(value: str | int | typing.Sequence[int]) -> list[int]:
         ConfigError: for anything else (the message quotes ``value``).
     """
     shape = ConfigError(f"seeds {value!r}: expected distinct integers >= 0, e.g. 0-9 or 0,3,5")
-    too_many = TooManySeeds(f"seeds {value!r}: at most {MAX_SEEDS} seeds at once")
     if isinstance(value, bool):
         raise shape
     if isinstance(value, int):
@@ -412,10 +434,12 @@ def parse_seeds(value: str | int | typing.Sequence[int]) -> list[int]:
                 if "-" in part.strip()[1:]:
                     low, high = part.split("-", 1)
                     if int(high) - int(low) >= MAX_SEEDS:
-                        raise too_many
+                        raise _too_many(value, int(high) - int(low) + 1)
                     seeds.extend(range(int(low), int(high) + 1))
                 else:
                     seeds.append(int(part))
+        except TooManySeeds:
+            raise  # (a ValueError too: the reason, not the shape)
         except ValueError:
             raise ConfigError(f"seeds {value!r}: expected e.g. 0-9 or 0,3,5") from None
     else:
@@ -423,10 +447,14 @@ def parse_seeds(value: str | int | typing.Sequence[int]) -> list[int]:
     if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
         raise shape
     if len(seeds) > MAX_SEEDS:
-        raise too_many
+        raise _too_many(value, len(seeds))
     if max(seeds) > MAX_SEED:
         raise ConfigError(f"seeds {value!r}: a seed must be <= 2**63 - 1, got {max(seeds)}")
     return seeds
+
+
+def _too_many(value: Any, count: int) -> TooManySeeds:
+    return TooManySeeds(f"seeds {value!r}: at most {MAX_SEEDS} seeds at once, got {count}")
 
 
 #: ``proleg train --learner NAME``: each learner with the settings measured for it

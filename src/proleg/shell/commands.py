@@ -36,6 +36,7 @@ def check_train_options(args: argparse.Namespace) -> None:
     """
     from proleg.config import MAX_EPISODES, MAX_SEED
 
+    arguments.refuse_empty_path("--out", args.out)
     arguments.check_range("--episodes", args.episodes, 1, MAX_EPISODES)
     arguments.check_range("--seed", args.seed, 0, MAX_SEED)
     arguments.check_threads(args.threads)
@@ -53,30 +54,16 @@ def check_train_options(args: argparse.Namespace) -> None:
                 raise UsageError(f"--resume {run}: no such folder")
 
 
-def make_run_folders(run_dirs: list[Path]) -> None:
-    """Create the run folders before anything runs, or refuse with one line naming one.
-
-    Raises:
-        UsageError: a folder cannot be created (a file in the way, no permission, a path
-            through a file, ...); the folders made before it are removed again.
-    """
-    made: list[Path] = []
-    for run_dir in run_dirs:
-        missing = [p for p in (run_dir, *run_dir.parents) if not p.exists()]
-        try:
-            if run_dir.exists() and not run_dir.is_dir():
-                raise FileExistsError(17, "a file is in the way")
-            run_dir.mkdir(parents=True, exist_ok=True)
-            probe = run_dir / ".proleg-write-test"
-            probe.touch()
-            probe.unlink()
-        except (OSError, ValueError) as error:  # ValueError: a NUL in the name
-            for path in reversed(made):
-                with contextlib.suppress(OSError):
-                    path.rmdir()
-            reason = getattr(error, "strerror", None) or str(error)
-            raise UsageError(f"cannot create run folder {run_dir}: {reason}") from None
-        made.extend(reversed(missing))
+#: What a run folder (or a start that failed) holds: ``train --out`` takes a folder of these.
+RUN_FOLDER_FILES = (
+    ".lock",
+    "config.toml",
+    "run.json",
+    "metrics.csv",
+    "policy.json",
+    "checkpoints",
+    "figures",
+)
 
 
 # -- proleg train -------------------------------------------------------------------------------
@@ -184,28 +171,15 @@ def _new_trainer(args: argparse.Namespace) -> Trainer:
     root = Path(args.out) if args.out else Path("runs")
     if args.out and len(seeds) == 1:
         run_dirs = [root]
-        own = {
-            ".lock",
-            "config.toml",
-            "run.json",
-            "metrics.csv",
-            "policy.json",
-            "checkpoints",
-            "figures",
-        }  # what a run folder (or a start that failed) holds
-        others = [p.name for p in root.iterdir() if p.name not in own] if root.is_dir() else []
-        if others and not (root / "run.json").exists():  # (a run folder: Trainer.create says)
-            raise UsageError(
-                f"--out {root}: a folder with other files in it ({', '.join(sorted(others)[:3])}"
-                f"{', ...' if len(others) > 3 else ''}); give a new or empty folder"
-            )
+        if not (root / "run.json").exists():  # (a run folder: Trainer.create says)
+            arguments.refuse_other_files(root, RUN_FOLDER_FILES)
     else:
         if (root / "run.json").exists():
             raise UsageError(
                 f"--out {root}: a run folder; the run folders of --seeds go into a parent folder"
             )
         run_dirs = [default_run_dir(root, config.scenario.name, s) for s in seeds]
-    make_run_folders(run_dirs)
+    arguments.make_run_folders(run_dirs)
     return Trainer.create(config, seeds, run_dirs, args.threads)
 
 
@@ -236,11 +210,13 @@ def resolve_policy(target: str) -> tuple[Path, Path | None]:
     """
     path = Path(target)
     if path.is_dir():
-        policy = path / "policy.json"
         config = path / "config.toml"
+        if not config.is_file():  # its world unknown: not the default world, silently
+            raise UsageError(_no_config(path))
+        policy = path / "policy.json"
         if not policy.is_file():
             policy = _checkpoint_policy(path)
-        return policy, config if config.is_file() else None
+        return policy, config
     if not path.exists():
         raise UsageError(f"{target}: no such run folder or policy file")
     if path.suffix == ".npz":
@@ -249,6 +225,18 @@ def resolve_policy(target: str) -> tuple[Path, Path | None]:
             f"({path.parent.parent}): an unfinished run's newest checkpoint is used"
         )
     return path, None
+
+
+def _no_config(folder: Path) -> str:
+    """Why a folder without config.toml is no run folder to take a policy from (one line)."""
+    if (folder / "policy.json").is_file():
+        return (
+            f"{folder}: no config.toml (the world the run was trained in); to run its policy "
+            f"on the default world (or --scenario), give the policy file: {folder / 'policy.json'}"
+        )
+    return arguments.sweep_folder_message(folder) or (
+        f"{folder}: not a proleg run folder (no config.toml)"
+    )
 
 
 def _checkpoint_policy(run_dir: Path) -> Path:
@@ -303,6 +291,8 @@ MAX_EVALUATION_EPISODES = 1000
 #: The largest ``evaluate --jitter``: a shift of the start by more than a metre moves it
 #: off the track's run-up (or onto the hills).
 MAX_JITTER_M = 1.0
+#: ``evaluate --jitter``'s default (m).
+DEFAULT_JITTER_M = 0.1
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
@@ -319,6 +309,9 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     arguments.check_range("--episodes", args.episodes, 1, MAX_EVALUATION_EPISODES)
     arguments.check_range("--steps", args.steps, 1, MAX_STEPS)
     arguments.check_range("--seed", args.seed, 0, MAX_SEED)
+    jitter_given = args.jitter is not None
+    if not jitter_given:
+        args.jitter = DEFAULT_JITTER_M
     if not 0 <= args.jitter <= MAX_JITTER_M:  # (NaN fails this too)
         raise UsageError(f"--jitter must be in 0..{MAX_JITTER_M} (metres), got {args.jitter}")
     ranges = _perturbation_ranges(args)
@@ -326,6 +319,11 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         raise UsageError(
             "--friction-spread, --mass-spread and --armature-max perturb the episodes after "
             "the first (the nominal world): give --episodes N with N >= 2 (e.g. 20)"
+        )
+    if jitter_given and args.jitter > 0 and args.episodes == 1:
+        raise UsageError(
+            "--jitter shifts the starts of the episodes after the first (which starts where "
+            "training started): give --episodes N with N >= 2 (e.g. 20)"
         )
     n = args.episodes
     # all three with the policy's own controller settings: one gait, three high levels
@@ -519,9 +517,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     evaluate.add_argument(
         "--jitter",
         type=float,
-        default=0.1,
         metavar="M",
-        help=f"start shift range for episodes after the first (m, 0..{MAX_JITTER_M}, default 0.1)",
+        help="start shift range for episodes after the first (m, "
+        f"0..{MAX_JITTER_M}, default {DEFAULT_JITTER_M}; with --episodes N >= 2)",
     )
     evaluate.add_argument(
         "--friction-spread",

@@ -47,7 +47,10 @@ def _check_run_folder(path: Path) -> Path:
     if not path.is_dir():
         raise UsageError(f"{path}: no such run folder")
     if not _is_run_folder(path):
-        raise UsageError(f"{path}: not a proleg run folder (it needs metrics.csv and config.toml)")
+        raise UsageError(
+            arguments.sweep_folder_message(path)
+            or f"{path}: not a proleg run folder (it needs metrics.csv and config.toml)"
+        )
     return path
 
 
@@ -146,6 +149,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
     # every input is checked before the first file is written (into the run folder, by
     # default): a refused plot leaves it as it was
+    arguments.refuse_empty_path("-o", args.output)
     _steps(args.steps)
     runs = [_check_run_folder(Path(run)) for run in args.runs]
     first = runs[0]
@@ -258,6 +262,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     """An MP4 of one episode, or with --frames a strip of stills (PNG) instead."""
     from proleg.shell import video
 
+    arguments.refuse_empty_path("-o", args.output)
     _steps(args.steps)
     _positive("--fps", args.fps)
     _positive("--speedup", args.speedup)
@@ -381,10 +386,10 @@ def cmd_view(args: argparse.Namespace) -> int:
     """MuJoCo's viewer, the controller stepping the robot in real time."""
     from proleg.world.rendering import has_display
 
+    _steps(args.steps)
+    source = resolve_source(args.source, args)  # what to show first, then where
     if not has_display():
         raise UsageError(NO_DESKTOP.format(source=args.source))
-    _steps(args.steps)
-    source = resolve_source(args.source, args)
     _start_glfw(args.source)
     import mujoco
     import mujoco.viewer
