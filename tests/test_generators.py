@@ -64,22 +64,25 @@ def rk4(derivative, state: np.ndarray, h: float, n: int) -> np.ndarray:
 
 
 def written_out(generator):
-    """The generator's ODE written out, for ``rk4`` (Matsuoka's constant 1 stays put)."""
+    """The generator's ODE written out, for ``rk4`` (Matsuoka's: of its neurons, whose
+    constant 1 stays put)."""
     if isinstance(generator, MatsuokaOscillators):
         c = generator.constants
         return lambda s: np.concatenate([matsuoka_derivative(s[..., :4], *c), 0 * s[..., 4:]], -1)
     return generator.derivative
 
 
+def neuron_output(generator, neurons: np.ndarray) -> np.ndarray:
+    """Matsuoka's osc_i = g_i (y_1 - y_2) of neuron states (..., J, 5), written out."""
+    return generator.gain * (np.maximum(neurons[..., 0], 0) - np.maximum(neurons[..., 1], 0))
+
+
 def perturbed(generator, size: float, seed: int) -> np.ndarray:
-    """The generator's state with uniform noise of ±size on its variables."""
+    """The generator's state with uniform noise of ±size on its variables (Matsuoka's:
+    its phases on the limit cycle)."""
     rng = np.random.default_rng(seed)
     state = generator.state.copy()
-    if isinstance(generator, MatsuokaOscillators):
-        state[..., :4] += rng.uniform(-size, size, state[..., :4].shape)
-    else:
-        state = state + rng.uniform(-size, size, state.shape)
-    return state
+    return state + rng.uniform(-size, size, state.shape)
 
 
 def upward_crossings(signal: np.ndarray) -> np.ndarray:
@@ -181,7 +184,7 @@ def test_matsuoka_flow_is_exact_within_each_linear_piece(signs):
 
 
 def test_matsuoka_period_follows_its_frequency_formula():
-    cycle = matsuoka_cycle(float(T), 3.0, 3.0, 1.0, 3.0, 4)
+    cycle = matsuoka_cycle(float(T), 3.0, 3.0, 1.0, 3.0)
     # the formula's τ's (before the correction) give 2π/ω_n to within 1 %
     formula_tau_a = math.sqrt((4 * 3.0 - 3.0) / 3.0) / (2 * np.pi / T)
     formula_period = 2 * np.pi / matsuoka_frequency(formula_tau_a / 3, formula_tau_a, 3.0, 3.0)
@@ -202,7 +205,7 @@ def test_matsuoka_period_follows_its_frequency_formula():
 
 
 def test_matsuoka_peak_amplitude_is_A_and_bad_parameters_are_refused():
-    slow = MatsuokaOscillators(np.array([A, 2 * A]), 200, THETA, substeps=1)
+    slow = MatsuokaOscillators(np.array([A, 2 * A]), 200, THETA)
     outputs = run(slow, 400)[:, 0]
     np.testing.assert_allclose(np.abs(outputs).max(axis=0), [A, 2 * A], rtol=2e-3)
     with pytest.raises(ValueError, match="needs 1 \\+ τ_r/τ_a < a < 1 \\+ b"):
@@ -211,18 +214,23 @@ def test_matsuoka_peak_amplitude_is_A_and_bad_parameters_are_refused():
 
 @pytest.mark.parametrize(
     ("cls", "tolerance"),
-    [(PhaseOscillatorChain, 1e-2), (HopfChain, 1e-2), (MatsuokaOscillators, 8e-2)],
+    [(PhaseOscillatorChain, 1e-2), (HopfChain, 1e-2), (MatsuokaOscillators, 1e-5)],
 )
 def test_each_scheme_follows_its_ode_written_out(cls, tolerance):
     # from the same perturbed state, over one period: the scheme at its default substeps
-    # against RK4 at 64 substeps of the ODE written out, as a share of A
+    # against RK4 at 64 substeps of the ODE written out, as a share of A (Matsuoka's: of
+    # its neurons, from their states at its perturbed phases)
     generator = cls(np.full(J, A), T, THETA)
     generator.state = perturbed(generator, 0.05, seed=1)
-    reference = generator.state.copy()
+    matsuoka = isinstance(generator, MatsuokaOscillators)
+    reference = generator.neurons if matsuoka else generator.state.copy()
     outputs, expected = [], []
     for t in range(T):
         outputs.append(generator.step(t))
-        expected.append(generator._output(reference))
+        if matsuoka:
+            expected.append(neuron_output(generator, reference))
+        else:
+            expected.append(generator._output(reference))
         reference = rk4(written_out(generator), reference, 1 / 64, 64)
     error = np.abs(np.array(outputs) - np.array(expected)).max()
     assert 0 < error < tolerance * A

@@ -22,9 +22,11 @@ generator advances by ``substeps`` equal substeps of h = 1/substeps control step
 control step, with a scheme chosen for its cost (the whole controller must stay under
 10 % of a control step's physics, ``benchmarks/bench_generators.py``): the explicit
 midpoint rule (phase oscillators), the exact Hopf flow split from an explicit Euler
-coupling step (Hopf), and the exact flow of each linear piece (Matsuoka, piecewise
-linear). Each class docstring states its scheme; ``tests/test_generators.py`` compares
-each with RK4 at 64 substeps of the ODE written out. The state at step t gives the output
+coupling step (Hopf), and for Matsuoka's oscillators, which their only input (frequency
+feedback) keeps on their limit cycle, each joint's phase on that cycle (one exact step),
+the cycle computed once by the exact flow of its linear pieces through its kinks. Each
+class docstring states its scheme; ``tests/test_generators.py`` compares each with RK4 at
+64 substeps of the ODE written out. The state at step t gives the output
 of step t, then it is advanced to t + 1. While nothing drives a generator (no feedback on
 its phase), it replays its setting's free run, integrated once (``_OdeGenerator``).
 Every generator starts on its limit cycle with
@@ -48,6 +50,7 @@ import functools
 import math
 import threading
 from collections import OrderedDict
+from collections.abc import Callable
 from typing import Literal, NamedTuple, Protocol, get_args
 
 import numpy as np
@@ -542,7 +545,7 @@ class MatsuokaFlow:
     Over h its exact solution is s ← E_p s + F_p; with the state extended by a constant 1,
     s = (x1, x2, v1, v2, 1), that is s ← G_p s with G_p = e^([[M_p, u], [0, 0]] h). The
     piece is read at the start of each step (an error of first order in the part of a step
-    after a kink).
+    after a kink; ``MatsuokaKinkFlow`` locates the kinks).
 
     Args:
         tau_r, tau_a, a, b, c: the ODE's constants (τ's in control steps).
@@ -574,11 +577,6 @@ class MatsuokaFlow:
         piece = (state[..., :2] > 0.0) @ self._bits
         return (self.transition[piece] * state[..., None, :]).sum(axis=-1)
 
-    def derivative(self, state: np.ndarray) -> np.ndarray:
-        """ds/dt of states (..., 5) in the pieces they are in (the constant's rate is 0)."""
-        piece = (state[..., :2] > 0.0) @ self._bits
-        return (self.generator[piece] * state[..., None, :]).sum(axis=-1)
-
 
 def matsuoka_derivative(
     state: np.ndarray, tau_r: float, tau_a: float, a: float, b: float, c: float
@@ -602,95 +600,196 @@ def _matsuoka_output(state: np.ndarray) -> float:
     return float(max(state[0], 0.0) - max(state[1], 0.0))
 
 
+def _piece(state: np.ndarray) -> int:
+    """The linear piece one (5,) state is in (``MatsuokaFlow``'s numbering)."""
+    return int(state[0] > 0.0) + 2 * int(state[1] > 0.0)
+
+
+def _bisect(inside: Callable[[float], bool], longest: float) -> float:
+    """The least τ in (0, ``longest``] where ``inside(τ)`` is false, to 2^-52 of ``longest``.
+
+    ``inside`` is true at 0 and false at ``longest``; bisection halves the interval 52
+    times (fewer where its midpoint rounds onto an end) and returns its upper end, where
+    ``inside`` is false.
+    """
+    low, high = 0.0, longest
+    for _ in range(52):
+        middle = 0.5 * (low + high)
+        if not low < middle < high:
+            break
+        if inside(middle):
+            low = middle
+        else:
+            high = middle
+    return high
+
+
+class MatsuokaKinkFlow:
+    """The exact flow of one Matsuoka oscillator through its kinks, for its limit cycle.
+
+    A step of h is ``MatsuokaFlow``'s exact step of the piece the state starts in, where it
+    ends in that piece. Where it would end in another piece, the kink (the first x_k = 0)
+    is located by bisection (to 2^-52 of the step) on the piece's exact flow written as its
+    Taylor series, and the rest of the step is taken from there in the new piece (a matrix
+    exponential), kink by kink. Exact to rounding, as long as no x_k crosses zero and back
+    within one step (h is a small share of the period). For one state (5,) at a time, with
+    matrix products: it computes the cycle once per setting (``matsuoka_cycle``), not the
+    batch's steps.
+
+    Args:
+        tau_r, tau_a, a, b, c: the ODE's constants.
+        h: the time step.
+    """
+
+    def __init__(self, tau_r: float, tau_a: float, a: float, b: float, c: float, h: float):
+        self.steps = MatsuokaFlow(tau_r, tau_a, a, b, c, h)
+        self.h = self.steps.h
+
+    def within(self, piece: int, state: np.ndarray, duration: float) -> np.ndarray:
+        """``state`` advanced by ``duration`` under the linear ODE of ``piece``."""
+        transition = expm(self.steps.generator[piece] * duration)
+        transition[4] = [0.0, 0.0, 0.0, 0.0, 1.0]
+        return transition @ state
+
+    #: terms of the Taylor series of a piece's flow over a step (``_kink``): for
+    #: |M_p h|_1 <= 0.5 the remainder is below 1e-24 relative
+    TAYLOR_TERMS = 20
+
+    def _kink(self, piece: int, state: np.ndarray, longest: float) -> tuple[np.ndarray, float]:
+        """The state just past the first kink from ``state`` (in ``piece``) within ``longest``.
+
+        The flow of the piece as its Taylor series in τ, Σ_n (M_p^n s) τ^n/n! (the vectors
+        once, Horner's rule for each τ), bisected on the piece of the sum; returns the sum
+        at the bisection's upper end, which is in another piece, and the time there.
+        """
+        generator = self.steps.generator[piece]
+        terms = [state]
+        for n in range(1, self.TAYLOR_TERMS):
+            terms.append(generator @ terms[-1] / n)
+
+        def at(tau: float) -> np.ndarray:
+            total = terms[-1]
+            for term in terms[-2::-1]:
+                total = total * tau + term
+            return total
+
+        kink = _bisect(lambda tau: _piece(at(tau)) == piece, longest)
+        return at(kink), kink
+
+    def __call__(self, state: np.ndarray, duration: float | None = None) -> np.ndarray:
+        """``state`` (5,) advanced by ``duration`` (h where None), kinks located."""
+        remaining = self.h if duration is None else float(duration)
+        while True:
+            piece = _piece(state)
+            if remaining == self.h:
+                after = self.steps.transition[piece] @ state
+            else:
+                after = self.within(piece, state, remaining)
+            if _piece(after) == piece:
+                return after
+            state, kink = self._kink(piece, state, remaining)  # in the new piece
+            remaining -= kink
+            if remaining <= 0.0:
+                return state
+
+    def to_upward_crossing(self, state: np.ndarray, longest: float) -> tuple[np.ndarray, float]:
+        """From ``state``, to the next upward zero of y1 - y2: (the state there, the time).
+
+        Steps of h, then bisection on the time inside the step that crosses.
+
+        Raises:
+            ValueError: no crossing within ``longest`` (the oscillator does not oscillate).
+        """
+        elapsed = 0.0
+        while True:
+            after = self(state)
+            if _matsuoka_output(state) < 0.0 <= _matsuoka_output(after):
+                break
+            state, elapsed = after, elapsed + self.h
+            if elapsed > longest:
+                raise ValueError("Matsuoka's oscillator does not oscillate")
+        at = _bisect(lambda tau: _matsuoka_output(self(state, tau)) < 0.0, self.h)
+        return self(state, at), elapsed + at
+
+
 class MatsuokaCycle(NamedTuple):
     """One Matsuoka oscillator of period T on its limit cycle (``matsuoka_cycle``).
 
     Attributes:
         tau_r: τ_r, the rise time constant, in control steps.
         tau_a: τ_a, the adaptation time constant, in control steps.
-        formula_period_steps: P0, the measured period under the formula's τ's.
-        period_steps: P, the measured period under the corrected τ's (T to ~1e-4).
+        formula_period_steps: P0, the period under the formula's τ's (measured).
         crossing: the state (x1, x2, v1, v2, 1) at an upward zero crossing of y1 - y2.
-        peak: max |y1 - y2| over the cycle, sampled at every substep.
+        states: the cycle's states (x1, x2, v1, v2, 1) at the phases 2π k / n,
+            k = 0..n (n = ``CYCLE_SAMPLES``; k = 0 and k = n are ``crossing``), (n + 1, 5).
+        peak: max |y1 - y2| over the cycle, at its samples.
     """
 
     tau_r: float
     tau_a: float
     formula_period_steps: float
-    period_steps: float
     crossing: np.ndarray
+    states: np.ndarray
     peak: float
 
 
-def _upward_crossing(
-    constants: tuple[float, float, float, float, float],
-    flow: MatsuokaFlow,
-    state: np.ndarray,
-    longest: float,
-) -> tuple[np.ndarray, float]:
-    """From ``state``, substeps of ``flow`` to the next upward zero of y1 - y2.
+#: Samples of the limit cycle per period: linear interpolation of x between them is off
+#: by at most (2π/n)²/8 max|d²x/dψ²| (3e-6 of the peak of y1 - y2 for the defaults).
+CYCLE_SAMPLES = 4096
 
-    The crossing inside the last substep is found by bisection on one shortened exact step
-    from the substep before it. Returns (the state there, the time it took).
 
-    Raises:
-        ValueError: no crossing within ``longest`` (the oscillator does not oscillate).
+@functools.lru_cache(maxsize=16)
+def _unit_cycle(a: float, b: float, c: float, time_ratio: float) -> tuple[float, float, np.ndarray]:
+    """The cycle for the formula's τ's at ω_n = 2π (a period of about 1).
+
+    Returns (τ_a, the measured period P1, the states at n equally spaced times from an
+    upward crossing, (n + 1, 5)). The shape of the cycle over its phase does not depend on
+    T: scaling both τ's scales the ODE's time and nothing else.
     """
-    elapsed = 0.0
-    while True:
-        after = flow(state)
-        if _matsuoka_output(state) < 0.0 <= _matsuoka_output(after):
-            break
-        state, elapsed = after, elapsed + flow.h
-        if elapsed > longest:
-            raise ValueError(f"Matsuoka's oscillator {constants} does not oscillate")
-    low, high = 0.0, flow.h
-    for _ in range(40):
-        middle = 0.5 * (low + high)
-        if _matsuoka_output(MatsuokaFlow(*constants, middle)(state)) < 0.0:
-            low = middle
-        else:
-            high = middle
-    return MatsuokaFlow(*constants, high)(state), elapsed + high
+    # ω_n = (1/τ_a) √(((1 + r) b - a)/a) with τ_r = τ_a / r, at ω_n = 2π
+    tau_a = math.sqrt(((1.0 + time_ratio) * b - a) / a) / (2.0 * math.pi)
+    constants = (tau_a / time_ratio, tau_a, a, b, c)
+    pieces = MatsuokaFlow(*constants, 1.0).generator
+    norm = float(np.abs(pieces).sum(axis=1).max())  # the largest |M_p|_1
+    steps = max(64, math.ceil(2.0 * norm))  # h = 1/steps <= 0.5 / |M_p|_1
+    flow = MatsuokaKinkFlow(*constants, 1.0 / steps)
+    state = np.array([0.1, 0.0, 0.0, 0.0, 1.0])
+    for _ in range(10 * steps):  # 10 periods: it is on the cycle to rounding after ~6
+        state = flow(state)
+    state, _ = flow.to_upward_crossing(state, 10.0)
+    crossing, elapsed = flow.to_upward_crossing(flow(state), 10.0)
+    period = flow.h + elapsed
+    sampling = MatsuokaKinkFlow(*constants, period / CYCLE_SAMPLES)
+    states = [crossing]
+    for _ in range(CYCLE_SAMPLES - 1):
+        states.append(sampling(states[-1]))
+    states.append(crossing)
+    return tau_a, period, np.array(states)
 
 
 @functools.lru_cache(maxsize=16)
 def matsuoka_cycle(
-    period_steps: float, a: float, b: float, c: float, time_ratio: float, substeps: int
+    period_steps: float, a: float, b: float, c: float, time_ratio: float
 ) -> MatsuokaCycle:
-    """Time constants, period and limit cycle of one Matsuoka oscillator of period T.
+    """Time constants and limit cycle of one Matsuoka oscillator of period T.
 
-    τ_a from Matsuoka's formula, ω_n(τ_r, τ_a) = 2π/T with τ_r = τ_a / ``time_ratio``; the
-    oscillator (the generator's own scheme, ``substeps`` per step) is warmed up from
-    x1 = 0.1 for 30 periods and its period P0 measured between two upward zero crossings of
-    y1 - y2. Both τ's are then scaled by T / P (the ODE's period scales with them), three
-    times, each after 3 periods of warm-up, since the scheme's error at the kinks makes the
-    discrete period not quite proportional. Cached: each configuration runs once.
+    τ_a from Matsuoka's formula, ω_n(τ_r, τ_a) = 2π/T with τ_r = τ_a / ``time_ratio``;
+    the oscillator, under the exact flow through its kinks (``MatsuokaKinkFlow``), is
+    warmed up from x1 = 0.1 for 10 periods, and its period P0 measured between two upward
+    zero crossings of y1 - y2 (each located by bisection). Both τ's are then scaled by
+    T / P0, which makes the period T exactly (the ODE's time scales with its τ's), and the
+    cycle is sampled at ``CYCLE_SAMPLES`` equally spaced phases. Cached: each setting runs
+    once (the cycle's shape once per a, b, c and τ_a/τ_r).
     """
-    omega = 2.0 * math.pi / period_steps
-    # ω_n = (1/τ_a) √(((1 + r) b - a)/a) with τ_r = τ_a / r
-    tau_a = math.sqrt(((1.0 + time_ratio) * b - a) / a) / omega
-    h = 1.0 / substeps
-    state = np.array([0.1, 0.0, 0.0, 0.0, 1.0])
-    periods: list[float] = []
-    for warm_periods in (30, 3, 3, 3):
-        constants = (tau_a / time_ratio, tau_a, a, b, c)
-        flow = MatsuokaFlow(*constants, h)
-        for _ in range(int(warm_periods * period_steps / h)):
-            state = flow(state)
-        state, _ = _upward_crossing(constants, flow, state, 10 * period_steps)
-        state, elapsed = _upward_crossing(constants, flow, flow(state), 10 * period_steps)
-        periods.append(h + elapsed)
-        if len(periods) < 4:
-            tau_a *= period_steps / periods[-1]
-    samples = [state]
-    for _ in range(int(round(periods[-1] / h)) + 1):
-        samples.append(flow(samples[-1]))
-    trace = np.array(samples)
-    peak = float(np.max(np.abs(np.maximum(trace[:, 0], 0) - np.maximum(trace[:, 1], 0))))
-    crossing = state.copy()
+    unit_tau_a, unit_period, states = _unit_cycle(a, b, c, time_ratio)
+    tau_a = unit_tau_a * period_steps / unit_period
+    peak = float(np.max(np.abs(np.maximum(states[:, 0], 0) - np.maximum(states[:, 1], 0))))
+    states = states.copy()
+    states.flags.writeable = False
+    crossing = states[0].copy()
     crossing.flags.writeable = False
-    return MatsuokaCycle(tau_a / time_ratio, tau_a, periods[0], periods[-1], crossing, peak)
+    formula_period = period_steps * unit_period
+    return MatsuokaCycle(tau_a / time_ratio, tau_a, formula_period, crossing, states, peak)
 
 
 class MatsuokaOscillators(_OdeGenerator):
@@ -704,19 +803,27 @@ class MatsuokaOscillators(_OdeGenerator):
     It oscillates for 1 + τ_r/τ_a < a < 1 + b. Its frequency is near Matsuoka's (2011)
     natural frequency ω_n = (1/τ_a) √(((τ_r + τ_a) b - τ_r a)/(τ_r a)): τ_a is chosen from
     it so that ω_n = 2π/T (τ_r = τ_a / ``time_ratio``), then both are scaled by T over
-    the measured period (the formula is 0.4 % off for the defaults) so that the period is
+    the measured period (the formula is 0.55 % off for the defaults) so that the period is
     T (``matsuoka_cycle``). The gain g_i = A_i / max|y_1 - y_2| over the cycle gives eq. 1's
     peak amplitude. The joints are not coupled: joint i starts on the limit cycle at the
-    phase i θ past an upward zero crossing (the cycle followed on by (i θ mod 2π)/2π of a
-    period), and identical oscillators keep that lag (a perturbed phase stays perturbed,
-    unlike the phase-oscillator and Hopf chains). Defaults: a = b = 3, c = 1,
-    τ_a/τ_r = 3, which give τ_r ≈ 1.8 and τ_a ≈ 5.5 control steps for T = 20.
+    phase i θ past an upward zero crossing of y_1 - y_2, and identical oscillators keep
+    that lag, whatever θ (a perturbed phase stays perturbed, unlike the phase-oscillator
+    and Hopf chains). Defaults: a = b = 3, c = 1, τ_a/τ_r = 3, which give τ_r ≈ 1.83 and
+    τ_a ≈ 5.48 control steps for T = 20.
 
-    Scheme: the ODE is linear between its kinks (x_k = 0); each substep is the exact flow
-    of the piece the state starts in (``MatsuokaFlow``), ``substeps`` times per step. The
-    state is (x1, x2, v1, v2, 1) per joint, (B, J, 5). Frequency feedback (``modulate``,
-    ω f_i: the ODE's time scaled by f_i) splits ds/dt = f F(s) into the exact flow of F
-    and an explicit Euler step of (f - 1) F over each substep (first order in (f - 1) h).
+    Scheme: the only input, frequency feedback (``modulate``, ω f_i: the ODE's time scaled
+    by f_i, ds/dt = f_i F(s)), moves a state along its orbit, so every joint stays on the
+    limit cycle it starts on, at a phase ψ_i: ψ_i = i θ at step 0, ψ_i ← ψ_i + ω f_i per
+    control step (ω = 2π/T; exact for f_i held over the step). The state is ψ (B, J); the
+    output is the cycle at ψ_i, its x_1 and x_2 interpolated linearly between
+    ``CYCLE_SAMPLES`` samples (the cycle computed once, by the exact flow through the
+    kinks, ``MatsuokaKinkFlow``), then y_k = max(0, x_k): within 3e-6 A of the ODE (RK4 at
+    64 substeps per step, ``tests/test_generators.py``). So the lags are the phases', to
+    rounding (``tests/test_generator_lags.py``): until issue 25 each joint integrated its
+    own neurons, 3 substeps per step of the exact flow of the piece a substep started in,
+    whose error at the kinks locked the phases near a grid of 6° (θ = 100° ran at
+    96.5-101.5°). A state off the cycle, which no input of the generator produces, has no
+    representation; ``neurons`` gives each joint's neurons at its phase.
 
     Args:
         amplitude_rad: A_i per joint (peak), (J,).
@@ -727,7 +834,6 @@ class MatsuokaOscillators(_OdeGenerator):
         b: the fatigue (adaptation) weight.
         c: the tonic input.
         time_ratio: τ_a / τ_r.
-        substeps: substeps per control step.
     """
 
     def __init__(
@@ -740,11 +846,10 @@ class MatsuokaOscillators(_OdeGenerator):
         b: float = 3.0,
         c: float = 1.0,
         time_ratio: float = 3.0,
-        substeps: int = 3,
     ) -> None:
         amplitude = _amplitudes(amplitude_rad)
         n = amplitude.shape[0]
-        _check_common(period_steps, phase_difference_rad, substeps)
+        self.omega = _check_common(period_steps, phase_difference_rad, 1)
         positive("c", c)
         positive("time_ratio", time_ratio)
         if not 1.0 + 1.0 / time_ratio < a < 1.0 + b:
@@ -752,46 +857,45 @@ class MatsuokaOscillators(_OdeGenerator):
                 f"Matsuoka's oscillator needs 1 + τ_r/τ_a < a < 1 + b, got a = {a}, b = {b}, "
                 f"τ_a/τ_r = {time_ratio}"
             )
-        theta = float(phase_difference_rad)
-        cycle = matsuoka_cycle(
-            float(period_steps), float(a), float(b), float(c), float(time_ratio), int(substeps)
-        )
+        self.theta = float(phase_difference_rad)
+        cycle = matsuoka_cycle(float(period_steps), float(a), float(b), float(c), float(time_ratio))
         self.cycle = cycle
         self.constants = (cycle.tau_r, cycle.tau_a, float(a), float(b), float(c))
         self.gain = amplitude / cycle.peak
-        self._flow = MatsuokaFlow(*self.constants, 1.0 / int(substeps))
-        # joint i: the cycle followed on from the crossing by (iθ mod 2π)/2π of a period,
-        # whole substeps of the generator's own flow and then one shortened exact step
-        h = 1.0 / int(substeps)
-        cycle_states = [cycle.crossing.copy()]
-        for _ in range(int(cycle.period_steps / h) + 1):
-            cycle_states.append(self._flow(cycle_states[-1]))
-        starts = np.zeros((n, 5))
-        for i in range(n):
-            lag = ((i + 1) * theta) % (2.0 * np.pi) / (2.0 * np.pi) * cycle.period_steps
-            whole = int(lag / h)
-            starts[i] = cycle_states[whole]
-            if lag - whole * h > 0:
-                starts[i] = MatsuokaFlow(*self.constants, lag - whole * h)(starts[i])
-        setting = (float(period_steps), theta, float(a), float(b), float(c), float(time_ratio))
-        super().__init__(amplitude, starts, batch_size, substeps, setting)  # (B, J, 5)
+        #: the cycle's phases 2π k / n, k = 0..n, and its states there
+        self._phases = np.linspace(0.0, 2.0 * np.pi, cycle.states.shape[0])
+        self._x1 = np.ascontiguousarray(cycle.states[:, 0])
+        self._x2 = np.ascontiguousarray(cycle.states[:, 1])
+        initial = np.arange(1, n + 1) * self.theta
+        setting = (float(period_steps), self.theta, float(a), float(b), float(c))
+        super().__init__(amplitude, initial, batch_size, 1, (*setting, float(time_ratio)))
 
     takes_lag = False  # the joints are not coupled: no lag to shift
 
     def _modulated(self) -> None:
-        """(f - 1) h of this step's frequency feedback, (B, J)."""
-        if self._frequency is not None:
-            self._frequency_step = (self._frequency - 1.0) * self.h
+        """This step's phase advance ω f_i (computed once per step)."""
+        self._advance = self.omega if self._frequency is None else self.omega * self._frequency
 
-    def _substep(self, state: np.ndarray) -> np.ndarray:
-        state = self._flow(state)
-        if self._frequency is None:
-            return state
-        # time scaled by f: ds/dt = f F(s), split as F (exact) then (f - 1) F (Euler)
-        return state + self._frequency_step[..., None] * self._flow.derivative(state)
+    def _substep(self, phase: np.ndarray) -> np.ndarray:
+        return phase + self._advance
 
-    def _output(self, state: np.ndarray) -> np.ndarray:
-        return (np.maximum(state[..., 0], 0.0) - np.maximum(state[..., 1], 0.0)) * self.gain
+    def _output(self, phase: np.ndarray) -> np.ndarray:
+        on_cycle = np.mod(phase, 2.0 * np.pi)
+        x1 = np.interp(on_cycle, self._phases, self._x1)
+        x2 = np.interp(on_cycle, self._phases, self._x2)
+        return (np.maximum(x1, 0.0) - np.maximum(x2, 0.0)) * self.gain
+
+    @property
+    def phase_rad(self) -> np.ndarray:
+        """ψ_i, each joint's phase on the cycle past an upward crossing, (B, J), unwrapped."""
+        return self.state
+
+    @property
+    def neurons(self) -> np.ndarray:
+        """Each joint's (x1, x2, v1, v2, 1) at its phase, (B, J, 5), interpolated linearly."""
+        on_cycle = np.mod(self.state, 2.0 * np.pi)
+        columns = [np.interp(on_cycle, self._phases, column) for column in self.cycle.states.T]
+        return np.stack(columns, axis=-1)
 
 
 def make_generator(

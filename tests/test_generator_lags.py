@@ -1,0 +1,124 @@
+"""The lags the generators keep between neighbouring joints (issue 25).
+
+Matsuoka's joints are not coupled: each keeps the phase it starts at, iθ, so identical
+oscillators keep the lag θ whatever θ is, undriven and under a frequency factor common to
+every joint, and a lag moved by frequency feedback stays where it was moved. The lag is
+read from the outputs alone, from a sine fitted to each joint's output over many periods
+(``scripts/generator_lags.py``), at periods of a fractional number of steps: at an integer
+period the samples meet the cycle at the same T phases every period, and the harmonics
+T ± 1 of Matsuoka's waveform, aliased onto the first, move its fitted phase by up to 0.7°
+(so at T = 20 the tests read the phases themselves). No simulation is stepped."""
+
+import numpy as np
+import pytest
+
+from proleg.control import Controller, ControllerConfig, MatsuokaOscillators
+from proleg.control.feedback import FeedbackOutput
+
+A = np.deg2rad(20.0)
+J = 6
+#: The fractional part of the periods of the fitted sines: the golden ratio's, whose
+#: multiples spread the samples most evenly over the cycle (the aliased harmonics average
+#: out to 0.002-0.05° over 100-200 periods)
+GOLDEN = (np.sqrt(5) - 1) / 2
+PERIOD = 20 + GOLDEN
+
+
+def fitted_lags_deg(outputs: np.ndarray, period_steps: float) -> np.ndarray:
+    """Joint i+1's phase minus joint i's, of sines of period ``period_steps`` fitted by least
+    squares to the outputs (steps, J), in degrees wrapped to (-180, 180]: (J - 1,)."""
+    t = np.arange(outputs.shape[0]) * 2 * np.pi / period_steps
+    design = np.stack([np.sin(t), np.cos(t), np.ones_like(t)], axis=1)
+    (sine, cosine, _), *_ = np.linalg.lstsq(design, outputs, rcond=None)
+    phase = np.arctan2(cosine, sine)  # R sin(ωt + φ) = R cos φ sin ωt + R sin φ cos ωt
+    return np.rad2deg((np.diff(phase) + np.pi) % (2 * np.pi) - np.pi)
+
+
+def matsuoka_run(theta_deg, period_steps, steps, scale=None, scaled_steps=None):
+    """Matsuoka's generator and its outputs (steps, J), ``scale`` (1, J) held for the first
+    ``scaled_steps`` steps (all of them where None)."""
+    generator = MatsuokaOscillators(np.full(J, A), period_steps, np.deg2rad(theta_deg))
+    outputs = []
+    for t in range(steps):
+        if scale is not None and (scaled_steps is None or t < scaled_steps):
+            generator.modulate(frequency_scale=scale)
+        outputs.append(generator.step(t)[0])
+    return generator, np.array(outputs)
+
+
+# -- Matsuoka: the lag is iθ's, off the substeps' grid too -----------------------------------
+@pytest.mark.parametrize("theta_deg", [100.0, 45.0, 37.0, 120.0])
+def test_matsuoka_keeps_a_lag_off_the_substep_grid(theta_deg):
+    """Before issue 25 the lags of 3 substeps per step (6° of phase each at T = 20) locked
+    near that grid: 100° ran at 96.5-101.5°, 45° at 41.6-48.4°, 37° at 36.0-41.9°."""
+    _, outputs = matsuoka_run(theta_deg, PERIOD, 4000)
+    for start in (400, 2000):  # after transients, twice: it stays
+        lags = fitted_lags_deg(outputs[start : start + 2000], PERIOD)
+        np.testing.assert_allclose(lags, theta_deg, atol=0.1)
+    # at T = 20, each joint's phase on the cycle (its state): iθ + ω t, to rounding
+    generator, _ = matsuoka_run(theta_deg, 20, 4000)
+    expected = np.deg2rad(theta_deg) * np.arange(1, J + 1) + 2 * np.pi / 20 * 4000
+    np.testing.assert_allclose(generator.phase_rad[0], expected, rtol=1e-13)
+
+
+@pytest.mark.parametrize(("theta_deg", "scaled_period"), [(100.0, 16), (45.0, 16), (37.0, 25)])
+def test_matsuoka_keeps_the_lag_under_a_common_frequency_factor(theta_deg, scaled_period):
+    """The ``phase`` target with one factor f on every joint (f = 1.24 and 0.80: periods
+    of 16.6 and 25.6 steps): identical oscillators, the same lag (before issue 25, 100° at
+    f = 1.25 ran at 95.8-106.2°)."""
+    factor = PERIOD / (scaled_period + GOLDEN)
+    _, outputs = matsuoka_run(theta_deg, PERIOD, 4000, np.full((1, J), factor))
+    lags = fitted_lags_deg(outputs[1000:], scaled_period + GOLDEN)
+    np.testing.assert_allclose(lags, theta_deg, atol=0.1)
+
+
+@pytest.mark.parametrize("theta_deg", [100.0, 37.0])
+def test_a_lag_shifted_by_frequency_feedback_stays_shifted(theta_deg):
+    """Joint i at f_i = 1 + 0.02 (i - 1) for 5 periods, then f = 1: each neighbour lag moves
+    by 0.02 · 360° · 5 = 36° and stays there (the joints are not coupled)."""
+    scale = 1.0 + 0.02 * np.arange(J)[None, :]
+    _, outputs = matsuoka_run(theta_deg, PERIOD, 4000, scale, scaled_steps=round(5 * PERIOD))
+    lags = fitted_lags_deg(outputs[1000:], PERIOD)
+    expected = theta_deg + 0.02 * 360 * round(5 * PERIOD) / PERIOD
+    np.testing.assert_allclose(lags, expected, atol=0.1)
+
+
+def test_matsuoka_phases_are_the_commanded_ones_exactly():
+    """The state is each joint's phase on the limit cycle: iθ + ω Σ f, to rounding."""
+    theta = np.deg2rad(37.0)
+    generator = MatsuokaOscillators(np.full(J, A), 20, theta, batch_size=2)
+    np.testing.assert_allclose(generator.phase_rad[0], np.arange(1, J + 1) * theta, rtol=1e-15)
+    scale = np.linspace(0.8, 1.2, 2 * J).reshape(2, J)
+    for t in range(400):
+        if t < 100:
+            generator.modulate(frequency_scale=scale)
+        generator.step(t)
+    expected = np.arange(1, J + 1) * theta + 2 * np.pi / 20 * (300 + 100 * scale)
+    np.testing.assert_allclose(generator.phase_rad, expected, rtol=1e-12)
+
+
+class _Held:
+    """A high level holding λ at ``value`` (1, width)."""
+
+    def __init__(self, value):
+        self.value = np.atleast_2d(np.asarray(value, dtype=np.float64))
+        self.n_outputs = self.value.shape[1]
+
+    def reset(self):
+        pass
+
+    def respond(self, contact, module_state):
+        return FeedbackOutput(module_state, self.value.copy(), self.value.copy())
+
+
+def test_the_phase_target_on_matsuoka_keeps_the_lag_of_equal_inputs():
+    """``controller.feedback = ["phase"]`` with the same λ^φ held on every joint: the period
+    becomes T / (1 + κ_φ λ^φ) = 16.6 steps, every lag stays θ = 100°."""
+    config = ControllerConfig(
+        generator="matsuoka", feedback=["phase"], phase_gain=0.25, phase_difference_deg=100.0
+    )
+    lam = (20 / (16 + GOLDEN) - 1) / 0.25  # 0.81
+    controller = Controller(config, J, J + 1, _Held(np.full((1, J), lam)), batch_size=1)
+    targets = np.stack([controller.step(np.ones((1, J + 1)))[0] for _ in range(4000)])
+    lags = fitted_lags_deg(targets[1000:], 16 + GOLDEN)  # the adapter has settled (τ = 5)
+    np.testing.assert_allclose(lags, 100.0, atol=0.1)
