@@ -1,4 +1,5 @@
-"""The lags the generators keep between neighbouring joints (issue 25).
+"""The lags the generators keep between neighbouring joints (issue 25), and the tegotae
+rule's fixed point and coupling.
 
 Matsuoka's joints are not coupled: each keeps the phase it starts at, iθ, so identical
 oscillators keep the lag θ whatever θ is, undriven and under a frequency factor common to
@@ -9,11 +10,15 @@ period the samples meet the cycle at the same T phases every period, and the har
 T ± 1 of Matsuoka's waveform, aliased onto the first, move its fitted phase by up to 0.7°
 (so at T = 20 the tests read the phases themselves). No simulation is stepped."""
 
+import tomllib
+
 import numpy as np
 import pytest
 
-from proleg.control import Controller, ControllerConfig, MatsuokaOscillators
-from proleg.control.feedback import FeedbackOutput
+from proleg.config import dumps, from_dict, load_config
+from proleg.control import Controller, ControllerConfig, MatsuokaOscillators, PhaseOscillatorChain
+from proleg.control.feedback import FeedbackOutput, Tegotae, joint_load
+from proleg.shell.cli import main
 
 A = np.deg2rad(20.0)
 J = 6
@@ -22,6 +27,7 @@ J = 6
 #: out to 0.002-0.05° over 100-200 periods)
 GOLDEN = (np.sqrt(5) - 1) / 2
 PERIOD = 20 + GOLDEN
+COUPLING = "controller.phase_oscillator_coupling_per_step"
 
 
 def fitted_lags_deg(outputs: np.ndarray, period_steps: float) -> np.ndarray:
@@ -122,3 +128,86 @@ def test_the_phase_target_on_matsuoka_keeps_the_lag_of_equal_inputs():
     targets = np.stack([controller.step(np.ones((1, J + 1)))[0] for _ in range(4000)])
     lags = fitted_lags_deg(targets[1000:], 16 + GOLDEN)  # the adapter has settled (τ = 5)
     np.testing.assert_allclose(lags, 100.0, atol=0.1)
+
+
+# -- Tegotae (Owaki et al. 2013): its fixed point, and the chain's coupling as an option --------
+def _tegotae_controller(coupling=None):
+    """A controller on the phase-oscillator chain under the tegotae rule (a pad at 1.5 N)."""
+    keys = {} if coupling is None else {"phase_oscillator_coupling_per_step": coupling}
+    config = ControllerConfig(generator="phase_oscillator", **keys)
+    return Controller(config, J, J + 1, Tegotae(J, rest_force_n=1.5), batch_size=1)
+
+
+def test_uncoupled_tegotae_has_no_term_between_joints():
+    """``controller.phase_oscillator_coupling_per_step = 0``: Owaki's dφ_i/dt = ω - σN_i cos φ_i.
+    Without load, a joint moved off its phase stays moved and its neighbours keep theirs
+    (the coupled chain pulls them together); under loads that differ joint by joint, each
+    joint's phase is, bit for bit, that of a single oscillator under its own load."""
+    omega, theta = 2 * np.pi / 20, np.deg2rad(120.0)
+    for coupling, kept in ((0.0, True), (0.5, False)):
+        controller = _tegotae_controller(coupling)
+        start = controller.generator.state.copy()
+        start[0, 2] += 0.5  # joint 3 half a radian ahead
+        controller.generator.state = start
+        for _ in range(100):
+            controller.step(np.zeros((1, J + 1)))  # no load: σN = 0
+        free = start + 100 * omega
+        if kept:
+            np.testing.assert_allclose(controller.generator.phase_rad, free, rtol=1e-13)
+        else:
+            assert np.abs(controller.generator.phase_rad - free).max() > 0.1
+    controller = _tegotae_controller(0.0)
+    force = np.linspace(0.0, 4.5, J + 1)[None, :]  # N_i from 0.25 to 2.75: some held
+    load = 0.1 * joint_load(force, 1.5)
+    singles = [PhaseOscillatorChain(np.array([A]), 20, (i + 1) * theta) for i in range(J)]
+    for t in range(300):
+        controller.step(force)
+        for i, single in enumerate(singles):
+            single.step(t, load[:, i : i + 1])
+    alone = np.concatenate([single.phase_rad for single in singles], axis=1)
+    np.testing.assert_array_equal(controller.generator.phase_rad, alone)
+
+
+def test_the_coupled_default_is_todays_chain_bit_for_bit():
+    """The key's default, w = 0.5, is the chain tegotae ran on before the key existed."""
+    assert ControllerConfig().phase_oscillator_coupling_per_step == 0.5
+    controller = _tegotae_controller()
+    chain = PhaseOscillatorChain(np.full(J, A), 20, np.deg2rad(120.0), coupling_per_step=0.5)
+    rng = np.random.default_rng(11)
+    for t in range(200):
+        force = rng.uniform(0, 3, (1, J + 1))
+        target = controller.step(force)
+        np.testing.assert_array_equal(target, chain.step(t, 0.1 * joint_load(force, 1.5)))
+    np.testing.assert_array_equal(controller.generator.phase_rad, chain.phase_rad)
+
+
+@pytest.mark.parametrize(
+    ("keys", "message"),
+    [
+        ({"phase_oscillator_coupling_per_step": -0.1}, "must be in \\[0, 1\\], got -0.1"),
+        ({"phase_oscillator_coupling_per_step": 1.5}, "must be in \\[0, 1\\], got 1.5"),
+        ({"phase_oscillator_coupling_per_step": float("nan")}, "must be in \\[0, 1\\]"),
+        (
+            {
+                "phase_oscillator_coupling_per_step": 0.0,
+                "generator": "phase_oscillator",
+                "feedback": ["phase_difference"],
+            },
+            "uncoupled",
+        ),
+    ],
+)
+def test_the_coupling_key_is_checked(keys, message):
+    with pytest.raises(ValueError, match=message):
+        ControllerConfig(**keys)
+
+
+def test_the_coupling_key_in_the_config_and_the_command_line(capsys):
+    overrides = ["controller.generator=phase_oscillator"]
+    config = load_config("climb", overrides=[*overrides, f"{COUPLING}=0"])
+    assert config.controller.phase_oscillator_coupling_per_step == 0.0
+    assert from_dict(tomllib.loads(dumps(config))) == config
+    assert load_config("climb").controller.phase_oscillator_coupling_per_step == 0.5
+    assert main(["run", "--steps", "5", "--set", f"{COUPLING}=1.5"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "must be in [0, 1], got 1.5" in err

@@ -77,6 +77,13 @@ class ControllerConfig:
         phase_gain: κ_φ of the phase target, in [0, 1): each oscillator's frequency
             ω (1 + κ_φ u_i^φ).
         phase_tau_steps: τ of the phase target's smoothing, control steps.
+        phase_oscillator_coupling_per_step: w of the phase-oscillator chain (``generator
+            = "phase_oscillator"``; the other generators ignore it), rad per control step,
+            in [0, 1] (the chain's fastest mode relaxes at up to 4w, which its 2 midpoint
+            substeps of half a step follow stably up to w = 1): 0.5 (10 rad/s), the
+            default; 0 leaves the oscillators uncoupled, which makes the tegotae rule
+            Owaki's dφ_i/dt = ω - σ N_i cos φ_i, and is refused under the
+            ``phase_difference`` target (no coupling to shift).
     """
 
     amplitude_deg: float = 20.0
@@ -93,6 +100,7 @@ class ControllerConfig:
     phase_difference_tau_steps: float = 5.0
     phase_gain: float = 0.25
     phase_tau_steps: float = 5.0
+    phase_oscillator_coupling_per_step: float = 0.5
 
     def __post_init__(self) -> None:
         if not np.isfinite(self.amplitude_deg) or not 0 <= self.amplitude_deg <= 90:
@@ -116,6 +124,11 @@ class ControllerConfig:
             raise ValueError(
                 f"controller.generator must be one of {', '.join(GENERATOR_NAMES)}, "
                 f"got {self.generator!r}"
+            )
+        coupling = self.phase_oscillator_coupling_per_step
+        if not np.isfinite(coupling) or not 0 <= coupling <= 1:
+            raise ValueError(
+                f"controller.phase_oscillator_coupling_per_step must be in [0, 1], got {coupling}"
             )
         self._check_feedback()
 
@@ -157,6 +170,16 @@ class ControllerConfig:
                 f"controller.feedback lists 'phase_difference', but controller.generator = "
                 f"{self.generator!r} has no coupling between joints to shift: use "
                 f"{', '.join(map(repr, LAG_GENERATORS))}"
+            )
+        if (
+            "phase_difference" in targets
+            and self.generator == "phase_oscillator"
+            and self.phase_oscillator_coupling_per_step == 0
+        ):
+            raise ValueError(
+                "controller.feedback lists 'phase_difference', but the phase oscillators are "
+                "uncoupled (controller.phase_oscillator_coupling_per_step = 0): no coupling "
+                "between joints to shift"
             )
 
     @property
@@ -259,6 +282,7 @@ class Controller:
             config.period_steps,
             config.phase_difference_deg,
             batch_size,
+            config.phase_oscillator_coupling_per_step,
         )
         self.sensor_filter = SensorFilter(
             n_modules, config.touch_threshold_n, config.period_steps, config.filter_k, batch_size

@@ -12,7 +12,8 @@ Two local rules act on the generator instead of the offset (λ = 0), through
 (reference controllers beside the reflex, issue 13; they learn nothing):
 
 - ``Tegotae``: each phase oscillator's own load slows or speeds its phase,
-  dφ_i/dt = ω + (coupling) - σ N_i cos φ_i (Owaki et al. 2013);
+  dφ_i/dt = ω + (coupling) - σ N_i cos φ_i (Owaki et al. 2013, whose rule has no
+  coupling term: ``controller.phase_oscillator_coupling_per_step = 0``);
 - ``TouchAmplitude``: a joint next to a pad that lost touch swings wider,
   A_i (1 + κ_T a_i), a_i a leaky integrator of the share of its two pads off the ground.
 """
@@ -193,6 +194,10 @@ class Tegotae:
     where cos φ_i = 0 that its load pushes it to (φ_i → π/2 for σ N_i > 0 near φ = 0); a
     joint in the air runs at ω. Offsets stay 0 (λ = 0). Needs ``controller.generator =
     "phase_oscillator"``.
+
+    The chain's coupling w (``controller.phase_oscillator_coupling_per_step``, 0.5 by
+    default: five times σ) is not Owaki's: his oscillators are coupled only through the
+    body. w = 0 is his rule, dφ_i/dt = ω - σ N_i cos φ_i, each joint on its own.
 
     Args:
         n_outputs: J.

@@ -905,8 +905,12 @@ def make_generator(
     period_steps: float,
     phase_difference_deg: float,
     batch_size: int = 1,
+    phase_oscillator_coupling_per_step: float = 0.5,
 ) -> Generator:
     """The generator ``kind`` (one of ``GENERATOR_NAMES``) at Table II's parameters.
+
+    ``phase_oscillator_coupling_per_step`` is the phase-oscillator chain's w (the other
+    generators ignore it).
 
     Raises:
         ValueError: an unknown ``kind`` (the message lists the known ones).
@@ -920,7 +924,9 @@ def make_generator(
     amplitude = np.full(int(n_joints), np.deg2rad(amplitude_deg))
     theta = float(np.deg2rad(phase_difference_deg))
     if kind == "phase_oscillator":
-        return PhaseOscillatorChain(amplitude, period_steps, theta, batch_size)
+        return PhaseOscillatorChain(
+            amplitude, period_steps, theta, batch_size, phase_oscillator_coupling_per_step
+        )
     if kind == "hopf":
         return HopfChain(amplitude, period_steps, theta, batch_size)
     if kind == "matsuoka":
