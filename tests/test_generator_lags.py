@@ -131,6 +131,33 @@ def test_the_phase_target_on_matsuoka_keeps_the_lag_of_equal_inputs():
 
 
 # -- Tegotae (Owaki et al. 2013): its fixed point, and the chain's coupling as an option --------
+@pytest.mark.parametrize("load_over_omega", [1.5, 3.0, 10.0])
+def test_tegotae_phase_settles_at_minus_arccos_omega_over_sigma_n(load_over_omega):
+    """The tegotae rule on the uncoupled chain under a constant load σN > ω (every pad at the
+    same force), from phases all round the circle: every joint ends at the stable zero of
+    ω - σN cos φ, φ* = -arccos(ω/(σN)) (sin φ* < 0), not at +arccos(ω/(σN)) and not at
+    π/2; φ* → 3π/2 (= -π/2) as σN grows (10 ω: within 6° of it)."""
+    omega, rest = 2 * np.pi / 20, 1.5
+    config = ControllerConfig(generator="phase_oscillator", phase_oscillator_coupling_per_step=0)
+    rule = Tegotae(J, rest_force_n=rest)  # σ = 0.1 per step at N = 1
+    controller = Controller(config, J, J + 1, rule, batch_size=4)
+    starts = (np.arange(4 * J).reshape(4, J) + 0.5) * 2 * np.pi / (4 * J)  # off the zeros
+    controller.generator.state = starts
+    load = load_over_omega * omega  # σN
+    force = np.full((4, J + 1), load / rule.gain * rest)
+    for _ in range(300):
+        controller.step(force)
+    stable = 2 * np.pi - np.arccos(omega / load)
+    np.testing.assert_allclose(np.mod(controller.generator.phase_rad, 2 * np.pi), stable, atol=1e-9)
+    assert load * np.sin(stable) < 0  # the slope of dφ/dt there: stable
+    if load_over_omega == 10:
+        assert abs(stable - 3 * np.pi / 2) < np.deg2rad(6)
+    # the rule's docstring names the stable point (until issue 25 it named π/2)
+    doc = " ".join(Tegotae.__doc__.split())
+    assert "-arccos(ω/(σ N_i))" in doc and "3π/2" in doc
+    assert "φ_i → π/2" not in doc
+
+
 def _tegotae_controller(coupling=None):
     """A controller on the phase-oscillator chain under the tegotae rule (a pad at 1.5 N)."""
     keys = {} if coupling is None else {"phase_oscillator_coupling_per_step": coupling}

@@ -190,10 +190,14 @@ class Tegotae:
         dφ_i/dt = ω + Σ_j w sin(φ_j - φ_i - θ_ij) - σ N_i cos φ_i,
 
     N_i = ``joint_load``: the mean force of the two pads next to joint i over a pad's rest
-    force (1 at rest on flat ground, 0 in the air). A loaded joint is held near the phase
-    where cos φ_i = 0 that its load pushes it to (φ_i → π/2 for σ N_i > 0 near φ = 0); a
-    joint in the air runs at ω. Offsets stay 0 (λ = 0). Needs ``controller.generator =
-    "phase_oscillator"``.
+    force (1 at rest on flat ground, 0 in the air). Uncoupled (w = 0), under a constant
+    load σ N_i > ω a joint stops at the stable zero of ω - σ N_i cos φ_i,
+    φ_i = -arccos(ω/(σ N_i)) (mod 2π: sin φ_i < 0, where the slope σ N_i sin φ_i of the
+    rate is negative; the zero +arccos(ω/(σ N_i)) is unstable), which tends to 3π/2
+    (-π/2) as σ N_i grows; under σ N_i < ω it still runs, slowest near φ = 0, with the
+    period 2π/√(ω² - (σ N_i)²) (Adler's equation); a joint in the air runs at ω. In the
+    coupled chain the coupling terms move those zeros. Offsets stay 0 (λ = 0). Needs
+    ``controller.generator = "phase_oscillator"``.
 
     The chain's coupling w (``controller.phase_oscillator_coupling_per_step``, 0.5 by
     default: five times σ) is not Owaki's: his oscillators are coupled only through the
