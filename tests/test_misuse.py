@@ -248,9 +248,8 @@ def test_train_episodes_and_seed_are_named_as_given(capsys, run_dir, tmp_path):
     assert "--set" not in line
     line = _refused(capsys, ["train", *ADAPTIVE, "--seed", "-1", "--out", out], "--seed", ">= 0")
     assert "--set" not in line
-    # the default learner (ARS) takes whole updates of 8: the line says what to do
-    line = _refused(capsys, ["train", "--episodes", "5", "--out", out], "--episodes 5", "multiple")
-    assert "--set" not in line and "--learner adaptive" in line
+    # (the default learner, ARS, rounds --episodes 5 up to its whole updates of 8 instead of
+    # refusing it: tests/test_update_rounding_and_progress.py)
     before = folder_digest(run_dir)
     line = _refused(capsys, ["train", "--resume", str(run_dir), "--episodes", "0"], "--episodes")
     assert "--set" not in line

@@ -100,6 +100,41 @@ class TrainingConfig:
         in_range("training.episodes_per_update", self.episodes_per_update, 1, MAX_EPISODES)
 
 
+#: How the notes of ``rounding_note`` name the population learners.
+LEARNER_NAMES = {"ars": "ARS", "pgpe": "PGPE", "cmaes": "CMA-ES", "reinforce": "reinforce"}
+
+
+def whole_updates(episodes: int, learner: LearnerConfig) -> int:
+    """``episodes`` rounded up to whole updates of ``learner`` (a multiple of its population).
+
+    A population learner (``pgpe``, ``ars``, ``cmaes``) runs ``learner.population`` episodes
+    an update, every one of them counted; ``reinforce`` takes any number (its last update
+    may be short), so its ``episodes`` come back as they are.
+    """
+    if learner.kind == "reinforce":
+        return episodes
+    population = learner.population
+    return -(-episodes // population) * population
+
+
+def rounding_note(given: str, episodes: int, learner: LearnerConfig) -> str:
+    """The one line that says ``episodes`` were rounded up to whole updates.
+
+    Args:
+        given: how the number was given: ``--episodes 10``, ``--set training.episodes=10``,
+            or a file's name (then the key and value are added).
+        episodes: the number given.
+        learner: the learner that rounds it (``whole_updates``).
+    """
+    if not given.startswith("--"):
+        given = f"training.episodes = {episodes} ({given})"
+    name = LEARNER_NAMES.get(learner.kind, learner.kind)
+    return (
+        f"{given} rounded up to {whole_updates(episodes, learner)}: "
+        f"{name} updates every {learner.population} episodes"
+    )
+
+
 @dataclass(frozen=True)
 class ScenarioInfo:
     """Which scenario the configuration was built on.
@@ -177,11 +212,17 @@ class Config:
         if kind == "ars" and self.learner.std_learning_rate > 0:
             raise ValueError("learner.std_learning_rate: ARS keeps its noise ν fixed (set 0)")
         if self.training.episodes % self.learner.population:
+            # (proleg train rounds a non-multiple up before it gets here: load_config's
+            # ``round_episodes``; a run folder's config.toml always holds whole updates)
+            up = whole_updates(self.training.episodes, self.learner)
+            if up > MAX_EPISODES:
+                up -= self.learner.population
             raise ValueError(
                 f"training.episodes ({self.training.episodes}) must be a multiple of "
                 f"learner.population ({self.learner.population}) for learner.kind = "
                 f"'{kind}': every episode of an update counts, none is hidden (give a "
-                "multiple, or take --learner adaptive, one episode an update)"
+                f"multiple, e.g. {up}, or a learner of one episode an update: "
+                "learner.kind = 'reinforce', --learner adaptive)"
             )
 
     def replace(self, **sections: Any) -> Config:
@@ -502,6 +543,7 @@ def load_config(
     config_file: str | Path | None = None,
     overrides: typing.Sequence[str | Override] = (),
     learner: str | None = None,
+    round_episodes: typing.Callable[[str], None] | None = None,
 ) -> Config:
     """Resolve the layers into one checked ``Config`` (see the module docstring).
 
@@ -511,6 +553,10 @@ def load_config(
         config_file: the user's TOML file, or None.
         overrides: ``section.key=value`` strings (source ``--set TEXT``) or ``Override``s.
         learner: a name of ``LEARNER_PRESETS``, or None.
+        round_episodes: given, a ``training.episodes`` that is not a multiple of a
+            population learner's ``learner.population`` (from whichever layer) is rounded
+            up to whole updates (``whole_updates``) and this is told in one line
+            (``rounding_note``), as ``proleg train`` does; None refuses it.
 
     Raises:
         ConfigError: naming the key and its source.
@@ -534,7 +580,35 @@ def load_config(
         preset = {section: dict(keys) for section, keys in LEARNER_PRESETS[learner].items()}
         _merge(data, preset, f"--learner {learner}", sources)
     _apply_overrides(data, overrides, sources)
+    if round_episodes is not None:
+        _round_episodes(data, sources, round_episodes)
     return build(Config, data, "", sources)
+
+
+def _round_episodes(
+    data: dict[str, Any], sources: dict[str, str], note: typing.Callable[[str], None]
+) -> None:
+    """Round ``training.episodes`` of the merged tables up to whole updates (in place).
+
+    Anything that is not a number of episodes in range, or a learner section that does not
+    build, is left as it is: ``build`` refuses it with its own message.
+    """
+    training = data.get("training", {})
+    learner_table = data.get("learner", {})
+    if not isinstance(training, dict) or not isinstance(learner_table, dict):
+        return
+    episodes = training.get("episodes", TrainingConfig.episodes)
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+        return
+    try:
+        learner = build(LearnerConfig, learner_table, "learner", sources)
+    except ConfigError:
+        return
+    rounded = whole_updates(episodes, learner)
+    if rounded == episodes or rounded > MAX_EPISODES:
+        return
+    data.setdefault("training", {})["episodes"] = rounded
+    note(rounding_note(sources.get("training.episodes", "the default"), episodes, learner))
 
 
 def _apply_overrides(

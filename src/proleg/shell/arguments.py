@@ -132,11 +132,28 @@ def config_arguments_help() -> str:
     return "a shipped scenario (climb, paper, flat) or a scenario TOML file"
 
 
-def load_config_from(args: argparse.Namespace) -> Config:
-    """The configuration that ``--scenario``, ``--config`` and ``--set`` name."""
+def load_config_from(args: argparse.Namespace, command: str | None = None) -> Config:
+    """The configuration that ``--scenario``, ``--config`` and ``--set`` name.
+
+    Args:
+        args: the parsed options.
+        command: given (``"train"``, ``"config"``), a ``training.episodes`` that is not
+            whole updates of a population learner is rounded up and said in one line on
+            standard error, ``proleg COMMAND: ...`` (``proleg.config.load_config``'s
+            ``round_episodes``); None refuses it.
+    """
     from proleg.config import load_config
 
-    return load_config(args.scenario, args.config, args.overrides, getattr(args, "learner", None))
+    def note(message: str) -> None:
+        print(f"proleg {command}: {message}", file=sys.stderr)
+
+    return load_config(
+        args.scenario,
+        args.config,
+        args.overrides,
+        getattr(args, "learner", None),
+        round_episodes=note if command else None,
+    )
 
 
 def note_policy_controller(command: str, overrides: list[str], is_policy: bool) -> None:

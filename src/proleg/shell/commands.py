@@ -143,16 +143,50 @@ def _resumed_trainer(args: argparse.Namespace) -> Trainer:
             raise UsageError(f"{run}: not a proleg run folder (no config.toml)")
     for run in args.resume:
         arguments.note_version_drift("train", Path(run))
+    episodes, rounded = _resumed_episodes(Path(args.resume[0]), args.episodes)
+
+    def note(message: str) -> None:  # told once the resume holds: the rounding first
+        for line in (rounded, message) if rounded else (message,):
+            print(f"proleg train: {line}", file=sys.stderr)
+
     try:
         return Trainer.resume(
             [Path(r) for r in args.resume],
             args.threads,
             warn=lambda m: print(f"proleg train: warning: {m}", file=sys.stderr),
-            episodes=args.episodes,
-            note=lambda m: print(f"proleg train: {m}", file=sys.stderr),
+            episodes=episodes,
+            note=note,
         )
-    except CheckpointError as error:
-        raise UsageError(str(error)) from None
+    except (CheckpointError, ValueError) as error:
+        # one line: a refusal of the rounded number says what it was rounded from
+        raise UsageError(f"{error} ({rounded})" if rounded else str(error)) from None
+
+
+def _resumed_episodes(run_dir: Path, episodes: int | None) -> tuple[int | None, str]:
+    """``--resume RUN --episodes N``: N rounded up to whole updates of the run's learner.
+
+    Args:
+        run_dir: the (first) run folder resumed.
+        episodes: ``--episodes``, or None.
+
+    Returns:
+        The number of episodes to give ``Trainer.resume``, and the line that says it was
+        rounded (``proleg.config.rounding_note``; empty when it was not). A config.toml
+        that does not read, or a number past the limit once rounded, is left as it is, for
+        ``Trainer.resume`` to refuse.
+    """
+    from proleg.config import MAX_EPISODES, ConfigError, read_config, rounding_note, whole_updates
+
+    if episodes is None:
+        return None, ""
+    try:
+        learner = read_config(run_dir / "config.toml").learner
+    except (ConfigError, OSError):
+        return episodes, ""
+    rounded = whole_updates(episodes, learner)
+    if rounded == episodes or rounded > MAX_EPISODES:
+        return episodes, ""
+    return rounded, rounding_note(f"--episodes {episodes}", episodes, learner)
 
 
 def _new_trainer(args: argparse.Namespace) -> Trainer:
@@ -173,7 +207,8 @@ def _new_trainer(args: argparse.Namespace) -> Trainer:
             config=args.config,
             overrides=overrides,
             learner=args.learner,
-        )
+        ),
+        command="train",  # --episodes 10 with ARS: 16, said in one line
     )
     if config.learner.kind == "cmaes":  # before any folder is made
         from proleg.control.population import import_cma
@@ -484,7 +519,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     train.add_argument(
         "--seeds", metavar="LIST", help="train several seeds in lockstep, e.g. 0-9 or 0,3,5"
     )
-    train.add_argument("--episodes", type=int, help="episodes (default: training.episodes)")
+    train.add_argument(
+        "--episodes",
+        type=int,
+        help="episodes (default: training.episodes), rounded up to whole updates of a "
+        "population learner, said in one line: ARS runs 8 an update, so 10 runs 16 "
+        "(and the run folder's config.toml says 16)",
+    )
     arguments.learner_argument(train)
     train.add_argument(
         "--out",

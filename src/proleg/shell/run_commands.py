@@ -89,7 +89,7 @@ def cmd_config(args: argparse.Namespace) -> int:
     if args.list_scenarios:
         print("\n".join(scenario_names()))
         return 0
-    sys.stdout.write(dumps(load_config_from(args)))
+    sys.stdout.write(dumps(load_config_from(args, command="config")))  # what train runs
     return 0
 
 
