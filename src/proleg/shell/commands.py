@@ -96,7 +96,11 @@ def cmd_train(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     progress = (
-        None if args.quiet else TrainingProgress(total, trainer.episode, earlier=_earlier(trainer))
+        None
+        if args.quiet
+        else TrainingProgress(
+            total, trainer.episode, earlier=_earlier(trainer), per_update=trainer.members
+        )
     )
     try:
         with progress if progress else contextlib.nullcontext():
