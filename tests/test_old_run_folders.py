@@ -105,9 +105,7 @@ def _other_versions(run: Path) -> None:
     (run / "run.json").write_text(json.dumps(document, indent=1) + "\n")
 
 
-def test_a_run_of_other_versions_resumes_evaluates_runs_and_plots_with_one_note(
-    tmp_path, capsys
-):
+def test_a_run_of_other_versions_resumes_evaluates_runs_and_plots_with_one_note(tmp_path, capsys):
     run = tmp_path / "old"
     shutil.copytree(OLD, run)
     _other_versions(run)

@@ -40,8 +40,9 @@ def test_the_locks_pin_every_dependency_and_extra():
         assert pins["mujoco"] == mujoco
         # the same numpy and the rest alike: only MuJoCo's own packages differ
         assert pins["numpy"] == "2.4.6"
-    new, old = _pins(ROOT / "requirements/lock.txt"), _pins(
-        ROOT / "requirements/lock-mujoco-4.0.1.txt"
+    new, old = (
+        _pins(ROOT / "requirements/lock.txt"),
+        _pins(ROOT / "requirements/lock-mujoco-4.0.1.txt"),
     )
     assert {k for k in new if new[k] != old.get(k)} == {
         "mujoco",
@@ -62,6 +63,7 @@ def test_the_locks_say_how_they_were_made_and_the_readme_installs_them():
     readme = (ROOT / "README.md").read_text()
     assert "    pip install -c requirements/lock.txt . && proleg train\n" in readme
     assert '    pip install -c requirements/lock.txt ".[test]" && python -m pytest\n' in readme
-    assert 'pip install -c requirements/lock.txt ".[test]" && python -m pytest' in (
-        ROOT / ".ci/run"
-    ).read_text()
+    assert (
+        'pip install -c requirements/lock.txt ".[test]" && python -m pytest'
+        in (ROOT / ".ci/run").read_text()
+    )
