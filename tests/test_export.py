@@ -423,3 +423,43 @@ def test_the_export_layer_loads_no_simulator():
         "assert 'mujoco' not in sys.modules, sorted(sys.modules)"
     )
     subprocess.run([sys.executable, "-c", code, str(TRAINED)], check=True)
+
+
+def _policy_with(tmp_path: Path, index: tuple[int, int], value: float) -> Path:
+    weights = np.zeros((7, 6))
+    weights[index] = value
+    path = tmp_path / "policy.json"
+    save_policy(path, PolicyFile(weights))
+    return path
+
+
+@pytest.mark.parametrize("value", [1e39, -3.5e38])
+def test_float_export_refuses_a_weight_beyond_float_range(value, tmp_path, capsys):
+    policy = _policy_with(tmp_path, (2, 3), value)
+    out = tmp_path / "out"
+    args = ["export", str(policy), "--target", "c", "--precision", "float", "-o", str(out)]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert f"weights[2][3] = {value:g}" in err and "3.40282e+38" in err, err
+    assert not out.exists()
+    assert main([*args[:-3], "double", "-o", str(out)]) == 0  # double holds it
+    assert "inf" not in (out / "proleg_controller.c").read_text()
+
+
+def test_float_export_keeps_the_largest_float(tmp_path):
+    policy = _policy_with(tmp_path, (0, 0), float(np.finfo(np.float32).max))
+    assert export_files(policy, "c", "float")  # rounds to float's max, not to infinity
+
+
+@pytest.mark.parametrize("value", [float("nan"), float("inf"), -float("inf")])
+def test_every_target_refuses_non_finite_weights_naming_one(value, tmp_path, capsys):
+    weights = np.zeros((7, 6))
+    weights[4, 1] = value
+    with pytest.raises(ExportRefused, match=r"weights\[4\]\[1\] = (nan|inf|-inf)"):
+        export_model(PolicyFile(weights))
+    policy = _policy_with(tmp_path, (4, 1), value)  # a file: refused when it is read
+    for target in ("c", "micropython", "json"):
+        assert main(["export", str(policy), "--target", target, "-o", str(tmp_path / "o")]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "weights[4][1]" in err, err

@@ -609,7 +609,10 @@ def test_policy_file_sections_and_weights_are_checked(tmp_path):
         ({"controller": {"bogus": 1}}, r"d\.json: unknown key 'controller\.bogus'$"),
         ({"policy": {"exploration_std": 0}}, r"d\.json: policy\.exploration_std must be > 0"),
         ({"weights": None}, r"d\.json: weights missing or malformed"),
-        ({"weights": [[NAN] * 6] * 7}, r"d\.json: weights contain NaN or infinite values$"),
+        (
+            {"weights": [[NAN] * 6] * 7},
+            r"d\.json: weights contain NaN or infinite values \(weights\[0\]\[0\] = nan\)$",
+        ),
         ({"metadata": [1]}, r"d\.json: 'metadata' must be a table$"),
     ]
     for changes, message in cases:

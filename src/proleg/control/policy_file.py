@@ -130,7 +130,10 @@ def load_policy(path: str | os.PathLike[str]) -> PolicyFile:
             f"(n_inputs={n_inputs}, n_outputs={n_outputs}, use_bias={policy.use_bias})"
         )
     if not np.all(np.isfinite(weights)):
-        raise PolicyFileError(f"{path}: weights contain NaN or infinite values")
+        i, j = np.argwhere(~np.isfinite(weights))[0]
+        raise PolicyFileError(
+            f"{path}: weights contain NaN or infinite values (weights[{i}][{j}] = {weights[i, j]})"
+        )
     targets = controller.feedback  # a file without the key: ["offset"], the paper's
     if n_outputs % len(targets):
         raise PolicyFileError(

@@ -17,10 +17,12 @@ from typing import Literal
 import numpy as np
 
 from proleg import __version__
-from proleg.export.model import ExportModel
+from proleg.export.model import ExportModel, ExportRefused
 
 Precision = Literal["double", "float"]
 PRECISIONS = ("double", "float")
+#: The largest magnitude a C ``float`` holds (IEEE single precision).
+FLOAT_MAX = float(np.finfo(np.float32).max)
 HEADER_NAME = "proleg_controller.h"
 SOURCE_NAME = "proleg_controller.c"
 
@@ -46,7 +48,10 @@ def literal(value: float, precision: Precision) -> str:
         text = repr(value)
         assert float(text) == value
         return text
-    single = np.float32(value)
+    with np.errstate(over="ignore"):
+        single = np.float32(value)
+    if not np.isfinite(single):
+        raise ValueError(f"the constant {value:g} is beyond float's range (±{FLOAT_MAX:g})")
     if single == 0 or 1e-4 <= abs(single) < 1e6:
         text = np.format_float_positional(single, unique=True, trim="0")
     else:
@@ -247,8 +252,26 @@ state->phase_step + 1u;
 """
 
 
+def check_float_range(weights: np.ndarray) -> None:
+    """Refuse weights that a C ``float`` cannot hold (they would round to infinity).
+
+    Raises:
+        ExportRefused: naming the first such weight, its value and float's range.
+    """
+    with np.errstate(over="ignore"):
+        beyond = ~np.isfinite(np.asarray(weights, dtype=np.float64).astype(np.float32))
+    if beyond.any():
+        i, j = np.argwhere(beyond)[0]
+        raise ExportRefused(
+            f"weights[{i}][{j}] = {weights[i, j]:g} is beyond float's range "
+            f"(±{FLOAT_MAX:g}); export with --precision double"
+        )
+
+
 def c_files(model: ExportModel, precision: Precision) -> dict[str, str]:
     """File name → text of the C export."""
     if precision not in PRECISIONS:
         raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
+    if precision == "float":
+        check_float_range(model.weights)
     return {HEADER_NAME: header(model, precision), SOURCE_NAME: source(model, precision)}

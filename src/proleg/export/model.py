@@ -160,8 +160,16 @@ def export_model(
     generator, the sensor filter, the behaviour adapter), so that they are the same numbers.
 
     Raises:
-        ExportRefused: the policy uses an option the export does not cover.
+        ExportRefused: the policy uses an option the export does not cover, or a weight
+            is NaN or infinite (no target can write it as a number).
     """
+    weights = np.array(policy_file.weights, dtype=np.float64)
+    if not np.all(np.isfinite(weights)):
+        i, j = np.argwhere(~np.isfinite(weights))[0]
+        raise ExportRefused(
+            f"weights[{i}][{j}] = {weights[i, j]} is not a finite number; an export "
+            "writes finite weights only"
+        )
     check_covered("controller", policy_file.controller, COVERED_CONTROLLER)
     check_covered("policy", policy_file.policy, COVERED_POLICY)
     n_joints, n_pads = policy_file.n_outputs, policy_file.n_inputs
@@ -177,7 +185,7 @@ def export_model(
     joint_phase = np.mod(joint_number * float(generator.phase_difference_rad), 2.0 * np.pi)
     period = int(config.period_steps)
     return ExportModel(
-        weights=np.array(policy_file.weights, dtype=np.float64),
+        weights=weights,
         inputs=policy_file.policy.inputs,
         use_bias=bool(policy_file.policy.use_bias),
         amplitude_rad=generator.amplitude_rad.copy(),
