@@ -9,11 +9,13 @@ from __future__ import annotations
 import csv
 import sys
 
+from proleg.control._files import atomic_output
+
 
 def write_rows(path: str, rows: list[dict[str, object]]) -> None:
     """``rows`` to the CSV file ``path`` (the first row's keys as the header, "\\n" line
     ends), then "wrote PATH" on stderr."""
-    with open(path, "w", newline="") as handle:
+    with atomic_output(path) as temporary, open(temporary, "w", newline="") as handle:
         writer = csv.DictWriter(handle, list(rows[0]), lineterminator="\n")
         writer.writeheader()
         writer.writerows(rows)

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from proleg.config import read_config
+from proleg.control._files import atomic_output
 from proleg.learning.checkpoint import list_checkpoints, load_checkpoint
 from proleg.shell.interrupts import run_script
 from proleg.world.episode import evaluate_weights
@@ -78,7 +79,8 @@ def main() -> None:
         ax.set_ylabel("greedy episode reward (eq. 10)")
         ax.set_title("deterministic policy at each checkpoint")
         ax.legend(loc="upper left")
-        fig.savefig(args.output, dpi=120)
+        with atomic_output(args.output) as temporary:
+            fig.savefig(temporary, dpi=120)
         print(f"wrote {args.output}")
 
 

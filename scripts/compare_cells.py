@@ -22,6 +22,7 @@ import csv
 import statistics
 from pathlib import Path
 
+from proleg.control._files import atomic_output
 from proleg.shell.interrupts import run_script
 from study_summary import FINAL, quartiles  # scripts/ is on sys.path when run
 
@@ -97,7 +98,7 @@ def main() -> None:
         rows = [seed_row(r, worlds_of(r, worlds), args.crest_m) for r in runs]
         if args.csv_prefix:
             path = Path(f"{args.csv_prefix}_{cell}.csv")
-            with open(path, "w", newline="") as handle:
+            with atomic_output(path) as temporary, open(temporary, "w", newline="") as handle:
                 writer = csv.DictWriter(handle, fieldnames=list(rows[0]), lineterminator="\n")
                 writer.writeheader()
                 writer.writerows(rows)

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from proleg.config import load_config
+from proleg.control._files import atomic_output
 from proleg.shell.interrupts import run_script
 from proleg.world.episode import EpisodeRunner, make_feedback
 
@@ -67,7 +68,7 @@ def main() -> None:
         rows.append(row)
     path = Path(args.csv)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w", newline="") as handle:
+    with atomic_output(path) as temporary, open(temporary, "w", newline="") as handle:
         handle.write(
             f"# {args.controller} on {args.scenario}, {args.steps} steps, IMU seed {args.seed}, "
             f"[imu] {config.imu}, set {args.overrides}, commit {commit}; crossed "

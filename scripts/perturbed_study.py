@@ -28,6 +28,7 @@ import numpy as np
 
 from proleg.config import load_config, read_config
 from proleg.control import Controller, GaussianPolicy, NeuralFeedback
+from proleg.control._files import atomic_output
 from proleg.control.policy_file import load_policy
 from proleg.shell.interrupts import run_script
 from proleg.world.episode import EpisodeRunner, flat_speed, make_feedback
@@ -109,7 +110,7 @@ def main() -> None:
                 )
         print(f"world {index + 1}/{len(worlds)} done", file=sys.stderr)
     if args.csv:
-        with open(args.csv, "w", newline="") as handle:
+        with atomic_output(args.csv) as temporary, open(temporary, "w", newline="") as handle:
             writer = csv.DictWriter(handle, list(rows[0]), lineterminator="\n")
             writer.writeheader()
             writer.writerows(rows)

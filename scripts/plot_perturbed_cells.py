@@ -22,6 +22,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from proleg.control._files import atomic_output
 from proleg.shell.interrupts import run_script
 
 
@@ -75,7 +76,8 @@ def plot_cells(
     axes.grid(axis="x", alpha=0.3)
     figure.tight_layout()
     out_png.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(out_png, dpi=120)
+    with atomic_output(out_png) as temporary:
+        figure.savefig(temporary, dpi=120)
     return out_png
 
 

@@ -21,6 +21,7 @@ import numpy as np
 
 from _csv_rows import write_rows
 from proleg.config import read_config
+from proleg.control._files import atomic_output
 from proleg.control.policy_file import load_policy
 from proleg.shell.interrupts import run_script
 from proleg.world.episode import evaluate_weights
@@ -98,7 +99,8 @@ def main() -> None:
         ax.set_ylabel("deterministic episode reward (eq. 10)")
         ax.set_title("reward along the learned direction (circles: crosses)")
         ax.legend(title="seed", fontsize="small", ncols=2)
-        fig.savefig(args.output, dpi=120)
+        with atomic_output(args.output) as temporary:
+            fig.savefig(temporary, dpi=120)
         print(f"wrote {args.output}")
 
 

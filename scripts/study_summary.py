@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from proleg.config import read_config
+from proleg.control._files import atomic_output
 from proleg.learning.run_folder import read_metrics
 from proleg.shell.interrupts import run_script
 from proleg.world.episode import evaluate_policy_files
@@ -93,7 +94,7 @@ def main() -> None:
 def _write_csv(path: str, rows: list[dict], evaluated: list) -> None:
     import csv
 
-    with open(path, "w", newline="") as handle:
+    with atomic_output(path) as temporary, open(temporary, "w", newline="") as handle:
         writer = csv.writer(handle, lineterminator="\n")
         writer.writerow(
             [

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from proleg.config import load_config
+from proleg.control._files import atomic_output
 from proleg.shell.interrupts import run_script
 from proleg.world.episode import EpisodeRunner, flat_speed, make_feedback
 
@@ -89,7 +90,7 @@ def main() -> None:
     for row in rows:
         print(" | ".join(f"{row[k]:.6g}" for k in keys))
     if args.csv:
-        with open(args.csv, "w", newline="") as handle:
+        with atomic_output(args.csv) as temporary, open(temporary, "w", newline="") as handle:
             writer = csv.DictWriter(handle, keys, lineterminator="\n")
             writer.writeheader()
             writer.writerows({k: f"{row[k]:.6g}" for k in keys} for row in rows)

@@ -27,6 +27,7 @@ import time
 from pathlib import Path
 
 from proleg.config import dumps, load_config
+from proleg.control._files import write_text_atomically
 from proleg.envs.caterpillar_climb import make_env
 
 
@@ -53,7 +54,7 @@ def main() -> None:
     )
     steps = config.episode.steps
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "config.toml").write_text(dumps(config))
+    write_text_atomically(args.out / "config.toml", dumps(config))
     env = make_env(scenario=args.scenario, episode_steps=steps)
     metrics = open(args.out / "metrics.csv", "w", newline="")
     writer = csv.DictWriter(

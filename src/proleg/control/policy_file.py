@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from proleg.control._files import write_text_atomically
 from proleg.control.controller import ControllerConfig
 from proleg.control.policy import PolicyConfig
 
@@ -74,10 +75,7 @@ def save_policy(path: str | os.PathLike[str], policy_file: PolicyFile) -> Path:
         "metadata": policy_file.metadata,
     }
     path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = path.with_name(path.name + ".tmp")
-    temporary.write_text(json.dumps(document, indent=1) + "\n")
-    os.replace(temporary, path)
-    return path
+    return write_text_atomically(path, json.dumps(document, indent=1) + "\n")
 
 
 def _section(path: Path, document: dict[str, Any], name: str, cls: type) -> Any:

@@ -23,6 +23,7 @@ import numpy as np
 
 from proleg import __version__
 from proleg.control import ControllerConfig
+from proleg.control._files import write_text_atomically
 from proleg.world.episode import flat_speed
 from proleg.world.physics import PhysicsConfig
 from proleg.world.robot import RobotConfig
@@ -62,9 +63,7 @@ def cached_flat_speed(
     speed = flat_speed(robot, physics, controller, steps)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        temporary = path.with_name(f"{path.name}.{os.getpid()}.tmp")
-        temporary.write_text(json.dumps({"flat_speed_m_per_s": speed}) + "\n")
-        os.replace(temporary, path)
+        write_text_atomically(path, json.dumps({"flat_speed_m_per_s": speed}) + "\n")
     except OSError:
         pass
     return speed

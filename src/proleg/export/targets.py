@@ -7,6 +7,7 @@ import json
 import os
 from pathlib import Path
 
+from proleg.control._files import write_text_atomically
 from proleg.control.policy_file import load_policy
 from proleg.export.c_target import PRECISIONS, Precision, c_files
 from proleg.export.json_target import DOCUMENT_NAME, json_document
@@ -58,11 +59,4 @@ def export_files(
 def write_files(folder: Path, files: dict[str, str]) -> list[Path]:
     """Write each file into ``folder`` atomically (a temporary file, then a rename)."""
     folder.mkdir(parents=True, exist_ok=True)
-    written = []
-    for name, text in files.items():
-        path = folder / name
-        temporary = path.with_name(path.name + ".tmp")
-        temporary.write_text(text)
-        os.replace(temporary, path)
-        written.append(path)
-    return written
+    return [write_text_atomically(folder / name, text) for name, text in files.items()]

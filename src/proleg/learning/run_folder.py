@@ -22,6 +22,8 @@ import time
 from pathlib import Path
 from typing import Any, TextIO
 
+from proleg.control._files import write_text_atomically
+
 METRIC_FIELDS = (
     "episode",
     "reward",
@@ -176,9 +178,7 @@ def _describe_owner(text: str) -> str:
 
 def write_json(path: Path, document: dict[str, Any]) -> None:
     """Write JSON atomically."""
-    temporary = path.with_name(path.name + ".tmp")
-    temporary.write_text(json.dumps(document, indent=1) + "\n")
-    os.replace(temporary, path)
+    write_text_atomically(path, json.dumps(document, indent=1) + "\n")
 
 
 def read_json(path: Path) -> dict[str, Any]:

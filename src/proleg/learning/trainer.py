@@ -28,6 +28,7 @@ from proleg.control import (
     GaussianPolicy,
     NeuralFeedback,
 )
+from proleg.control._files import write_text_atomically
 from proleg.control.imu import imu_generators
 from proleg.control.policy_file import PolicyFile, save_policy
 from proleg.control.population import PopulationLearner, make_population_learner
@@ -265,7 +266,7 @@ class Trainer:
             for seed, run_dir in zip(seeds, run_dirs, strict=True):
                 seeded = config.replace(training=dataclasses.replace(config.training, seed=seed))
                 written.append(run_dir / "config.toml")
-                written[-1].write_text(dumps(seeded))
+                write_text_atomically(written[-1], dumps(seeded))
             trainer = cls(config, seeds, run_dirs, nthread)
         except BaseException:  # Ctrl-C while v0 is measured included: leave no half folder
             for path in written:
@@ -367,7 +368,7 @@ class Trainer:
             )
         if episodes is not None:
             for c, d in zip(configs, run_dirs, strict=True):
-                (d / "config.toml").write_text(dumps(c))
+                write_text_atomically(d / "config.toml", dumps(c))
         trainer = cls(base, seeds, run_dirs, nthread)
         if start:
             trainer._restore(checkpoints)

@@ -29,6 +29,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
+from proleg.control._files import atomic_output
 from proleg.learning.run_folder import read_metrics
 from proleg.world.episode import Recording
 from proleg.world.task import success_line_m
@@ -60,7 +61,8 @@ def _figure(width_in: float, height_in: float) -> Figure:
 def _save(figure: Figure, out_png: PathLike) -> Path:
     path = Path(out_png)
     path.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(path, dpi=DPI)
+    with atomic_output(path) as temporary:  # an interrupted plot keeps the old figure
+        figure.savefig(temporary, dpi=DPI)
     return path
 
 

@@ -65,6 +65,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_export_xml(args: argparse.Namespace) -> int:
     """Write the generated MJCF of a scenario."""
+    from proleg.control._files import write_text_atomically
     from proleg.world.model import to_xml
 
     config = load_config_from(args)
@@ -75,7 +76,7 @@ def cmd_export_xml(args: argparse.Namespace) -> int:
         sys.stdout.write(xml)
     else:
         try:
-            Path(args.output).write_text(xml)
+            write_text_atomically(args.output, xml)
         except OSError as error:
             raise UsageError(f"-o {args.output}: cannot write it ({error.strerror})") from None
         print(f"wrote {args.output}", file=sys.stderr)

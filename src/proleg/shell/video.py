@@ -16,6 +16,7 @@ import mujoco
 import numpy as np
 
 from proleg.config import Config
+from proleg.control._files import atomic_output
 from proleg.world.episode import EpisodeRunner, make_feedback
 from proleg.world.rendering import make_renderer
 from proleg.world.reward import EpisodeResult
@@ -201,29 +202,30 @@ def render_video(
     out.parent.mkdir(parents=True, exist_ok=True)
     count = 0
     start = time.perf_counter()
-    writer = imageio.get_writer(
-        out, fps=fps, codec="libx264", macro_block_size=2, ffmpeg_log_level="error"
-    )
-    try:
-
-        def write(frame: Frame) -> None:
-            nonlocal count
-            writer.append_data(frame.pixels)
-            count += 1
-
-        result = _episode_frames(
-            config,
-            controller_name_or_policy,
-            total,
-            lambda step: step % every == 0 and (frames is None or step // every < frames),
-            write,
-            width,
-            height,
-            progress,
-            f"rendering {out.name}",
+    with atomic_output(out) as temporary:  # an interrupted render keeps the old video
+        writer = imageio.get_writer(
+            temporary, fps=fps, codec="libx264", macro_block_size=2, ffmpeg_log_level="error"
         )
-    finally:
-        writer.close()
+        try:
+
+            def write(frame: Frame) -> None:
+                nonlocal count
+                writer.append_data(frame.pixels)
+                count += 1
+
+            result = _episode_frames(
+                config,
+                controller_name_or_policy,
+                total,
+                lambda step: step % every == 0 and (frames is None or step // every < frames),
+                write,
+                width,
+                height,
+                progress,
+                f"rendering {out.name}",
+            )
+        finally:
+            writer.close()
     return RenderedEpisode(out, count, time.perf_counter() - start, result)
 
 
@@ -307,5 +309,6 @@ def render_strip(
     )
     out = Path(out_png)
     out.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(out, dpi=110)
+    with atomic_output(out) as temporary:
+        figure.savefig(temporary, dpi=110)
     return RenderedEpisode(out, len(stills), time.perf_counter() - start, result)

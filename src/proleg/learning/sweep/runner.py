@@ -6,6 +6,7 @@ import contextlib
 from dataclasses import dataclass
 from pathlib import Path
 
+from proleg.control._files import write_text_atomically
 from proleg.learning.run_folder import LOCK_NAME, RunLock, write_json
 from proleg.learning.sweep.backends import LocalBackend, RayBackend, import_ray
 from proleg.learning.sweep.run_state import check_folder
@@ -50,7 +51,7 @@ def _write_plan(sweep: Sweep, out: Path) -> None:
     out.mkdir(parents=True, exist_ok=True)
     copy = out / "sweep.toml"
     if not copy.exists() or not copy.samefile(sweep.path):
-        copy.write_text(sweep.path.read_text())
+        write_text_atomically(copy, sweep.path.read_text())
     cells = {c.name: {"values": c.values, "overrides": list(c.overrides)} for c in sweep.cells}
     write_json(out / "cells.json", cells)
 

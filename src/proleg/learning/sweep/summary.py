@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from proleg.control._files import atomic_output, write_text_atomically
 from proleg.learning.run_folder import read_metrics
 from proleg.learning.sweep.status import SweepStatus
 from proleg.learning.sweep.sweep_file import Cell, Unit, toml_literal
@@ -232,12 +233,16 @@ def write_summary(out: Path, cells: Sequence[CellSummary]) -> None:
 
     rows = [cell.row() for cell in cells]
     fields = list(dict.fromkeys(key for row in rows for key in row))
-    with open(Path(out) / "summary.csv", "w", newline="") as handle:
+    with (
+        atomic_output(Path(out) / "summary.csv") as temporary,
+        open(temporary, "w", newline="") as handle,
+    ):
         writer = csv.DictWriter(handle, fields, lineterminator="\n")
         writer.writeheader()
         writer.writerows(rows)
     document = {"final_episodes": FINAL_EPISODES, "cells": [cell.as_dict() for cell in cells]}
-    (Path(out) / "summary.json").write_text(json.dumps(document, indent=1, default=_plain) + "\n")
+    text = json.dumps(document, indent=1, default=_plain) + "\n"
+    write_text_atomically(Path(out) / "summary.json", text)
 
 
 def _plain(value: Any) -> Any:

@@ -1,0 +1,193 @@
+"""Issue 25: outputs written whole or not at all, and starts, stops and crashes that leave
+a state the next command understands.
+
+- every output file goes through ``proleg.control._files.atomic_output`` (a temporary
+  name in the same folder, then one rename): an interrupted render, plot, export or study
+  script leaves the file that was there untouched and no temporary behind.
+"""
+
+import importlib.util
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from proleg.control._files import atomic_output, temporary_name, write_text_atomically
+from proleg.shell import plots, video
+from proleg.shell.cli import main
+from proleg.world.reward import EpisodeResult
+
+SCRIPTS = Path(__file__).resolve().parents[1] / "scripts"
+DATA_RUN = Path(__file__).parent / "data" / "run_before_task_refactor"
+
+
+def _only(folder: Path, *names: str) -> None:
+    """``folder`` holds exactly ``names``: no temporary file is left behind."""
+    assert sorted(p.name for p in folder.iterdir()) == sorted(names)
+
+
+# -- atomic_output ------------------------------------------------------------------------------
+def test_atomic_output_replaces_the_file_only_when_the_block_ends(tmp_path):
+    path = tmp_path / "keep.csv"
+    path.write_text("old\n")
+    path.chmod(0o640)
+    with atomic_output(path) as temporary:
+        assert temporary.parent == tmp_path and temporary.name.startswith(".keep.csv.tmp-")
+        assert temporary.suffix == ".csv"  # savefig and imageio choose the format by it
+        temporary.write_text("new\n")
+        assert path.read_text() == "old\n"
+    assert path.read_text() == "new\n" and (path.stat().st_mode & 0o777) == 0o640
+    _only(tmp_path, "keep.csv")
+
+
+@pytest.mark.parametrize("stop", [KeyboardInterrupt, OSError, ValueError])
+def test_atomic_output_keeps_the_old_file_on_an_error_or_interrupt(tmp_path, stop):
+    path = tmp_path / "keep.mp4"
+    path.write_bytes(b"the whole video")
+    with pytest.raises(stop), atomic_output(path) as temporary:
+        temporary.write_bytes(b"half a vid")
+        raise stop()
+    assert path.read_bytes() == b"the whole video"
+    _only(tmp_path, "keep.mp4")
+
+
+def test_atomic_output_writes_devices_directly_and_follows_links(tmp_path):
+    with atomic_output(os.devnull) as temporary:
+        assert temporary == Path(os.devnull)
+    target = tmp_path / "target.txt"
+    target.write_text("old")
+    (tmp_path / "link.txt").symlink_to(target)
+    write_text_atomically(tmp_path / "link.txt", "new")
+    assert (tmp_path / "link.txt").is_symlink() and target.read_text() == "new"
+    long = tmp_path / ("x" * 250 + ".png")
+    assert len(temporary_name(long).name) <= 255 and temporary_name(long).suffix == ".png"
+
+
+# -- every writer goes through it ---------------------------------------------------------------
+def _fake_episode(stop_after: int | None):
+    """``video._episode_frames`` without a simulation or OpenGL: blank frames, then maybe
+    Ctrl-C after ``stop_after`` frames (the user stops a render midway)."""
+
+    def episode(config, controller, steps, capture, on_frame, width, height, *rest):
+        for step in range(steps + 1):
+            if stop_after is not None and step == stop_after:
+                raise KeyboardInterrupt
+            if capture(step):
+                pixels = np.full((height, width, 3), 40 * (step % 6), dtype=np.uint8)
+                on_frame(video.Frame(step, 0.05 * step, 0.0, pixels))
+        return EpisodeResult(0.0, 0.0, 0.0, 0.0, 0.0, False, None, 0.5)
+
+    return episode
+
+
+RENDER = ["--steps", "20", "--width", "32", "--height", "32"]
+
+
+def test_an_interrupted_render_leaves_the_existing_video_untouched(tmp_path, monkeypatch, capsys):
+    keep = tmp_path / "keep.mp4"
+    monkeypatch.setattr(video, "_episode_frames", _fake_episode(None))
+    assert main(["render", "open-loop", "-o", str(keep), *RENDER]) == 0
+    whole = keep.read_bytes()
+    monkeypatch.setattr(video, "_episode_frames", _fake_episode(stop_after=5))
+    capsys.readouterr()
+    assert main(["render", "open-loop", "-o", str(keep), *RENDER]) == 130
+    assert capsys.readouterr().err.strip() == "proleg render: interrupted"
+    assert keep.read_bytes() == whole
+    _only(tmp_path, "keep.mp4")
+    strip = tmp_path / "strip.png"  # the strip of stills too
+    strip.write_bytes(b"an older strip")
+    monkeypatch.setattr(video, "_episode_frames", _fake_episode(stop_after=12))
+    assert main(["render", "open-loop", "--frames", "3", "-o", str(strip), *RENDER]) == 130
+    assert strip.read_bytes() == b"an older strip"
+    _only(tmp_path, "keep.mp4", "strip.png")
+
+
+def _savefig_interrupted(monkeypatch, names: list[str]) -> None:
+    """matplotlib's savefig writes part of the file, then Ctrl-C comes."""
+
+    def savefig(self, path, **kwargs):
+        names.append(Path(path).name)
+        Path(path).write_bytes(b"\x89PNG half")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("matplotlib.figure.Figure.savefig", savefig)
+
+
+def test_a_figure_goes_through_a_temporary_with_its_suffix(tmp_path, monkeypatch):
+    out = tmp_path / "curve.png"
+    plots.plot_learning_curves([DATA_RUN], out)
+    whole = out.read_bytes()
+    names: list[str] = []
+    _savefig_interrupted(monkeypatch, names)
+    with pytest.raises(KeyboardInterrupt):
+        plots.plot_learning_curves([DATA_RUN], out)
+    assert names[0].startswith(".curve.png.tmp-") and names[0].endswith(".png")
+    assert out.read_bytes() == whole
+    _only(tmp_path, "curve.png")
+
+
+def _write_text_interrupted(monkeypatch) -> None:
+    real = Path.write_text
+
+    def write_text(self, text, *args, **kwargs):
+        real(self, text[: len(text) // 2], *args, **kwargs)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(Path, "write_text", write_text)
+
+
+def test_an_interrupted_export_keeps_the_old_files_and_leaves_no_temporary(tmp_path, monkeypatch):
+    out = tmp_path / "out"
+    assert main(["export", str(DATA_RUN), "--target", "json", "-o", str(out)]) == 0
+    whole = (out / "proleg_controller.json").read_text()
+    _write_text_interrupted(monkeypatch)
+    assert main(["export", str(DATA_RUN), "--target", "json", "-o", str(out)]) == 130
+    assert (out / "proleg_controller.json").read_text() == whole
+    _only(out, "proleg_controller.json")
+
+
+def test_an_interrupted_export_xml_keeps_the_old_model(tmp_path, monkeypatch):
+    out = tmp_path / "model.xml"
+    assert main(["export-xml", "-o", str(out)]) == 0
+    whole = out.read_text()
+    _write_text_interrupted(monkeypatch)
+    assert main(["export-xml", "-o", str(out)]) == 130
+    assert out.read_text() == whole
+    _only(tmp_path, "model.xml")
+
+
+def _script_module(name: str):
+    sys.path.insert(0, str(SCRIPTS))
+    try:
+        spec = importlib.util.spec_from_file_location(name, SCRIPTS / f"{name}.py")
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+    finally:
+        sys.path.remove(str(SCRIPTS))
+    return module
+
+
+def test_a_study_csv_that_fails_midway_keeps_the_old_csv(tmp_path):
+    write_rows = _script_module("_csv_rows").write_rows
+    path = tmp_path / "study.csv"
+    write_rows(str(path), [{"a": 1, "b": 2}])
+    whole = path.read_text()
+    with pytest.raises(ValueError):  # the second row has a key the header lacks
+        write_rows(str(path), [{"a": 3, "b": 4}, {"a": 5, "c": 6}])
+    assert path.read_text() == whole
+    _only(tmp_path, "study.csv")
+
+
+def test_a_study_figure_goes_through_a_temporary(tmp_path, monkeypatch):
+    plot_cells = _script_module("plot_perturbed_cells").plot_cells
+    out = tmp_path / "cells.png"
+    out.write_bytes(b"an older figure")
+    names: list[str] = []
+    _savefig_interrupted(monkeypatch, names)
+    with pytest.raises(KeyboardInterrupt):
+        plot_cells([("cell", {"seed": [(1.0, True), (0.5, False)]})], out, [], "title")
+    assert names[0].startswith(".cells.png.tmp-") and names[0].endswith(".png")
+    assert out.read_bytes() == b"an older figure"
+    _only(tmp_path, "cells.png")
