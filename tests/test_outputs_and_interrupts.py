@@ -3,10 +3,13 @@ a state the next command understands.
 
 - every output file goes through ``proleg.control._files.atomic_output`` (a temporary
   name in the same folder, then one rename): an interrupted render, plot, export or study
-  script leaves the file that was there untouched and no temporary behind.
+  script leaves the file that was there untouched and no temporary behind;
+- a resume keeps one metrics row per episode.
 """
 
+import csv
 import importlib.util
+import json
 import os
 import sys
 from pathlib import Path
@@ -14,7 +17,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helpers import ADAPTIVE, metrics_without_wall_time
 from proleg.control._files import atomic_output, temporary_name, write_text_atomically
+from proleg.learning.checkpoint import list_checkpoints, load_checkpoint
+from proleg.learning.run_folder import METRIC_FIELDS, read_metrics
 from proleg.shell import plots, video
 from proleg.shell.cli import main
 from proleg.world.reward import EpisodeResult
@@ -191,3 +197,59 @@ def test_a_study_figure_goes_through_a_temporary(tmp_path, monkeypatch):
     assert names[0].startswith(".cells.png.tmp-") and names[0].endswith(".png")
     assert out.read_bytes() == b"an older figure"
     _only(tmp_path, "cells.png")
+
+
+# -- resume: one metrics row per episode --------------------------------------------------------
+#: 6 episodes of 40 steps, a checkpoint every 2 (one update an episode: ``--learner adaptive``)
+TINY = ["--episodes", "6", "--set", "episode.steps=40", "--set", "reward.flat_steps=100"]
+TINY += ["--set", "training.checkpoint_every=2"]
+
+
+def _train(run: Path) -> None:
+    assert main(["train", *ADAPTIVE, "--quiet", "--out", str(run), *TINY]) == 0
+
+
+def _crashed(run: Path, checkpoint: int, episodes: list[int]) -> None:
+    """``run`` (trained to the end) as a crash leaves it: the checkpoints up to
+    ``checkpoint``, metrics.csv with the rows of ``episodes`` (a repeated episode's later
+    rows marked by their wall_s: 100 + k), no policy.json, run.json "running"."""
+    for path in list_checkpoints(run):
+        if load_checkpoint(path).episode > checkpoint:
+            path.unlink()
+    rows = {int(row["episode"]): row for row in read_metrics(run / "metrics.csv")}
+    seen: dict[int, int] = {}
+    with open(run / "metrics.csv", "w", newline="") as handle:
+        writer = csv.DictWriter(handle, METRIC_FIELDS, lineterminator="\n")
+        writer.writeheader()
+        for episode in episodes:
+            seen[episode] = seen.get(episode, 0) + 1
+            again = {"wall_s": f"{100 + seen[episode]}"} if seen[episode] > 1 else {}
+            writer.writerow({**rows[episode], **again})
+    info = json.loads((run / "run.json").read_text())
+    info.update(status="running", episodes_done=0)
+    (run / "run.json").write_text(json.dumps(info))
+    (run / "policy.json").unlink()
+
+
+@pytest.mark.parametrize(
+    "episodes",
+    [
+        [1, 2, 3, 4, 4, 5],  # the checkpoint's own episode twice
+        [1, 2, 2, 3, 4, 5],  # an episode before it twice
+        [1, 2, 3, 3, 4, 4, 4, 5, 5],
+    ],
+)
+def test_resume_keeps_one_metrics_row_per_episode_the_last(tmp_path, capsys, episodes):
+    reference, run = tmp_path / "reference", tmp_path / "run"
+    _train(reference)
+    _train(run)
+    _crashed(run, 4, episodes)
+    capsys.readouterr()
+    assert main(["train", "--quiet", "--resume", str(run)]) == 0
+    err = capsys.readouterr().err
+    assert "resuming from the checkpoint after episode 4 of 6" in err and "skipping" not in err
+    rows = read_metrics(run / "metrics.csv")
+    assert [int(row["episode"]) for row in rows] == [1, 2, 3, 4, 5, 6]
+    repeated = max(e for e in set(episodes) if e <= 4 and episodes.count(e) > 1)
+    assert rows[repeated - 1]["wall_s"] == f"{100 + episodes.count(repeated)}"  # the last row
+    assert metrics_without_wall_time(run) == metrics_without_wall_time(reference)

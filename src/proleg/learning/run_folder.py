@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 from typing import Any, TextIO
 
-from proleg.control._files import write_text_atomically
+from proleg.control._files import atomic_output, write_text_atomically
 
 METRIC_FIELDS = (
     "episode",
@@ -192,14 +192,22 @@ def read_json(path: Path) -> dict[str, Any]:
 
 
 class MetricsLog:
-    """``metrics.csv``, appended one row per episode and flushed at once."""
+    """``metrics.csv``, appended one row per episode and flushed at once.
+
+    Args:
+        path: the file (created, or rewritten with the rows kept).
+        keep_episodes: keep the rows of episodes 1..keep_episodes only, exactly one row per
+            episode, in episode order: of an episode logged more than once (after a crash,
+            a rerun logs it again) the last row is kept, the one of the training that went
+            on. None keeps every row as it is.
+    """
 
     def __init__(self, path: Path, keep_episodes: int | None = None) -> None:
         self.path = Path(path)
         rows = read_metrics(self.path) if self.path.exists() else []
         if keep_episodes is not None:
-            rows = [row for row in rows if int(row["episode"]) <= keep_episodes]
-        with open(self.path, "w", newline="") as handle:
+            rows = one_row_per_episode(rows, keep_episodes)
+        with atomic_output(self.path) as temporary, open(temporary, "w", newline="") as handle:
             writer = csv.DictWriter(handle, METRIC_FIELDS, lineterminator="\n")
             writer.writeheader()
             writer.writerows(rows)
@@ -214,6 +222,16 @@ class MetricsLog:
     def close(self) -> None:
         """Close the file."""
         self._handle.close()
+
+
+def one_row_per_episode(rows: list[dict[str, str]], last_episode: int) -> list[dict[str, str]]:
+    """The rows of episodes 1..``last_episode``, one per episode (its last), by episode."""
+    kept: dict[int, dict[str, str]] = {}
+    for row in rows:
+        episode = int(row["episode"])
+        if episode <= last_episode:
+            kept[episode] = row  # a later row of the episode replaces an earlier one
+    return [kept[episode] for episode in sorted(kept)]
 
 
 def read_metrics(path: Path) -> list[dict[str, str]]:

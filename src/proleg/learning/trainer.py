@@ -105,7 +105,9 @@ def resume_point(run_dir: Path, warn: Callable[[str], None] = print) -> Checkpoi
     A checkpoint after episode n is used only if ``metrics.csv`` holds the rows of episodes
     1..n: otherwise the learning curve would have a hole (a deleted or truncated
     metrics.csv); an older checkpoint is taken instead and the lost episodes run again,
-    bit-identically. Each checkpoint skipped is reported through ``warn``.
+    bit-identically. An episode logged twice (a crash, then its rerun) counts once: the
+    resume keeps one row per episode (``MetricsLog``). Each checkpoint skipped is
+    reported through ``warn``.
     """
     metrics = Path(run_dir) / "metrics.csv"
     try:
@@ -114,11 +116,9 @@ def resume_point(run_dir: Path, warn: Callable[[str], None] = print) -> Checkpoi
     except (ValueError, KeyError, TypeError):
         warn(f"{metrics}: unreadable; its rows are dropped and the episodes run again")
         episodes = []
-    covered = 0
-    for episode in episodes:
-        if episode != covered + 1:
-            break
-        covered = episode
+    logged, covered = set(episodes), 0
+    while covered + 1 in logged:  # episodes 1..covered all have a row (repeats count once)
+        covered += 1
     for path in reversed(list_checkpoints(run_dir)):
         try:
             checkpoint = load_checkpoint(path)
