@@ -319,7 +319,13 @@ def test_sighup_saves_like_ctrl_c_and_resume_says_what_runs_again(tmp_path, caps
     note = capsys.readouterr().err
     saved = info["episodes_done"]
     assert logged >= saved
-    if logged > saved + 1:  # usually: the interrupt comes after the last checkpoint
+    if not saved:  # no checkpoint yet: no "after it"
+        assert "logged after it" not in note
+        if logged > 1:
+            assert f"(the logged episodes 1-{logged} run again)" in note
+        elif logged == 1:
+            assert "(the logged episode 1 runs again)" in note
+    elif logged > saved + 1:  # usually: the interrupt comes after the last checkpoint
         assert f"(episodes {saved + 1}-{logged}, logged after it, run again)" in note
     elif logged == saved + 1:
         assert f"(episode {logged}, logged after it, runs again)" in note

@@ -4,7 +4,9 @@ a state the next command understands.
 - every output file goes through ``proleg.control._files.atomic_output`` (a temporary
   name in the same folder, then one rename): an interrupted render, plot, export or study
   script leaves the file that was there untouched and no temporary behind;
-- a resume keeps one metrics row per episode.
+- a resume keeps one metrics row per episode;
+- run.json follows the checkpoints (a kill -9 leaves it at the newest), and the resume
+  note says "logged after it" only where there is a checkpoint for "it".
 """
 
 import csv
@@ -21,6 +23,7 @@ from helpers import ADAPTIVE, metrics_without_wall_time
 from proleg.control._files import atomic_output, temporary_name, write_text_atomically
 from proleg.learning.checkpoint import list_checkpoints, load_checkpoint
 from proleg.learning.run_folder import METRIC_FIELDS, read_metrics
+from proleg.learning.trainer import Trainer
 from proleg.shell import plots, video
 from proleg.shell.cli import main
 from proleg.world.reward import EpisodeResult
@@ -253,3 +256,59 @@ def test_resume_keeps_one_metrics_row_per_episode_the_last(tmp_path, capsys, epi
     repeated = max(e for e in set(episodes) if e <= 4 and episodes.count(e) > 1)
     assert rows[repeated - 1]["wall_s"] == f"{100 + episodes.count(repeated)}"  # the last row
     assert metrics_without_wall_time(run) == metrics_without_wall_time(reference)
+
+
+# -- run.json follows the checkpoints; the resume note --------------------------------------------
+def test_run_json_says_the_newest_checkpoint_at_every_moment_of_a_training(tmp_path, monkeypatch):
+    run = tmp_path / "run"
+    seen = []
+    real = Trainer._episode
+
+    def episode(self):  # the state a kill -9 before this episode leaves
+        info = json.loads((run / "run.json").read_text())
+        newest = max((load_checkpoint(p).episode for p in list_checkpoints(run)), default=0)
+        seen.append((info["status"], info["episodes_done"], newest))
+        return real(self)
+
+    monkeypatch.setattr(Trainer, "_episode", episode)
+    _train(run)
+    assert seen == [("running", n, n) for n in (0, 0, 2, 2, 4, 4)]
+    info = json.loads((run / "run.json").read_text())
+    assert info["status"] == "finished" and info["episodes_done"] == 6
+
+
+def test_a_killed_run_resumes_from_its_checkpoint_and_run_json_catches_up(tmp_path, capsys):
+    run = tmp_path / "run"
+    _train(run)
+    _crashed(run, 4, [1, 2, 3, 4, 5])  # kill -9 after episode 5: run.json from the start
+    capsys.readouterr()
+    assert main(["train", "--quiet", "--resume", str(run), "--episodes", "4"]) == 0
+    assert "all 4 episodes are done: nothing to train" in capsys.readouterr().err
+    info = json.loads((run / "run.json").read_text())
+    assert info["status"] == "finished" and info["episodes_done"] == 4
+
+
+@pytest.mark.parametrize(
+    ("checkpoint", "episodes", "note"),
+    [
+        (0, [1], "no checkpoint yet: training starts from episode 0 of 6 (the logged episode 1 "
+         "runs again)"),
+        (0, [1, 2, 3], "no checkpoint yet: training starts from episode 0 of 6 (the logged "
+         "episodes 1-3 run again)"),
+        (2, [1], "training starts over from episode 0 of 6 (the logged episode 1 runs "
+         "again)"),
+        (2, [1, 2, 3], "resuming from the checkpoint after episode 2 of 6 (episode 3, logged "
+         "after it, runs again)"),
+        (2, [1, 2, 3, 4], "resuming from the checkpoint after episode 2 of 6 (episodes 3-4, "
+         "logged after it, run again)"),
+    ],
+)  # fmt: skip
+def test_the_resume_note_says_after_it_only_after_a_checkpoint(
+    tmp_path, capsys, checkpoint, episodes, note
+):
+    run = tmp_path / "run"
+    _train(run)
+    _crashed(run, checkpoint, episodes)
+    capsys.readouterr()
+    assert main(["train", "--quiet", "--resume", str(run)]) == 0
+    assert f"proleg train: {note}\n" in capsys.readouterr().err

@@ -141,13 +141,12 @@ def _resume_note(run_dirs: Sequence[Path], start: int, total: int) -> str:
     if start == total:
         return f"all {total} episodes are done: nothing to train"
     logged = max((_logged_episodes(d) for d in run_dirs), default=0)
-    again = ""
-    if logged == start + 1:
-        again = f" (episode {logged}, logged after it, runs again)"
-    elif logged > start:
-        again = f" (episodes {start + 1}-{logged}, logged after it, run again)"
-    if start:
+    episodes = f"episode {logged}" if logged == start + 1 else f"episodes {start + 1}-{logged}"
+    verb = "runs" if logged == start + 1 else "run"
+    if start:  # "it": the checkpoint
+        again = f" ({episodes}, logged after it, {verb} again)" if logged > start else ""
         return f"resuming from the checkpoint after episode {start} of {total}{again}"
+    again = f" (the logged {episodes} {verb} again)" if logged else ""
     if any(list_checkpoints(d) for d in run_dirs):
         return f"training starts over from episode 0 of {total}{again}"
     return f"no checkpoint yet: training starts from episode 0 of {total}{again}"
@@ -498,6 +497,7 @@ class Trainer:
                     if self.episode // every > before // every or self.episode == total:
                         self._save(self.boundary)
                         self._saved = self.episode
+                        self._status("running")  # run.json: the checkpoint, for a kill -9
                 if progress is not None:  # one report per episode, as metrics.csv has them
                     elapsed_s = time.perf_counter() - started
                     for k, results in enumerate(episodes, start=before + 1):
