@@ -10,6 +10,7 @@ a state the next command understands.
 """
 
 import csv
+import fcntl
 import importlib.util
 import json
 import os
@@ -22,7 +23,7 @@ import pytest
 from helpers import ADAPTIVE, metrics_without_wall_time
 from proleg.control._files import atomic_output, temporary_name, write_text_atomically
 from proleg.learning.checkpoint import list_checkpoints, load_checkpoint
-from proleg.learning.run_folder import METRIC_FIELDS, read_metrics
+from proleg.learning.run_folder import METRIC_FIELDS, RunLock, read_metrics
 from proleg.learning.trainer import Trainer
 from proleg.shell import plots, video
 from proleg.shell.cli import main
@@ -312,3 +313,20 @@ def test_the_resume_note_says_after_it_only_after_a_checkpoint(
     capsys.readouterr()
     assert main(["train", "--quiet", "--resume", str(run)]) == 0
     assert f"proleg train: {note}\n" in capsys.readouterr().err
+
+
+# -- the run lock ------------------------------------------------------------------------------
+def test_a_lock_file_removed_while_it_was_opened_is_opened_again(tmp_path, monkeypatch):
+    real, calls = fcntl.flock, []
+
+    def flock(fd, operation):  # the owner removes the file between our open and flock
+        calls.append(fd)
+        if len(calls) == 1:
+            (tmp_path / ".lock").unlink()
+        return real(fd, operation)
+
+    monkeypatch.setattr(fcntl, "flock", flock)
+    lock = RunLock(tmp_path)
+    assert len(calls) == 2 and lock.held
+    assert json.loads((tmp_path / ".lock").read_text())["pid"] == os.getpid()
+    lock.release()

@@ -96,6 +96,14 @@ def default_run_dir(root: Path, scenario: str, seed: int) -> Path:
 LOCK_NAME = ".lock"
 
 
+def _same_file(handle: TextIO, path: Path) -> bool:
+    """Whether the open ``handle`` is still the file at ``path`` (not removed or replaced)."""
+    try:
+        return os.path.samestat(os.fstat(handle.fileno()), os.stat(path))
+    except OSError:
+        return False
+
+
 class RunFolderLocked(ValueError):
     """Another live process trains in the run folder; the message says which."""
 
@@ -106,8 +114,10 @@ class RunLock:
     The lock is ``fcntl.flock`` on ``FOLDER/.lock``, which also holds the owner's pid, host
     and command line, so a second process can say who holds it. The operating system drops
     the lock when its process ends, however it ends (kill -9 included): a lock file left by
-    a dead process is taken over at once, it never blocks. Where ``fcntl`` does not exist
-    (Windows) the folder is not locked.
+    a dead process is taken over at once, it never blocks. A file removed or replaced
+    between this process's open and its lock is opened again, so two processes never hold
+    locks on two files of one folder. Where ``fcntl`` does not exist (Windows) the
+    folder is not locked.
 
     Args:
         folder: the folder to lock (created if missing).
@@ -126,14 +136,23 @@ class RunLock:
         except ImportError:  # pragma: no cover  (not on POSIX)
             return
         self.folder.mkdir(parents=True, exist_ok=True)
-        handle = open(self.path, "a+")  # noqa: SIM115  (kept open while locked)
-        try:
-            fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            handle.seek(0)
-            owner = handle.read().strip()
+        while True:  # a lock file its owner removed while we opened it is opened again
+            handle = open(self.path, "a+")  # noqa: SIM115  (kept open while locked)
+            try:
+                fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                handle.seek(0)
+                owner = handle.read().strip()
+                handle.close()
+                raise RunFolderLocked(
+                    f"{self.folder}: in use by {_describe_owner(owner)}"
+                ) from None
+            except BaseException:
+                handle.close()
+                raise
+            if _same_file(handle, self.path):
+                break
             handle.close()
-            raise RunFolderLocked(f"{self.folder}: in use by {_describe_owner(owner)}") from None
         handle.seek(0)
         handle.truncate()
         owner = {
