@@ -4,6 +4,9 @@ a state the next command understands.
 - every output file goes through ``proleg.control._files.atomic_output`` (a temporary
   name in the same folder, then one rename): an interrupted render, plot, export or study
   script leaves the file that was there untouched and no temporary behind;
+- a training start stopped before its first episode leaves no folder holding only
+  ``.lock`` (the same command works again), and ``--resume`` of such a folder says what
+  to do;
 - a resume keeps one metrics row per episode;
 - run.json follows the checkpoints (a kill -9 leaves it at the newest), and the resume
   note says "logged after it" only where there is a checkpoint for "it".
@@ -21,9 +24,10 @@ import numpy as np
 import pytest
 
 from helpers import ADAPTIVE, metrics_without_wall_time
+from proleg.config import load_config
 from proleg.control._files import atomic_output, temporary_name, write_text_atomically
 from proleg.learning.checkpoint import list_checkpoints, load_checkpoint
-from proleg.learning.run_folder import METRIC_FIELDS, RunLock, read_metrics
+from proleg.learning.run_folder import METRIC_FIELDS, RunFolderLocked, RunLock, read_metrics
 from proleg.learning.trainer import Trainer
 from proleg.shell import plots, video
 from proleg.shell.cli import main
@@ -313,6 +317,59 @@ def test_the_resume_note_says_after_it_only_after_a_checkpoint(
     capsys.readouterr()
     assert main(["train", "--quiet", "--resume", str(run)]) == 0
     assert f"proleg train: {note}\n" in capsys.readouterr().err
+
+
+# -- a training start stopped before its first episode ----------------------------------------
+def _interrupt_in(monkeypatch, name: str) -> None:
+    """Ctrl-C inside ``proleg.learning.trainer.NAME`` (v0's measurement, run.json, ...)."""
+
+    def stopped(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(f"proleg.learning.trainer.{name}", stopped)
+
+
+@pytest.mark.parametrize("where", ["flat_speed", "versions", "MetricsLog"])
+@pytest.mark.parametrize("existed", [False, True])
+def test_a_start_stopped_before_its_first_episode_leaves_nothing(
+    tmp_path, monkeypatch, capsys, where, existed
+):
+    run = tmp_path / "new" / "run"
+    if existed:  # an empty folder the user made: it stays, empty
+        run.mkdir(parents=True)
+    command = ["train", *ADAPTIVE, "--quiet", "--out", str(run), *TINY]
+    with monkeypatch.context() as patch:
+        _interrupt_in(patch, where)
+        assert main(command) == 130
+    assert capsys.readouterr().err == "proleg train: interrupted\n"
+    if existed:
+        _only(run)
+    else:
+        _only(tmp_path)  # the folders made for the run are gone
+    assert main(command) == 0  # the same command simply works again
+    assert json.loads((run / "run.json").read_text())["status"] == "finished"
+
+
+def test_resume_of_a_folder_without_a_run_says_how_to_start_it(tmp_path, capsys):
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / ".lock").write_text("")  # what an older proleg's stopped start left
+    assert main(["train", "--resume", str(run)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no training was started in it" in err
+    assert f"start one with proleg train --out {run}" in err
+    (run / "notes.txt").write_text("something else")
+    assert main(["train", "--resume", str(run)]) == 2
+    assert "not a proleg run folder (no config.toml)" in capsys.readouterr().err
+
+
+def test_seeds_refused_for_a_locked_folder_leave_no_lock_in_the_others(tmp_path):
+    free, taken = tmp_path / "free", tmp_path / "taken"
+    with RunLock(taken):
+        with pytest.raises(RunFolderLocked):
+            Trainer.create(load_config(), [0, 1], [free, taken])
+    _only(free)  # created by the lock, but not left holding only .lock
+    _only(taken, ".lock")
 
 
 # -- the run lock ------------------------------------------------------------------------------

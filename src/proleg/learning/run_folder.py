@@ -114,9 +114,10 @@ class RunLock:
     The lock is ``fcntl.flock`` on ``FOLDER/.lock``, which also holds the owner's pid, host
     and command line, so a second process can say who holds it. The operating system drops
     the lock when its process ends, however it ends (kill -9 included): a lock file left by
-    a dead process is taken over at once, it never blocks. A file removed or replaced
-    between this process's open and its lock is opened again, so two processes never hold
-    locks on two files of one folder. Where ``fcntl`` does not exist (Windows) the
+    a dead process is taken over at once, it never blocks. An owner whose start stopped
+    before it wrote anything removes the file (``release(remove_if_alone=True)``); a file
+    removed between this process's open and its lock is opened again, so two processes never
+    hold locks on two files of one folder. Where ``fcntl`` does not exist (Windows) the
     folder is not locked.
 
     Args:
@@ -170,11 +171,20 @@ class RunLock:
         """Whether this object holds the lock now."""
         return self._handle is not None
 
-    def release(self) -> None:
-        """Drop the lock; the file stays, emptied (a killed owner's record is never read)."""
+    def release(self, remove_if_alone: bool = False) -> None:
+        """Drop the lock; the file stays, emptied (a killed owner's record is never read).
+
+        Args:
+            remove_if_alone: delete the lock file instead, while the lock is still held, when
+                the folder holds nothing else (a start stopped before it wrote anything
+                leaves no folder holding only ``.lock``).
+        """
         if self._handle is not None:
             with contextlib.suppress(OSError):
-                self._handle.truncate(0)
+                if remove_if_alone and {p.name for p in self.folder.iterdir()} <= {LOCK_NAME}:
+                    self.path.unlink()
+                else:
+                    self._handle.truncate(0)
             self._handle.close()
             self._handle = None
 

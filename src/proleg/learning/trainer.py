@@ -247,7 +247,11 @@ class Trainer:
         run_dirs: Sequence[Path],
         nthread: int | None = None,
     ) -> Trainer:
-        """Start new runs: write each folder's config.toml and run.json.
+        """Start new runs: write each folder's config.toml, run.json and metrics.csv.
+
+        A start that fails or is interrupted before it returns (Ctrl-C while v0 is measured,
+        most often) removes what it wrote, and the ``.lock`` of a folder that then holds
+        nothing else: the same command can simply be run again.
 
         Raises:
             RunFolderLocked: another process trains in one of the folders.
@@ -256,6 +260,7 @@ class Trainer:
         run_dirs = [Path(d) for d in run_dirs]
         locks = _lock_all(run_dirs)
         written: list[Path] = []
+        metrics: list[MetricsLog] = []
         try:
             for run_dir in run_dirs:
                 if (run_dir / "run.json").exists():
@@ -267,28 +272,32 @@ class Trainer:
                 written.append(run_dir / "config.toml")
                 write_text_atomically(written[-1], dumps(seeded))
             trainer = cls(config, seeds, run_dirs, nthread)
+            for seed, run_dir in zip(trainer.seeds, trainer.run_dirs, strict=True):
+                written.append(run_dir / "run.json")
+                write_json(
+                    run_dir / "run.json",
+                    {
+                        "seed": seed,
+                        "status": "running",
+                        "episodes_done": 0,
+                        "flat_speed_m_per_s": trainer.v0,
+                        "versions": versions(),
+                        "started": time.strftime("%Y-%m-%dT%H:%M:%S"),
+                    },
+                )
+            for run_dir in trainer.run_dirs:
+                written.append(run_dir / "metrics.csv")
+                metrics.append(MetricsLog(run_dir / "metrics.csv", keep_episodes=0))
         except BaseException:  # Ctrl-C while v0 is measured included: leave no half folder
+            for log in metrics:
+                log.close()
             for path in written:
                 path.unlink(missing_ok=True)
             for lock in locks:
-                lock.release()
+                lock.release(remove_if_alone=True)
             raise
         trainer._locks = locks
-        for seed, run_dir in zip(trainer.seeds, trainer.run_dirs, strict=True):
-            write_json(
-                run_dir / "run.json",
-                {
-                    "seed": seed,
-                    "status": "running",
-                    "episodes_done": 0,
-                    "flat_speed_m_per_s": trainer.v0,
-                    "versions": versions(),
-                    "started": time.strftime("%Y-%m-%dT%H:%M:%S"),
-                },
-            )
-        trainer._metrics = [
-            MetricsLog(d / "metrics.csv", keep_episodes=0) for d in trainer.run_dirs
-        ]
+        trainer._metrics = metrics
         return trainer
 
     @classmethod
@@ -652,13 +661,16 @@ class Trainer:
 
 
 def _lock_all(run_dirs: Sequence[Path]) -> list[RunLock]:
-    """Lock every folder, or none: a folder already locked releases those taken before it."""
+    """Lock every folder, or none: a folder already locked releases those taken before it.
+
+    The lock files of folders that hold nothing else are removed with their locks.
+    """
     locks: list[RunLock] = []
     try:
         for run_dir in run_dirs:
             locks.append(RunLock(Path(run_dir)))
     except BaseException:
         for lock in locks:
-            lock.release()
+            lock.release(remove_if_alone=True)
         raise
     return locks

@@ -53,8 +53,11 @@ def check_train_options(args: argparse.Namespace) -> None:
                 raise UsageError(f"--resume {run}: no such folder")
 
 
-def make_run_folders(run_dirs: list[Path]) -> None:
+def make_run_folders(run_dirs: list[Path]) -> list[Path]:
     """Create the run folders before anything runs, or refuse with one line naming one.
+
+    Returns:
+        The folders created (parents before their children), for ``remove_folders``.
 
     Raises:
         UsageError: a folder cannot be created (a file in the way, no permission, a path
@@ -71,12 +74,18 @@ def make_run_folders(run_dirs: list[Path]) -> None:
             probe.touch()
             probe.unlink()
         except (OSError, ValueError) as error:  # ValueError: a NUL in the name
-            for path in reversed(made):
-                with contextlib.suppress(OSError):
-                    path.rmdir()
+            remove_folders(made)
             reason = getattr(error, "strerror", None) or str(error)
             raise UsageError(f"cannot create run folder {run_dir}: {reason}") from None
         made.extend(reversed(missing))
+    return made
+
+
+def remove_folders(made: list[Path]) -> None:
+    """Remove the folders ``make_run_folders`` created, those still empty, children first."""
+    for path in reversed(made):
+        with contextlib.suppress(OSError):
+            path.rmdir()
 
 
 # -- proleg train -------------------------------------------------------------------------------
@@ -89,16 +98,18 @@ def cmd_train(args: argparse.Namespace) -> int:
     trainer.warn = lambda message: print(f"proleg train: warning: {message}", file=sys.stderr)
     total = trainer.config.training.episodes
     folders = ", ".join(str(d) for d in trainer.run_dirs)
-    if not args.quiet and trainer.episode < total:
-        print(
-            f"training {len(trainer.seeds)} seed(s) on '{trainer.config.scenario.name}' for "
-            f"{total} episodes of {trainer.config.episode.steps} steps -> {folders}",
-            file=sys.stderr,
+    try:  # from here on a Ctrl-C says how to continue (the run folders hold a run)
+        if not args.quiet and trainer.episode < total:
+            print(
+                f"training {len(trainer.seeds)} seed(s) on '{trainer.config.scenario.name}' "
+                f"for {total} episodes of {trainer.config.episode.steps} steps -> {folders}",
+                file=sys.stderr,
+            )
+        progress = (
+            None
+            if args.quiet
+            else TrainingProgress(total, trainer.episode, earlier=_earlier(trainer))
         )
-    progress = (
-        None if args.quiet else TrainingProgress(total, trainer.episode, earlier=_earlier(trainer))
-    )
-    try:
         with progress if progress else contextlib.nullcontext():
             trainer.train(progress.update if progress else None)
     except KeyboardInterrupt as interrupt:
@@ -140,7 +151,7 @@ def _resumed_trainer(args: argparse.Namespace) -> Trainer:
         )
     for run in args.resume:
         if not (Path(run) / "config.toml").is_file():
-            raise UsageError(f"{run}: not a proleg run folder (no config.toml)")
+            raise UsageError(_no_run(Path(run)))
     for run in args.resume:
         arguments.note_version_drift("train", Path(run))
     try:
@@ -153,6 +164,20 @@ def _resumed_trainer(args: argparse.Namespace) -> Trainer:
         )
     except CheckpointError as error:
         raise UsageError(str(error)) from None
+
+
+def _no_run(folder: Path) -> str:
+    """Why ``--resume FOLDER`` has nothing to resume (no config.toml), and what to do."""
+    from proleg.learning.run_folder import LOCK_NAME
+
+    names = {p.name for p in folder.iterdir()} if folder.is_dir() else None
+    if names is not None and names <= {LOCK_NAME}:  # empty, or a start stopped early
+        return (
+            f"{folder}: no training was started in it (it is empty, or a start was stopped "
+            f"before its first episode); start one with proleg train --out {folder} and the "
+            "options of that start"
+        )
+    return f"{folder}: not a proleg run folder (no config.toml)"
 
 
 def _new_trainer(args: argparse.Namespace) -> Trainer:
@@ -204,8 +229,12 @@ def _new_trainer(args: argparse.Namespace) -> Trainer:
                 f"--out {root}: a run folder; the run folders of --seeds go into a parent folder"
             )
         run_dirs = [default_run_dir(root, config.scenario.name, s) for s in seeds]
-    make_run_folders(run_dirs)
-    return Trainer.create(config, seeds, run_dirs, args.threads)
+    made = make_run_folders(run_dirs)
+    try:
+        return Trainer.create(config, seeds, run_dirs, args.threads)
+    except BaseException:  # Ctrl-C while v0 is measured: Trainer.create removed its files
+        remove_folders(made)  # and the folders made for it go too: nothing is left behind
+        raise
 
 
 def _stopped(trainer: Trainer, interrupt: KeyboardInterrupt) -> int:
