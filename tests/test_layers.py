@@ -5,7 +5,8 @@
 
 ``control`` is numpy only (it could drive a real robot: no simulator); ``export`` writes
 it as C, MicroPython and JSON from ``control`` alone; the package root
-only holds the version and registers the Gymnasium id. Every import statement counts,
+only holds the version and registers the Gymnasium id (with ``os`` and ``sys``, to end the
+``proleg`` command in one line on a Ctrl-C meanwhile). Every import statement counts,
 those inside functions too.
 """
 
@@ -68,7 +69,7 @@ def test_imports_point_down(path):
 def test_the_package_root_only_registers():
     for path in (ROOT / "__init__.py", ROOT / "__main__.py"):
         modules = {m for _, m in _imports(path)}
-        assert modules <= {"gymnasium", "proleg.shell.cli"}, (path.name, modules)
+        assert modules <= {"gymnasium", "os", "sys", "proleg.shell.cli"}, (path.name, modules)
 
 
 def test_every_module_is_in_a_layer():

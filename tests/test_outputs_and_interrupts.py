@@ -1,6 +1,8 @@
 """Issue 25: outputs written whole or not at all, and starts, stops and crashes that leave
 a state the next command understands.
 
+- a Ctrl-C while the command loads (gymnasium, numpy, MuJoCo, the commands' modules: about
+  a second) prints one line and exits 130, for every subcommand, as later in the command;
 - every output file goes through ``proleg.control._files.atomic_output`` (a temporary
   name in the same folder, then one rename): an interrupted render, plot, export or study
   script leaves the file that was there untouched and no temporary behind;
@@ -10,6 +12,9 @@ a state the next command understands.
 - a resume keeps one metrics row per episode;
 - run.json follows the checkpoints (a kill -9 leaves it at the newest), and the resume
   note says "logged after it" only where there is a checkpoint for "it".
+
+The same pass's ``export --precision float`` of a weight beyond float's range is refused
+in ``test_export.py`` (``test_float_export_refuses_a_weight_beyond_float_range``).
 """
 
 import csv
@@ -17,6 +22,7 @@ import fcntl
 import importlib.util
 import json
 import os
+import subprocess
 import sys
 from pathlib import Path
 
@@ -30,7 +36,7 @@ from proleg.learning.checkpoint import list_checkpoints, load_checkpoint
 from proleg.learning.run_folder import METRIC_FIELDS, RunFolderLocked, RunLock, read_metrics
 from proleg.learning.trainer import Trainer
 from proleg.shell import plots, video
-from proleg.shell.cli import main
+from proleg.shell.cli import build_parser, main
 from proleg.world.reward import EpisodeResult
 
 SCRIPTS = Path(__file__).resolve().parents[1] / "scripts"
@@ -40,6 +46,76 @@ DATA_RUN = Path(__file__).parent / "data" / "run_before_task_refactor"
 def _only(folder: Path, *names: str) -> None:
     """``folder`` holds exactly ``names``: no temporary file is left behind."""
     assert sorted(p.name for p in folder.iterdir()) == sorted(names)
+
+
+# -- Ctrl-C while the command loads -------------------------------------------------------------
+SRC = Path(__file__).resolve().parents[1] / "src"
+#: A ``sitecustomize`` that raises KeyboardInterrupt where the import of one module begins
+#: (``PROLEG_TEST_CTRL_C_AT``): a Ctrl-C at that moment of the start, deterministically.
+CTRL_C_AT = """
+import os, sys
+
+class CtrlC:
+    def find_spec(self, name, path=None, target=None):
+        if name == os.environ.get("PROLEG_TEST_CTRL_C_AT"):
+            sys.meta_path.remove(self)
+            raise KeyboardInterrupt
+        return None
+
+sys.meta_path.insert(0, CtrlC())
+"""
+#: What pip writes as the ``proleg`` console script.
+CONSOLE_SCRIPT = """import sys
+from proleg.shell.cli import main
+if __name__ == "__main__":
+    sys.exit(main())
+"""
+
+
+def _start_stopped(tmp_path: Path, at: str, args: list[str], launcher: str = "-m"):
+    """``proleg ARGS`` (``launcher``: ``python -m proleg``, the console script, or ``python``
+    itself) with Ctrl-C as the import of module ``at`` begins."""
+    hook = tmp_path / "hook"
+    hook.mkdir(exist_ok=True)
+    (hook / "sitecustomize.py").write_text(CTRL_C_AT)
+    script = tmp_path / "proleg"
+    script.write_text(CONSOLE_SCRIPT)
+    start = {"-m": ["-m", "proleg"], "console script": [str(script)], "python": []}[launcher]
+    env = {**os.environ, "PYTHONPATH": f"{hook}{os.pathsep}{SRC}", "PROLEG_TEST_CTRL_C_AT": at}
+    return subprocess.run(
+        [sys.executable, *start, *args], capture_output=True, text=True, env=env, cwd=tmp_path
+    )
+
+
+@pytest.mark.parametrize("launcher", ["-m", "console script"])
+@pytest.mark.parametrize(
+    ("at", "said"),
+    [
+        ("numpy", "proleg"),  # gymnasium's, in ``import proleg``
+        ("mujoco", "proleg"),
+        ("proleg.shell.commands", "proleg"),  # while the parser is built
+        ("proleg.shell.interrupts", "proleg export-xml"),  # the command is known by then
+    ],
+)
+def test_ctrl_c_while_the_command_loads_prints_one_line(tmp_path, launcher, at, said):
+    out = tmp_path / "model.xml"
+    done = _start_stopped(tmp_path, at, ["export-xml", "-o", str(out)], launcher)
+    assert (done.returncode, done.stderr, done.stdout) == (130, f"{said}: interrupted\n", "")
+    assert not out.exists()
+
+
+def test_ctrl_c_while_any_subcommand_loads_prints_one_line(tmp_path):
+    commands = build_parser()._subparsers._group_actions[0].choices
+    assert len(commands) > 10
+    for command in commands:  # stopped as soon as it starts: about 0.1 s each
+        done = _start_stopped(tmp_path, "gymnasium", [command, "--help"])
+        assert (done.returncode, done.stderr) == (130, "proleg: interrupted\n"), command
+
+
+def test_a_library_import_stopped_by_ctrl_c_still_raises(tmp_path):
+    done = _start_stopped(tmp_path, "gymnasium", ["-c", "import proleg"], launcher="python")
+    assert done.returncode != 0 and "KeyboardInterrupt" in done.stderr
+    assert "proleg: interrupted" not in done.stderr
 
 
 # -- atomic_output ------------------------------------------------------------------------------

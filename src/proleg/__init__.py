@@ -6,8 +6,12 @@ The package follows Fig. 1 of the paper: ``proleg.control`` is the controller st
 ``proleg.config`` the configuration that composes them, ``proleg.learning`` the episodic
 policy-gradient trainer, ``proleg.envs`` the Gymnasium environment, and ``proleg.shell`` the
 command line, plots and video. Each layer imports only those before it in this list (a test
-walks the imports); this root module only registers the Gymnasium id.
+walks the imports); this root module only registers the Gymnasium id (and ends the
+``proleg`` command with one line when a Ctrl-C comes while that loads gymnasium and numpy).
 """
+
+import os
+import sys
 
 __version__ = "0.1.0"
 
@@ -36,4 +40,21 @@ def register_gym_env() -> None:
         )
 
 
-register_gym_env()
+def _is_the_command() -> bool:
+    """Whether this process is the ``proleg`` command: its console script or ``-m proleg``."""
+    if sys.argv and os.path.basename(sys.argv[0]) in {"proleg", "proleg.exe", "proleg-script.py"}:
+        return True
+    if sys.argv[:1] != ["-m"]:  # while -m imports the package, sys.argv[0] is "-m"
+        return False
+    argv = getattr(sys, "orig_argv", [])
+    pairs = zip(argv, [*argv[1:], ""], strict=True)
+    return "-mproleg" in argv or ("-m", "proleg") in pairs
+
+
+try:
+    register_gym_env()
+except KeyboardInterrupt:  # the first second of every command: one line, not a traceback
+    if not _is_the_command():
+        raise
+    print("proleg: interrupted", file=sys.stderr)
+    raise SystemExit(130) from None

@@ -2,6 +2,8 @@
 
 The sub-commands are listed here, in ``COMMANDS``; each module adds its own to the parser
 (``register``) and imports only ``proleg.shell.arguments`` of the shell's common parts.
+This module imports them (numpy and MuJoCo with them) only inside ``main``, so that a Ctrl-C
+while they load ends the command with one line and status 130, as it does later.
 """
 
 from __future__ import annotations
@@ -14,7 +16,9 @@ import typing
 from collections.abc import Sequence
 
 from proleg import __version__
-from proleg.shell.arguments import EXIT_FAILURE, EXIT_USAGE, UsageError
+
+#: The exit status of a command stopped by Ctrl-C (128 + SIGINT), as a shell reports it.
+EXIT_INTERRUPTED = 130
 
 #: The modules of the sub-commands (in ``proleg.shell``), in the order ``--help`` lists them.
 COMMANDS = (
@@ -33,6 +37,7 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> typing.NoReturn:
         """Print ``proleg <command>: error: ...`` and exit with status 2."""
         from proleg.config import one_line
+        from proleg.shell.arguments import EXIT_USAGE
 
         self.exit(EXIT_USAGE, f"{self.prog}: error: {one_line(message)} (see {self.prog} -h)\n")
 
@@ -69,23 +74,38 @@ def _check_mujoco() -> str | None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``proleg`` console script."""
-    problem = _check_mujoco()
-    if problem is not None:
-        print(f"proleg: error: {problem}", file=sys.stderr)
-        return EXIT_USAGE
-    parser = build_parser()
-    try:
-        args = parser.parse_args(argv)
-    except SystemExit as done:  # --help, --version, or argparse's refusal (printed already)
-        return done.code if isinstance(done.code, int) else EXIT_USAGE
+    try:  # loading MuJoCo and the commands' modules takes about a second
+        from proleg.shell.arguments import EXIT_USAGE
+
+        problem = _check_mujoco()
+        if problem is not None:
+            print(f"proleg: error: {problem}", file=sys.stderr)
+            return EXIT_USAGE
+        parser = build_parser()
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as done:  # --help, --version, or argparse's refusal (printed already)
+            return done.code if isinstance(done.code, int) else EXIT_USAGE
+    except KeyboardInterrupt:
+        print("proleg: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
     if not getattr(args, "func", None):
         parser.print_help()
         return 0
-    from proleg.config import ConfigError
-    from proleg.control._checks import MissingOptionalPackage
-    from proleg.shell.interrupts import Terminated, terminate_as_interrupt
-    from proleg.world.simulation import SimulationDiverged
+    return _run(args)
 
+
+def _run(args: argparse.Namespace) -> int:
+    """Run the parsed command; its refusals and failures in one line, with their status."""
+    try:
+        from proleg.config import ConfigError
+        from proleg.control._checks import MissingOptionalPackage
+        from proleg.shell.arguments import EXIT_FAILURE, EXIT_USAGE, UsageError
+        from proleg.shell.interrupts import Terminated, terminate_as_interrupt
+        from proleg.world.simulation import SimulationDiverged
+    except KeyboardInterrupt:
+        print(f"proleg {args.command}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
     try:
         with terminate_as_interrupt():
             return int(args.func(args) or 0)
@@ -103,7 +123,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return stop.exit_status
     except KeyboardInterrupt:
         print(f"proleg {args.command}: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     except OSError as error:  # the filesystem failed under a running command
         where = f" {error.filename}" if error.filename else ""
         print(
