@@ -22,6 +22,8 @@ import time
 from pathlib import Path
 from typing import Any, TextIO
 
+from proleg.control._files import atomic_output, write_text_atomically
+
 METRIC_FIELDS = (
     "episode",
     "reward",
@@ -94,6 +96,14 @@ def default_run_dir(root: Path, scenario: str, seed: int) -> Path:
 LOCK_NAME = ".lock"
 
 
+def _same_file(handle: TextIO, path: Path) -> bool:
+    """Whether the open ``handle`` is still the file at ``path`` (not removed or replaced)."""
+    try:
+        return os.path.samestat(os.fstat(handle.fileno()), os.stat(path))
+    except OSError:
+        return False
+
+
 class RunFolderLocked(ValueError):
     """Another live process trains in the run folder; the message says which."""
 
@@ -104,8 +114,11 @@ class RunLock:
     The lock is ``fcntl.flock`` on ``FOLDER/.lock``, which also holds the owner's pid, host
     and command line, so a second process can say who holds it. The operating system drops
     the lock when its process ends, however it ends (kill -9 included): a lock file left by
-    a dead process is taken over at once, it never blocks. Where ``fcntl`` does not exist
-    (Windows) the folder is not locked.
+    a dead process is taken over at once, it never blocks. An owner whose start stopped
+    before it wrote anything removes the file (``release(remove_if_alone=True)``); a file
+    removed between this process's open and its lock is opened again, so two processes never
+    hold locks on two files of one folder. Where ``fcntl`` does not exist (Windows) the
+    folder is not locked.
 
     Args:
         folder: the folder to lock (created if missing).
@@ -124,14 +137,23 @@ class RunLock:
         except ImportError:  # pragma: no cover  (not on POSIX)
             return
         self.folder.mkdir(parents=True, exist_ok=True)
-        handle = open(self.path, "a+")  # noqa: SIM115  (kept open while locked)
-        try:
-            fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            handle.seek(0)
-            owner = handle.read().strip()
+        while True:  # a lock file its owner removed while we opened it is opened again
+            handle = open(self.path, "a+")  # noqa: SIM115  (kept open while locked)
+            try:
+                fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                handle.seek(0)
+                owner = handle.read().strip()
+                handle.close()
+                raise RunFolderLocked(
+                    f"{self.folder}: in use by {_describe_owner(owner)}"
+                ) from None
+            except BaseException:
+                handle.close()
+                raise
+            if _same_file(handle, self.path):
+                break
             handle.close()
-            raise RunFolderLocked(f"{self.folder}: in use by {_describe_owner(owner)}") from None
         handle.seek(0)
         handle.truncate()
         owner = {
@@ -149,11 +171,20 @@ class RunLock:
         """Whether this object holds the lock now."""
         return self._handle is not None
 
-    def release(self) -> None:
-        """Drop the lock; the file stays, emptied (a killed owner's record is never read)."""
+    def release(self, remove_if_alone: bool = False) -> None:
+        """Drop the lock; the file stays, emptied (a killed owner's record is never read).
+
+        Args:
+            remove_if_alone: delete the lock file instead, while the lock is still held, when
+                the folder holds nothing else (a start stopped before it wrote anything
+                leaves no folder holding only ``.lock``).
+        """
         if self._handle is not None:
             with contextlib.suppress(OSError):
-                self._handle.truncate(0)
+                if remove_if_alone and {p.name for p in self.folder.iterdir()} <= {LOCK_NAME}:
+                    self.path.unlink()
+                else:
+                    self._handle.truncate(0)
             self._handle.close()
             self._handle = None
 
@@ -176,9 +207,7 @@ def _describe_owner(text: str) -> str:
 
 def write_json(path: Path, document: dict[str, Any]) -> None:
     """Write JSON atomically."""
-    temporary = path.with_name(path.name + ".tmp")
-    temporary.write_text(json.dumps(document, indent=1) + "\n")
-    os.replace(temporary, path)
+    write_text_atomically(path, json.dumps(document, indent=1) + "\n")
 
 
 def read_json(path: Path) -> dict[str, Any]:
@@ -192,14 +221,22 @@ def read_json(path: Path) -> dict[str, Any]:
 
 
 class MetricsLog:
-    """``metrics.csv``, appended one row per episode and flushed at once."""
+    """``metrics.csv``, appended one row per episode and flushed at once.
+
+    Args:
+        path: the file (created, or rewritten with the rows kept).
+        keep_episodes: keep the rows of episodes 1..keep_episodes only, exactly one row per
+            episode, in episode order: of an episode logged more than once (after a crash,
+            a rerun logs it again) the last row is kept, the one of the training that went
+            on. None keeps every row as it is.
+    """
 
     def __init__(self, path: Path, keep_episodes: int | None = None) -> None:
         self.path = Path(path)
         rows = read_metrics(self.path) if self.path.exists() else []
         if keep_episodes is not None:
-            rows = [row for row in rows if int(row["episode"]) <= keep_episodes]
-        with open(self.path, "w", newline="") as handle:
+            rows = one_row_per_episode(rows, keep_episodes)
+        with atomic_output(self.path) as temporary, open(temporary, "w", newline="") as handle:
             writer = csv.DictWriter(handle, METRIC_FIELDS, lineterminator="\n")
             writer.writeheader()
             writer.writerows(rows)
@@ -214,6 +251,16 @@ class MetricsLog:
     def close(self) -> None:
         """Close the file."""
         self._handle.close()
+
+
+def one_row_per_episode(rows: list[dict[str, str]], last_episode: int) -> list[dict[str, str]]:
+    """The rows of episodes 1..``last_episode``, one per episode (its last), by episode."""
+    kept: dict[int, dict[str, str]] = {}
+    for row in rows:
+        episode = int(row["episode"])
+        if episode <= last_episode:
+            kept[episode] = row  # a later row of the episode replaces an earlier one
+    return [kept[episode] for episode in sorted(kept)]
 
 
 def read_metrics(path: Path) -> list[dict[str, str]]:

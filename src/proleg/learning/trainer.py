@@ -28,6 +28,7 @@ from proleg.control import (
     GaussianPolicy,
     NeuralFeedback,
 )
+from proleg.control._files import write_text_atomically
 from proleg.control.imu import imu_generators
 from proleg.control.policy_file import PolicyFile, save_policy
 from proleg.control.population import PopulationLearner, make_population_learner
@@ -104,7 +105,9 @@ def resume_point(run_dir: Path, warn: Callable[[str], None] = print) -> Checkpoi
     A checkpoint after episode n is used only if ``metrics.csv`` holds the rows of episodes
     1..n: otherwise the learning curve would have a hole (a deleted or truncated
     metrics.csv); an older checkpoint is taken instead and the lost episodes run again,
-    bit-identically. Each checkpoint skipped is reported through ``warn``.
+    bit-identically. An episode logged twice (a crash, then its rerun) counts once: the
+    resume keeps one row per episode (``MetricsLog``). Each checkpoint skipped is
+    reported through ``warn``.
     """
     metrics = Path(run_dir) / "metrics.csv"
     try:
@@ -113,11 +116,9 @@ def resume_point(run_dir: Path, warn: Callable[[str], None] = print) -> Checkpoi
     except (ValueError, KeyError, TypeError):
         warn(f"{metrics}: unreadable; its rows are dropped and the episodes run again")
         episodes = []
-    covered = 0
-    for episode in episodes:
-        if episode != covered + 1:
-            break
-        covered = episode
+    logged, covered = set(episodes), 0
+    while covered + 1 in logged:  # episodes 1..covered all have a row (repeats count once)
+        covered += 1
     for path in reversed(list_checkpoints(run_dir)):
         try:
             checkpoint = load_checkpoint(path)
@@ -140,13 +141,12 @@ def _resume_note(run_dirs: Sequence[Path], start: int, total: int) -> str:
     if start == total:
         return f"all {total} episodes are done: nothing to train"
     logged = max((_logged_episodes(d) for d in run_dirs), default=0)
-    again = ""
-    if logged == start + 1:
-        again = f" (episode {logged}, logged after it, runs again)"
-    elif logged > start:
-        again = f" (episodes {start + 1}-{logged}, logged after it, run again)"
-    if start:
+    episodes = f"episode {logged}" if logged == start + 1 else f"episodes {start + 1}-{logged}"
+    verb = "runs" if logged == start + 1 else "run"
+    if start:  # "it": the checkpoint
+        again = f" ({episodes}, logged after it, {verb} again)" if logged > start else ""
         return f"resuming from the checkpoint after episode {start} of {total}{again}"
+    again = f" (the logged {episodes} {verb} again)" if logged else ""
     if any(list_checkpoints(d) for d in run_dirs):
         return f"training starts over from episode 0 of {total}{again}"
     return f"no checkpoint yet: training starts from episode 0 of {total}{again}"
@@ -247,7 +247,11 @@ class Trainer:
         run_dirs: Sequence[Path],
         nthread: int | None = None,
     ) -> Trainer:
-        """Start new runs: write each folder's config.toml and run.json.
+        """Start new runs: write each folder's config.toml, run.json and metrics.csv.
+
+        A start that fails or is interrupted before it returns (Ctrl-C while v0 is measured,
+        most often) removes what it wrote, and the ``.lock`` of a folder that then holds
+        nothing else: the same command can simply be run again.
 
         Raises:
             RunFolderLocked: another process trains in one of the folders.
@@ -256,6 +260,7 @@ class Trainer:
         run_dirs = [Path(d) for d in run_dirs]
         locks = _lock_all(run_dirs)
         written: list[Path] = []
+        metrics: list[MetricsLog] = []
         try:
             for run_dir in run_dirs:
                 if (run_dir / "run.json").exists():
@@ -265,30 +270,34 @@ class Trainer:
             for seed, run_dir in zip(seeds, run_dirs, strict=True):
                 seeded = config.replace(training=dataclasses.replace(config.training, seed=seed))
                 written.append(run_dir / "config.toml")
-                written[-1].write_text(dumps(seeded))
+                write_text_atomically(written[-1], dumps(seeded))
             trainer = cls(config, seeds, run_dirs, nthread)
+            for seed, run_dir in zip(trainer.seeds, trainer.run_dirs, strict=True):
+                written.append(run_dir / "run.json")
+                write_json(
+                    run_dir / "run.json",
+                    {
+                        "seed": seed,
+                        "status": "running",
+                        "episodes_done": 0,
+                        "flat_speed_m_per_s": trainer.v0,
+                        "versions": versions(),
+                        "started": time.strftime("%Y-%m-%dT%H:%M:%S"),
+                    },
+                )
+            for run_dir in trainer.run_dirs:
+                written.append(run_dir / "metrics.csv")
+                metrics.append(MetricsLog(run_dir / "metrics.csv", keep_episodes=0))
         except BaseException:  # Ctrl-C while v0 is measured included: leave no half folder
+            for log in metrics:
+                log.close()
             for path in written:
                 path.unlink(missing_ok=True)
             for lock in locks:
-                lock.release()
+                lock.release(remove_if_alone=True)
             raise
         trainer._locks = locks
-        for seed, run_dir in zip(trainer.seeds, trainer.run_dirs, strict=True):
-            write_json(
-                run_dir / "run.json",
-                {
-                    "seed": seed,
-                    "status": "running",
-                    "episodes_done": 0,
-                    "flat_speed_m_per_s": trainer.v0,
-                    "versions": versions(),
-                    "started": time.strftime("%Y-%m-%dT%H:%M:%S"),
-                },
-            )
-        trainer._metrics = [
-            MetricsLog(d / "metrics.csv", keep_episodes=0) for d in trainer.run_dirs
-        ]
+        trainer._metrics = metrics
         return trainer
 
     @classmethod
@@ -367,7 +376,7 @@ class Trainer:
             )
         if episodes is not None:
             for c, d in zip(configs, run_dirs, strict=True):
-                (d / "config.toml").write_text(dumps(c))
+                write_text_atomically(d / "config.toml", dumps(c))
         trainer = cls(base, seeds, run_dirs, nthread)
         if start:
             trainer._restore(checkpoints)
@@ -497,6 +506,7 @@ class Trainer:
                     if self.episode // every > before // every or self.episode == total:
                         self._save(self.boundary)
                         self._saved = self.episode
+                        self._status("running")  # run.json: the checkpoint, for a kill -9
                 if progress is not None:  # one report per episode, as metrics.csv has them
                     elapsed_s = time.perf_counter() - started
                     for k, results in enumerate(episodes, start=before + 1):
@@ -651,13 +661,16 @@ class Trainer:
 
 
 def _lock_all(run_dirs: Sequence[Path]) -> list[RunLock]:
-    """Lock every folder, or none: a folder already locked releases those taken before it."""
+    """Lock every folder, or none: a folder already locked releases those taken before it.
+
+    The lock files of folders that hold nothing else are removed with their locks.
+    """
     locks: list[RunLock] = []
     try:
         for run_dir in run_dirs:
             locks.append(RunLock(Path(run_dir)))
     except BaseException:
         for lock in locks:
-            lock.release()
+            lock.release(remove_if_alone=True)
         raise
     return locks

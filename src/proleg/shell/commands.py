@@ -76,20 +76,20 @@ def cmd_train(args: argparse.Namespace) -> int:
     trainer.warn = lambda message: print(f"proleg train: warning: {message}", file=sys.stderr)
     total = trainer.config.training.episodes
     folders = ", ".join(str(d) for d in trainer.run_dirs)
-    if not args.quiet and trainer.episode < total:
-        print(
-            f"training {len(trainer.seeds)} seed(s) on '{trainer.config.scenario.name}' for "
-            f"{total} episodes of {trainer.config.episode.steps} steps -> {folders}",
-            file=sys.stderr,
+    try:  # from here on a Ctrl-C says how to continue (the run folders hold a run)
+        if not args.quiet and trainer.episode < total:
+            print(
+                f"training {len(trainer.seeds)} seed(s) on '{trainer.config.scenario.name}' "
+                f"for {total} episodes of {trainer.config.episode.steps} steps -> {folders}",
+                file=sys.stderr,
+            )
+        progress = (
+            None
+            if args.quiet
+            else TrainingProgress(
+                total, trainer.episode, earlier=_earlier(trainer), per_update=trainer.members
+            )
         )
-    progress = (
-        None
-        if args.quiet
-        else TrainingProgress(
-            total, trainer.episode, earlier=_earlier(trainer), per_update=trainer.members
-        )
-    )
-    try:
         with progress if progress else contextlib.nullcontext():
             trainer.train(progress.update if progress else None)
     except KeyboardInterrupt as interrupt:
@@ -131,7 +131,7 @@ def _resumed_trainer(args: argparse.Namespace) -> Trainer:
         )
     for run in args.resume:
         if not (Path(run) / "config.toml").is_file():
-            raise UsageError(f"{run}: not a proleg run folder (no config.toml)")
+            raise UsageError(_no_run(Path(run)))
     episodes, rounded = _resumed_episodes(Path(args.resume[0]), args.episodes)
 
     def note(message: str) -> None:  # told once the resume holds: the rounding first
@@ -181,6 +181,20 @@ def _resumed_episodes(run_dir: Path, episodes: int | None) -> tuple[int | None, 
     return rounded, rounding_note(f"--episodes {episodes}", episodes, learner)
 
 
+def _no_run(folder: Path) -> str:
+    """Why ``--resume FOLDER`` has nothing to resume (no config.toml), and what to do."""
+    from proleg.learning.run_folder import LOCK_NAME
+
+    names = {p.name for p in folder.iterdir()} if folder.is_dir() else None
+    if names is not None and names <= {LOCK_NAME}:  # empty, or a start stopped early
+        return (
+            f"{folder}: no training was started in it (it is empty, or a start was stopped "
+            f"before its first episode); start one with proleg train --out {folder} and the "
+            "options of that start"
+        )
+    return f"{folder}: not a proleg run folder (no config.toml)"
+
+
 def _new_trainer(args: argparse.Namespace) -> Trainer:
     """New run folders for the configuration and seeds the options name."""
     from proleg.config import Override
@@ -218,8 +232,12 @@ def _new_trainer(args: argparse.Namespace) -> Trainer:
                 f"--out {root}: a run folder; the run folders of --seeds go into a parent folder"
             )
         run_dirs = [default_run_dir(root, config.scenario.name, s) for s in seeds]
-    arguments.make_run_folders(run_dirs)
-    return Trainer.create(config, seeds, run_dirs, args.threads)
+    made = arguments.make_run_folders(run_dirs)
+    try:
+        return Trainer.create(config, seeds, run_dirs, args.threads)
+    except BaseException:  # Ctrl-C while v0 is measured: Trainer.create removed its files
+        arguments.remove_folders(made)  # and the folders made for it go too: nothing is left behind
+        raise
 
 
 def _stopped(trainer: Trainer, interrupt: KeyboardInterrupt) -> int:
