@@ -1,7 +1,7 @@
 """The comparison table of a sweep's cells: training, perturbed crossings, the first hill.
 
 Run:  python scripts/compare_cells.py SWEEP_DIR --perturbed WORLDS.csv [...]
-          [--csv-prefix docs/learners_climb] [--crest-m 1.0]
+          [--csv-prefix docs/data/learners_climb/learners_climb] [--crest-m 1.0]
 
 For each cell of a sweep folder (``OUT/<cell>/<scenario>__<seed>``) and each of its seeds:
 the first training episode that crossed, how many crossed, the final reward (mean of the

@@ -1,6 +1,7 @@
 """Each rhythm generator walking open loop on flat ground, at matched amplitude and period.
 
-Run:  python scripts/generator_flat_speed.py [--csv docs/generator_flat_speed.csv]
+Run:  python scripts/generator_flat_speed.py
+          [--csv docs/data/generator_flat_speed/generator_flat_speed.csv]
 
 For each ``controller.generator`` (sine, phase_oscillator, hopf, matsuoka) at Table II's
 A = 20°, T = 20 steps, θ = 120°, with the open-loop high level (Ω = 0):
@@ -89,7 +90,8 @@ def measure(generator: str, label: str) -> dict[str, object]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--csv", default=str(ROOT / "docs" / "generator_flat_speed.csv"))
+    default_csv = ROOT / "docs" / "data" / "generator_flat_speed" / "generator_flat_speed.csv"
+    parser.add_argument("--csv", default=str(default_csv))
     parser.add_argument(
         "--commit",
         help="the commit column (default: this repository's HEAD, +changes if src differs)",

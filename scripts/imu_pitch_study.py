@@ -1,7 +1,8 @@
 """How well the IMU's filtered pitch follows each segment's true pitch over one episode.
 
 Run:  python scripts/imu_pitch_study.py [--scenario climb] [--controller reflex]
-      [--steps 4000] [--seed 0] [--csv docs/imu_pitch_climb_reflex.csv] [--png FILE]
+      [--steps 4000] [--seed 0] [--csv docs/data/imu_pitch/imu_pitch_climb_reflex.csv]
+      [--png FILE]
       [--set imu.filter_time_constant_s=2 ...]
 
 One deterministic episode of the controller with ``robot.imu = true`` (the IMU only reads:
@@ -38,7 +39,7 @@ def main() -> None:
     parser.add_argument("--controller", default="reflex")
     parser.add_argument("--steps", type=int, default=4000)
     parser.add_argument("--seed", type=int, default=0, help="the world's IMU noise stream")
-    parser.add_argument("--csv", default="docs/imu_pitch_climb_reflex.csv")
+    parser.add_argument("--csv", default="docs/data/imu_pitch/imu_pitch_climb_reflex.csv")
     parser.add_argument("--png", default=None)
     parser.add_argument(
         "--window", default=None, help="START:STOP, the control steps the figure draws"

@@ -1,7 +1,7 @@
 """Convergence of the world in the physics timestep, against a fine reference (issue 11).
 
 Run:  python scripts/timestep_study.py [--timesteps 0.00025,0.0005,0.001,0.002,0.0025]
-          [--csv docs/timestep_study.csv] [--set KEY=VALUE ...]
+          [--csv docs/data/timestep_study/timestep_study.csv] [--set KEY=VALUE ...]
 
 For each timestep (the control step stays 0.05 s, so the substeps change; the contact time
 constant stays at climb's 5 ms, which the code requires to be >= 2 timesteps, so the
