@@ -37,6 +37,7 @@ NOT_MEASUREMENTS = {
         "| kind | what it is | one update | options (`learner.*` unless named) | example |",
     ),
     ("learners.md", "| `--learner` | what | = |"),
+    ("README.md", "| folder | study | report |"),
     ("sweeps.md", "| column | meaning |"),
     ("testing.md", "| file | what it checks |"),
 }
