@@ -66,7 +66,7 @@ def test_feedback_sweeps_are_one_learner_over_targets_and_inputs(name, learner):
 DOC_SWEEPS = EXAMPLES.parent / "docs" / "sweeps"
 
 
-@pytest.mark.parametrize("name", ["fb_ars_a", "fb_ars_b", "fb_ars_c", "fb_ars_d"])
+@pytest.mark.parametrize("name", ["fb_ars_a", "fb_ars_b", "fb_ars_c", "fb_ars_d", "fb_ars_best"])
 def test_the_sweeps_that_ran_the_grid_are_cuts_of_the_example(name):
     """docs/feedback.md: each sweep that ran ARS cells is sweep_feedback.toml cut to them."""
     example = load_sweep(EXAMPLES / "sweep_feedback.toml")
