@@ -40,3 +40,18 @@ PAPER_LEARNER = LearnerConfig(
 #: train it, so that a run of a few episodes is a whole number of updates; the population
 #: learners' own tests are in test_population.py.
 ADAPTIVE = ["--learner", "adaptive"]
+
+
+def refused(capsys, argv: list[str], *needles: str) -> str:
+    """Run ``proleg argv``; check it is refused with one line containing ``needles``."""
+    from proleg.shell.cli import main
+
+    code = main(argv)
+    err = capsys.readouterr().err
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith(f"proleg {argv[0]}: error: "), err
+    for needle in needles:
+        assert needle in lines[0], err
+    return lines[0]

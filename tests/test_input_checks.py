@@ -10,21 +10,9 @@ from pathlib import Path
 
 import pytest
 
+from helpers import refused as _refused
 from proleg.config import load_config, scenario_names
 from proleg.shell.cli import main
-
-
-def _refused(capsys, argv: list[str], *needles: str) -> str:
-    """Run ``proleg argv``; check it is refused with one line containing ``needles``."""
-    code = main(argv)
-    err = capsys.readouterr().err
-    assert code == 2, err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith(f"proleg {argv[0]}: error: "), err
-    for needle in needles:
-        assert needle in lines[0], err
-    return lines[0]
 
 
 def test_too_many_seeds_says_so_with_the_limit(capsys, tmp_path):

@@ -14,24 +14,12 @@ from pathlib import Path
 import pytest
 
 from helpers import ADAPTIVE, folder_digest
+from helpers import refused as _refused
 from proleg.config import load_config
 from proleg.learning.sweep import SweepError, load_sweep
 from proleg.shell.cli import main
 
 TINY = ["--set", "episode.steps=3", "--set", "reward.flat_steps=20"]
-
-
-def _refused(capsys, argv: list[str], *needles: str) -> str:
-    """Run ``proleg argv``; check it is refused with one line containing ``needles``."""
-    code = main(argv)
-    err = capsys.readouterr().err
-    assert code == 2, err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith(f"proleg {argv[0]}: error: "), err
-    for needle in needles:
-        assert needle in lines[0], err
-    return lines[0]
 
 
 def _gl_or_skip() -> None:
