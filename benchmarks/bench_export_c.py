@@ -31,9 +31,9 @@ from pathlib import Path
 
 import numpy as np
 
-from proleg.control.policy_file import load_policy
 from proleg.export.model import export_model, reference_joint_targets, synthetic_pad_forces
 from proleg.export.targets import export_files, write_files
+from proleg.formats.policy_file import load_policy
 
 DEFAULT_POLICY = Path(__file__).parent.parent / "tests/data/run_before_task_refactor/policy.json"
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import csv
 import sys
 
-from proleg.control._files import atomic_output
+from proleg.formats.atomic_write import atomic_output
 
 
 def write_rows(path: str, rows: list[dict[str, object]]) -> None:

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from proleg.config import read_config
-from proleg.control._files import atomic_output
+from proleg.formats.atomic_write import atomic_output
 from proleg.learning.checkpoint import list_checkpoints, load_checkpoint
 from proleg.shell.interrupts import run_script
 from proleg.world.episode import evaluate_weights

@@ -22,7 +22,7 @@ import csv
 import statistics
 from pathlib import Path
 
-from proleg.control._files import atomic_output
+from proleg.formats.atomic_write import atomic_output
 from proleg.shell.interrupts import run_script
 from study_summary import FINAL, quartiles  # scripts/ is on sys.path when run
 

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from proleg.config import load_config
-from proleg.control._files import atomic_output
+from proleg.formats.atomic_write import atomic_output
 from proleg.shell.interrupts import run_script
 from proleg.world.episode import EpisodeRunner, make_feedback
 

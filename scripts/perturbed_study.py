@@ -28,8 +28,8 @@ import numpy as np
 
 from proleg.config import load_config, read_config
 from proleg.control import Controller, GaussianPolicy, NeuralFeedback
-from proleg.control._files import atomic_output
-from proleg.control.policy_file import load_policy
+from proleg.formats.atomic_write import atomic_output
+from proleg.formats.policy_file import load_policy
 from proleg.shell.interrupts import run_script
 from proleg.world.episode import EpisodeRunner, flat_speed, make_feedback
 from proleg.world.perturbation import PerturbationRanges, perturbed_worlds

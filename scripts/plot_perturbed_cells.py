@@ -22,7 +22,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from proleg.control._files import atomic_output
+from proleg.formats.atomic_write import atomic_output
 from proleg.shell.interrupts import run_script
 
 

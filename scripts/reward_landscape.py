@@ -21,8 +21,8 @@ import numpy as np
 
 from _csv_rows import write_rows
 from proleg.config import read_config
-from proleg.control._files import atomic_output
-from proleg.control.policy_file import load_policy
+from proleg.formats.atomic_write import atomic_output
+from proleg.formats.policy_file import load_policy
 from proleg.shell.interrupts import run_script
 from proleg.world.episode import evaluate_weights
 

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from proleg.config import read_config
-from proleg.control._files import atomic_output
+from proleg.formats.atomic_write import atomic_output
 from proleg.learning.run_folder import read_metrics
 from proleg.shell.interrupts import run_script
 from proleg.world.episode import evaluate_policy_files

@@ -27,8 +27,8 @@ import time
 from pathlib import Path
 
 from proleg.config import dumps, load_config
-from proleg.control._files import write_text_atomically
 from proleg.envs.caterpillar_climb import make_env
+from proleg.formats.atomic_write import write_text_atomically
 
 
 def _require_sb3():

@@ -3,7 +3,8 @@
 import hashlib
 from pathlib import Path
 
-from proleg.control import LearnerConfig, PolicyConfig
+from proleg.control import PolicyConfig
+from proleg.learners import LearnerConfig
 from proleg.learning.run_folder import read_metrics
 
 

@@ -98,7 +98,7 @@ def test_an_unfinished_run_evaluates_with_its_newest_checkpoint(tmp_path, capsys
 
 def test_export_refuses_targets_beyond_the_servos_range_unless_told(tmp_path, capsys):
     from proleg.control.controller import ControllerConfig
-    from proleg.control.policy_file import PolicyFile, load_policy, save_policy
+    from proleg.formats.policy_file import PolicyFile, load_policy, save_policy
 
     old = load_policy(OLD_POLICY)
     wide = tmp_path / "wide.json"

@@ -13,9 +13,7 @@ from proleg.control import (
     BehaviourAdapter,
     Controller,
     ControllerConfig,
-    EpisodicReinforce,
     GaussianPolicy,
-    LearnerConfig,
     NeuralFeedback,
     OpenLoop,
     PolicyConfig,
@@ -24,13 +22,14 @@ from proleg.control import (
     TouchReflex,
     instantaneous_contact,
 )
-from proleg.control.learner import eligibility_increment
 from proleg.control.policy import log_density, mean_output
-from proleg.control.policy_file import PolicyFile, PolicyFileError, load_policy, save_policy
+from proleg.formats.policy_file import PolicyFile, PolicyFileError, load_policy, save_policy
+from proleg.learners import EpisodicReinforce, LearnerConfig
+from proleg.learners.learner import eligibility_increment
 
 
 def test_control_imports_no_simulator():
-    code = "import sys, proleg.control, proleg.control.policy_file; print('mujoco' in sys.modules)"
+    code = "import sys, proleg.control, proleg.formats.policy_file; print('mujoco' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
 

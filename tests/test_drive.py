@@ -25,19 +25,14 @@ from hypothesis import strategies as st
 
 from proleg.config import load_config
 from proleg.control import Controller, PolicyConfig
-from proleg.control import wire_protocol as wire
 from proleg.control.controller import ControllerConfig
-from proleg.control.policy_file import PolicyFile, load_policy, save_policy
-from proleg.control.robot_interface import Robot, RobotFault, SimulatedClock
-from proleg.control.serial_robot import SerialRobot
-from proleg.control.wire_server import RobotServer
+from proleg.formats.policy_file import PolicyFile, load_policy, save_policy
+from proleg.robot import wire_protocol as wire
+from proleg.robot.drive_loop import DriveLog, deterministic_controller, drive
+from proleg.robot.interface import Robot, RobotFault, SimulatedClock
+from proleg.robot.serial_robot import SerialRobot
+from proleg.robot.wire_server import RobotServer, open_pseudo_terminal
 from proleg.shell.cli import main
-from proleg.shell.drive_command import (
-    DriveLog,
-    deterministic_controller,
-    drive,
-    open_pseudo_terminal,
-)
 from proleg.world.episode import EpisodeRunner, make_feedback
 from proleg.world.simulated_robot import SimulatedRobot
 

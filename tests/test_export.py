@@ -22,7 +22,6 @@ import pytest
 
 from proleg.config import load_config
 from proleg.control import ControllerConfig, PolicyConfig
-from proleg.control.policy_file import PolicyFile, load_policy, save_policy
 from proleg.export import model as export_model_module
 from proleg.export.model import (
     ExportRefused,
@@ -32,6 +31,7 @@ from proleg.export.model import (
     synthetic_pad_forces,
 )
 from proleg.export.targets import export_files, write_files
+from proleg.formats.policy_file import PolicyFile, load_policy, save_policy
 from proleg.shell.cli import main
 from proleg.world.episode import EpisodeRunner, make_feedback
 

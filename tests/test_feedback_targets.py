@@ -10,7 +10,7 @@ from helpers import metrics_without_wall_time
 from proleg.config import load_config
 from proleg.control import Controller, ControllerConfig, GaussianPolicy, PolicyConfig
 from proleg.control.feedback import FeedbackOutput, OpenLoop, TouchReflex
-from proleg.control.policy_file import PolicyFile, PolicyFileError, load_policy, save_policy
+from proleg.formats.policy_file import PolicyFile, PolicyFileError, load_policy, save_policy
 from proleg.learning.checkpoint import list_checkpoints, load_checkpoint
 from proleg.shell.cli import main
 

@@ -30,7 +30,7 @@ from proleg.control.generators import (
     matsuoka_derivative,
     matsuoka_frequency,
 )
-from proleg.control.policy_file import load_policy
+from proleg.formats.policy_file import load_policy
 from proleg.shell.cli import main
 from proleg.world.episode import GENERATOR_RULES, make_feedback
 

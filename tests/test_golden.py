@@ -31,7 +31,7 @@ import numpy as np
 import pytest
 
 from proleg.config import load_config
-from proleg.control.policy_file import load_policy
+from proleg.formats.policy_file import load_policy
 from proleg.learning.run_folder import read_metrics
 from proleg.learning.trainer import Trainer
 

@@ -18,7 +18,7 @@ from proleg.control.imu import (
     imu_generators,
     pitch_rate_rad_per_s,
 )
-from proleg.control.policy_file import PolicyFile, save_policy
+from proleg.formats.policy_file import PolicyFile, save_policy
 from proleg.learning.run_folder import read_metrics
 from proleg.shell.cli import main
 from proleg.world.episode import EpisodeRunner, make_feedback

@@ -155,7 +155,7 @@ def test_evaluate_of_a_run_folder_without_config_names_it(tmp_path, capsys):
     import numpy as np
 
     from proleg.control import PolicyConfig
-    from proleg.control.policy_file import PolicyFile, save_policy
+    from proleg.formats.policy_file import PolicyFile, save_policy
 
     run = tmp_path / "run"
     run.mkdir()
@@ -186,7 +186,7 @@ def test_evaluate_jitter_of_one_episode_is_refused(tmp_path, capsys):
     import numpy as np
 
     from proleg.control import PolicyConfig
-    from proleg.control.policy_file import PolicyFile, save_policy
+    from proleg.formats.policy_file import PolicyFile, save_policy
 
     policy = str(save_policy(tmp_path / "p.json", PolicyFile(np.zeros((7, 6)), PolicyConfig())))
     for argv in ([policy, "--jitter", "0.5"], [policy, "--jitter", "0.1", "--episodes", "1"]):

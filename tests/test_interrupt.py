@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from helpers import ADAPTIVE
-from proleg.control.policy_file import load_policy
+from proleg.formats.policy_file import load_policy
 from proleg.learning.checkpoint import list_checkpoints, load_checkpoint
 from proleg.learning.run_folder import RunFolderLocked, RunLock
 from proleg.shell.cli import main

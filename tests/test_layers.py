@@ -20,14 +20,30 @@ import proleg
 ROOT = Path(proleg.__file__).parent
 ALLOWED = {
     "control": {"control"},
-    "world": {"control", "world"},
-    "config": {"control", "world", "config", "scenarios"},
-    "learning": {"control", "world", "config", "learning"},
-    "envs": {"control", "world", "config", "envs"},
-    "export": {"control", "export"},
-    "shell": {"control", "world", "config", "learning", "envs", "export", "shell"},
+    "learners": {"control", "learners"},
+    "formats": {"control", "formats"},
+    "export": {"control", "formats", "export"},
+    "robot": {"control", "formats", "robot"},
+    "world": {"control", "formats", "robot", "world"},
+    "config": {"control", "learners", "world", "config", "scenarios"},
+    "learning": {"control", "learners", "formats", "world", "config", "learning"},
+    "envs": {"control", "formats", "world", "config", "envs"},
+    "shell": {
+        "control",
+        "learners",
+        "formats",
+        "export",
+        "robot",
+        "world",
+        "config",
+        "learning",
+        "envs",
+        "shell",
+    },
 }
 SIMULATORS = {"mujoco", "gymnasium", "ray", "matplotlib"}
+#: The layers that could run on a real robot: numpy only, no simulator.
+NUMPY_ONLY = {"control", "learners", "formats", "export", "robot"}
 
 
 def _layer(path: Path) -> str:
@@ -61,8 +77,8 @@ def test_imports_point_down(path):
             wrong.append(f"line {line}: a relative import")
         elif parts[0] == "proleg" and len(parts) > 1 and parts[1] not in ALLOWED[layer]:
             wrong.append(f"line {line}: {module}")
-        elif layer == "control" and parts[0] in SIMULATORS:
-            wrong.append(f"line {line}: {module} (control imports no simulator)")
+        elif layer in NUMPY_ONLY and parts[0] in SIMULATORS:
+            wrong.append(f"line {line}: {module} ({layer} imports no simulator)")
     assert not wrong, f"{path.relative_to(ROOT)} ({layer}) imports above its layer: {wrong}"
 
 

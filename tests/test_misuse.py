@@ -530,7 +530,7 @@ def test_a_policy_file_of_the_wrong_input_count_is_named(tmp_path, capsys):
     import numpy as np
 
     from proleg.control import PolicyConfig
-    from proleg.control.policy_file import PolicyFile, save_policy
+    from proleg.formats.policy_file import PolicyFile, save_policy
 
     path = save_policy(tmp_path / "p.json", PolicyFile(np.zeros((14, 6)), PolicyConfig()))
     argv = ["run", "--controller", str(path), "--steps", "3", "--set", "reward.flat_steps=20"]

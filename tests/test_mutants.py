@@ -15,9 +15,7 @@ from proleg.control import (
     BehaviourAdapter,
     Controller,
     ControllerConfig,
-    EpisodicReinforce,
     GaussianPolicy,
-    LearnerConfig,
     NeuralFeedback,
     OpenLoop,
     PolicyConfig,
@@ -27,12 +25,13 @@ from proleg.control import (
 )
 from proleg.control._checks import all_finite, batch_array, in_range
 from proleg.control.policy import log_density
-from proleg.control.policy_file import (
+from proleg.formats.policy_file import (
     PolicyFile,
     PolicyFileError,
     load_policy,
     save_policy,
 )
+from proleg.learners import EpisodicReinforce, LearnerConfig
 from proleg.world.task import (
     FALL_DEPTH_M,
     EpisodeConfig,

@@ -31,7 +31,7 @@ import numpy as np
 import pytest
 
 from proleg.config import load_config, read_config
-from proleg.control.policy_file import load_policy
+from proleg.formats.policy_file import load_policy
 from proleg.learning.run_folder import DECIDING_PACKAGES, versions
 from proleg.shell.cli import main
 

@@ -3,7 +3,7 @@ a state the next command understands.
 
 - a Ctrl-C while the command loads (gymnasium, numpy, MuJoCo, the commands' modules: about
   a second) prints one line and exits 130, for every subcommand, as later in the command;
-- every output file goes through ``proleg.control._files.atomic_output`` (a temporary
+- every output file goes through ``proleg.formats.atomic_write.atomic_output`` (a temporary
   name in the same folder, then one rename): an interrupted render, plot, export or study
   script leaves the file that was there untouched and no temporary behind;
 - a training start stopped before its first episode leaves no folder holding only
@@ -31,7 +31,7 @@ import pytest
 
 from helpers import ADAPTIVE, metrics_without_wall_time
 from proleg.config import load_config
-from proleg.control._files import atomic_output, temporary_name, write_text_atomically
+from proleg.formats.atomic_write import atomic_output, temporary_name, write_text_atomically
 from proleg.learning.checkpoint import list_checkpoints, load_checkpoint
 from proleg.learning.run_folder import METRIC_FIELDS, RunFolderLocked, RunLock, read_metrics
 from proleg.learning.trainer import Trainer

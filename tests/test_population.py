@@ -1,7 +1,9 @@
 """The population learners (PGPE, ARS, CMA-ES): their updates, their state, their runs."""
 
+import pickle
 import shutil
 import sys
+import types
 from pathlib import Path
 
 import numpy as np
@@ -9,8 +11,8 @@ import pytest
 
 from helpers import ADAPTIVE, metrics_without_wall_time
 from proleg.config import ConfigError, dumps, load_config, read_config
-from proleg.control.learner import LearnerConfig
-from proleg.control.population import (
+from proleg.learners.learner import LearnerConfig
+from proleg.learners.population import (
     AugmentedRandomSearch,
     CovarianceMatrixAdaptation,
     SymmetricPGPE,
@@ -118,6 +120,32 @@ def test_a_seed_alone_equals_the_seed_in_a_batch_and_a_restored_state_goes_on_al
         rng.bit_generator.state = original.bit_generator.state
     copy.load_seed_states([pair.seed_state(0), pair.seed_state(1)])
     np.testing.assert_array_equal(copy.ask(), pair.ask())
+
+
+def test_a_cmaes_checkpoint_of_the_learners_old_module_restores_and_goes_on_alike(monkeypatch):
+    # Until the learners left proleg.control, a CMA-ES checkpoint pickled its randn option
+    # as proleg.control.population._GeneratorNormals: such a state must still restore.
+    import proleg.learners.population as population
+
+    config = LearnerConfig(kind="cmaes", population=4)
+    start = np.random.default_rng(9).normal(size=(1, 5))
+    learner = make_population_learner(config, start, 0.3, _rngs(10))
+    for _ in range(3):
+        learner.tell(-np.sum(learner.ask() ** 2, axis=2))
+    state = learner.seed_state(0)
+    old = types.ModuleType("proleg.control.population")
+    old._GeneratorNormals = population._GeneratorNormals
+    with monkeypatch.context() as patch:  # pickle the strategy as the old code did
+        patch.setitem(sys.modules, "proleg.control.population", old)
+        patch.setattr(population._GeneratorNormals, "__module__", "proleg.control.population")
+        blob = pickle.dumps(population.load_strategy(state["cma_strategy"].tobytes()), 5)
+    assert b"proleg.control.population" in blob and b"proleg.learners" not in blob
+    rng = np.random.default_rng(0)
+    rng.bit_generator.state = learner.rngs[0].bit_generator.state
+    restored = make_population_learner(config, start, 0.3, [rng])
+    restored.load_seed_states([{**state, "cma_strategy": np.frombuffer(blob, np.uint8)}])
+    assert "proleg.control.population" not in sys.modules
+    np.testing.assert_array_equal(restored.ask(), learner.ask())
 
 
 def test_wrong_reward_shapes_and_order_are_refused():

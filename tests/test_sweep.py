@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import proleg
-from proleg.control.policy_file import load_policy
+from proleg.formats.policy_file import load_policy
 from proleg.learning.checkpoint import list_checkpoints
 from proleg.learning.sweep import SweepListener, backends, cell_names, load_sweep, run_sweep
 from proleg.shell.cli import main

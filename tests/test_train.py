@@ -8,7 +8,7 @@ import pytest
 
 from helpers import ADAPTIVE
 from proleg.config import load_config
-from proleg.control.policy_file import load_policy
+from proleg.formats.policy_file import load_policy
 from proleg.learning.checkpoint import CheckpointError, list_checkpoints, load_checkpoint
 from proleg.learning.trainer import Trainer
 from proleg.shell.cli import main

@@ -31,8 +31,8 @@ import tomli_w
 from proleg.control._checks import in_range
 from proleg.control.controller import ControllerConfig
 from proleg.control.imu import ImuConfig
-from proleg.control.learner import LearnerConfig
 from proleg.control.policy import PolicyConfig
+from proleg.learners.learner import LearnerConfig
 from proleg.world.physics import PhysicsConfig
 from proleg.world.robot import RobotConfig
 from proleg.world.task import MAX_STEPS as MAX_STEPS  # re-exported: the episode's section

@@ -6,10 +6,12 @@
 - ``sensor_filter``: eqs. 2-3;
 - ``behaviour_adapter``: eq. 4;
 - ``policy``: eqs. 5-8 (network, Gaussian units);
-- ``learner``: eq. 9 (the ``EpisodicLearner`` interface, episodic REINFORCE);
 - ``feedback``: open loop, touch reflex and the learned policy as sources of λ;
-- ``controller``: all of it, one control step at a time;
-- ``policy_file``: trained weights on disk.
+- ``imu``: the inertial sensor's noise and pitch filter;
+- ``controller``: all of it, one control step at a time.
+
+The learners that train the policy are ``proleg.learners``, its file ``proleg.formats``,
+the serial robot that runs it ``proleg.robot``.
 """
 
 from proleg.control.behaviour_adapter import BehaviourAdapter
@@ -29,7 +31,6 @@ from proleg.control.generators import (
     PhaseOscillatorChain,
     make_generator,
 )
-from proleg.control.learner import EpisodicLearner, EpisodicReinforce, LearnerConfig
 from proleg.control.policy import GaussianPolicy, PolicyConfig
 from proleg.control.sensor_filter import SensorFilter, instantaneous_contact
 from proleg.control.sinusoidal_generator import SinusoidalGenerator
@@ -40,13 +41,10 @@ __all__ = [
     "ControlStep",
     "Controller",
     "ControllerConfig",
-    "EpisodicLearner",
     "FeedbackOutput",
-    "EpisodicReinforce",
     "Generator",
     "HopfChain",
     "GaussianPolicy",
-    "LearnerConfig",
     "MatsuokaOscillators",
     "NeuralFeedback",
     "OpenLoop",

@@ -14,7 +14,7 @@ exact derivative, and eq. 9 is the exact log-likelihood gradient
 
     ∂ ln g / ∂w_ij = (λ_j - y_j)(1 - y_j²) x_i / σ²,
 
-whose constant 1/σ² the learning rate α' of eq. 9 absorbs (``proleg.control.learner``).
+whose constant 1/σ² the learning rate α' of eq. 9 absorbs (``proleg.learners.learner``).
 We use y = tanh(net).
 
 Every array carries a leading batch axis B: weights are (B, I, J) so that B independent

@@ -23,7 +23,7 @@ import numpy as np
 
 from proleg import __version__
 from proleg.control import ControllerConfig
-from proleg.control._files import write_text_atomically
+from proleg.formats.atomic_write import write_text_atomically
 from proleg.world.episode import flat_speed
 from proleg.world.physics import PhysicsConfig
 from proleg.world.robot import RobotConfig

@@ -25,8 +25,8 @@ from typing import Any
 import numpy as np
 
 from proleg import __version__
-from proleg.control.policy_file import PolicyFile
 from proleg.export.model import ExportModel, reference_joint_targets, synthetic_pad_forces
+from proleg.formats.policy_file import PolicyFile
 
 FORMAT = "proleg-controller"
 FORMAT_VERSION = 1

@@ -40,7 +40,7 @@ from proleg.control import (
     SensorFilter,
     SinusoidalGenerator,
 )
-from proleg.control.policy_file import PolicyFile
+from proleg.formats.policy_file import PolicyFile
 
 #: A covered option whose every valid value the export carries (a number it writes as a
 #: constant, or an option of training that the deterministic controller does not read).

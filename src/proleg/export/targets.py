@@ -7,12 +7,12 @@ import json
 import os
 from pathlib import Path
 
-from proleg.control._files import write_text_atomically
-from proleg.control.policy_file import load_policy
 from proleg.export.c_target import PRECISIONS, Precision, c_files
 from proleg.export.json_target import DOCUMENT_NAME, json_document
 from proleg.export.micropython_target import MODULE_NAME, micropython_module
 from proleg.export.model import export_model
+from proleg.formats.atomic_write import write_text_atomically
+from proleg.formats.policy_file import load_policy
 
 TARGETS = ("c", "micropython", "json")
 
@@ -26,7 +26,7 @@ def export_files(
     """File name → text of the export of a policy file.
 
     Args:
-        policy_path: a policy file (``proleg.control.policy_file``).
+        policy_path: a policy file (``proleg.formats.policy_file``).
         target: "c", "micropython" or "json".
         precision: "double" or "float" (the C target's arithmetic).
         control_step_s: the control step it was trained at (written as a constant), or None.

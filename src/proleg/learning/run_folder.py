@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 from typing import Any, TextIO
 
-from proleg.control._files import atomic_output, write_text_atomically
+from proleg.formats.atomic_write import atomic_output, write_text_atomically
 
 METRIC_FIELDS = (
     "episode",

@@ -23,15 +23,18 @@ import numpy as np
 from proleg.config import Config, dumps, read_config
 from proleg.control import (
     Controller,
-    EpisodicLearner,
-    EpisodicReinforce,
     GaussianPolicy,
     NeuralFeedback,
 )
-from proleg.control._files import write_text_atomically
 from proleg.control.imu import imu_generators
-from proleg.control.policy_file import PolicyFile, save_policy
-from proleg.control.population import PopulationLearner, make_population_learner
+from proleg.formats.atomic_write import write_text_atomically
+from proleg.formats.policy_file import PolicyFile, save_policy
+from proleg.learners import (
+    EpisodicLearner,
+    EpisodicReinforce,
+    PopulationLearner,
+    make_population_learner,
+)
 from proleg.learning.checkpoint import (
     Checkpoint,
     CheckpointError,
@@ -171,7 +174,7 @@ class Trainer:
     """Training on one scenario for the seeds of ``run_dirs``: eq. 9, or a population learner.
 
     With ``learner.kind = "reinforce"`` (the paper's) the B seeds run one episode each per
-    iteration, in lockstep. With a population learner (``proleg.control.population``)
+    iteration, in lockstep. With a population learner (``proleg.learners.population``)
     each iteration is one update: the P candidates of every seed run side by side, B x P
     worlds in one batch, and each of them is an episode of the run (P rows of
     metrics.csv): the budget and the first crossing count every simulated episode.

@@ -217,7 +217,7 @@ def _new_trainer(args: argparse.Namespace) -> Trainer:
         command="train",  # --episodes 10 with ARS: 16, said in one line
     )
     if config.learner.kind == "cmaes":  # before any folder is made
-        from proleg.control.population import import_cma
+        from proleg.learners.population import import_cma
 
         import_cma()
     seeds = parse_seeds(args.seeds) if args.seeds else [config.training.seed]
@@ -306,7 +306,7 @@ def _checkpoint_policy(run_dir: Path) -> Path:
     import tempfile
 
     from proleg.config import read_config
-    from proleg.control.policy_file import PolicyFile, save_policy
+    from proleg.formats.policy_file import PolicyFile, save_policy
     from proleg.learning.trainer import resume_point
 
     checkpoint = resume_point(run_dir, warn=lambda message: None)

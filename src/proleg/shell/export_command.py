@@ -42,9 +42,9 @@ def output_folder(text: str) -> Path:
 
 def cmd_export(args: argparse.Namespace) -> int:
     """Write the export of a run's policy (or a policy file) into a folder."""
-    from proleg.control.policy_file import PolicyFileError
     from proleg.export.model import ExportRefused
     from proleg.export.targets import export_files, write_files
+    from proleg.formats.policy_file import PolicyFileError
     from proleg.shell.commands import resolve_policy
 
     policy, run_config = resolve_policy(args.policy)
@@ -70,7 +70,7 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 def _check_reach(policy: Path, max_angle_deg: float) -> None:
     """Refuse a controller whose targets can pass the servos' range (|φ| ≤ A + |Ω| ≤ 2A)."""
-    from proleg.control.policy_file import PolicyFileError, load_policy
+    from proleg.formats.policy_file import PolicyFileError, load_policy
 
     if not math.isfinite(max_angle_deg) or not 0 < max_angle_deg <= 180:
         raise UsageError(f"--max-angle-deg must be in (0, 180], got {max_angle_deg}")

@@ -29,7 +29,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
-from proleg.control._files import atomic_output
+from proleg.formats.atomic_write import atomic_output
 from proleg.learning.run_folder import read_metrics
 from proleg.world.episode import Recording
 from proleg.world.task import success_line_m

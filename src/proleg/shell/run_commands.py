@@ -68,7 +68,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_export_xml(args: argparse.Namespace) -> int:
     """Write the generated MJCF of a scenario."""
-    from proleg.control._files import write_text_atomically
+    from proleg.formats.atomic_write import write_text_atomically
     from proleg.world.model import to_xml
 
     refuse_empty_path("-o", args.output)

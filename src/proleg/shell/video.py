@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 
 from proleg.config import Config
-from proleg.control._files import atomic_output
+from proleg.formats.atomic_write import atomic_output
 from proleg.world.episode import EpisodeRunner, make_feedback
 from proleg.world.rendering import make_renderer
 from proleg.world.reward import EpisodeResult

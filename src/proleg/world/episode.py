@@ -29,7 +29,7 @@ from proleg.control import (
 )
 from proleg.control.feedback import Tegotae, TouchAmplitude
 from proleg.control.imu import ImuFilter, accelerometer_pitch_rad, imu_generators
-from proleg.control.policy_file import load_policy
+from proleg.formats.policy_file import load_policy
 from proleg.world.physics import PhysicsConfig
 from proleg.world.reward import EpisodeResult
 from proleg.world.robot import RobotConfig

@@ -1,4 +1,4 @@
-"""The simulated robot: ``proleg.control.robot_interface.Robot`` on one MuJoCo world.
+"""The simulated robot: ``proleg.robot.interface.Robot`` on one MuJoCo world.
 
 The same world as an episode's (``Simulation`` of the scenario's robot, terrain and
 physics, the robot at its start pose), driven from outside: ``read_forces_n`` reads the
@@ -7,7 +7,7 @@ targets and advances one control step of physics (``physics.substeps`` MuJoCo st
 of simulated time). It never waits: its ``clock`` is a ``SimulatedClock`` that jumps to each
 deadline, so the loop of ``StepKernel.step`` (pads → controller → physics) runs through it
 bit for bit as in an episode, as fast as the physics goes. ``proleg robot-sim`` serves it on
-a pseudo-terminal with ``proleg.control.wire_server.RobotServer``, its frames' ``time_ms``
+a pseudo-terminal with ``proleg.robot.wire_server.RobotServer``, its frames' ``time_ms``
 the world's simulated time (``world_clock``).
 """
 
@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from proleg.control.robot_interface import SimulatedClock, as_targets
+from proleg.robot.interface import SimulatedClock, as_targets
 from proleg.world.simulation import Simulation
 from proleg.world.task import WorldConfig
 

@@ -6,7 +6,7 @@ import contextlib
 from dataclasses import dataclass
 from pathlib import Path
 
-from proleg.control._files import write_text_atomically
+from proleg.formats.atomic_write import write_text_atomically
 from proleg.learning.run_folder import LOCK_NAME, RunLock, write_json
 from proleg.learning.sweep.backends import LocalBackend, RayBackend, import_ray
 from proleg.learning.sweep.run_state import check_folder

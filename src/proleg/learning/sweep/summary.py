@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from proleg.control._files import atomic_output, write_text_atomically
+from proleg.formats.atomic_write import atomic_output, write_text_atomically
 from proleg.learning.run_folder import read_metrics
 from proleg.learning.sweep.status import SweepStatus
 from proleg.learning.sweep.sweep_file import Cell, Unit, toml_literal

@@ -30,6 +30,7 @@ Every array carries the leading seed axis S; each seed's row depends on its own
 from __future__ import annotations
 
 import abc
+import io
 import math
 import pickle
 from collections.abc import Sequence
@@ -38,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from proleg.control._checks import MissingOptionalPackage
-from proleg.control.learner import LearnerConfig
+from proleg.learners.learner import LearnerConfig
 
 #: The learners of this module, by ``learner.kind``.
 POPULATION_KINDS = ("pgpe", "ars", "cmaes")
@@ -373,11 +374,37 @@ class CovarianceMatrixAdaptation(PopulationLearner):
         import_cma()
         strategies = []
         for state, rng in zip(states, self.rngs, strict=True):
-            es = pickle.loads(np.asarray(state["cma_strategy"], dtype=np.uint8).tobytes())
+            es = load_strategy(np.asarray(state["cma_strategy"], dtype=np.uint8).tobytes())
             es.opts["randn"].rng = rng
             strategies.append(es)
         self._strategies = strategies
         self.updates = int(states[0]["updates"])
+
+
+#: Where the classes pickled in older checkpoints live now: module before -> module now.
+#: Checkpoints written while the learners were in ``proleg.control`` name
+#: ``proleg.control.population._GeneratorNormals`` inside their CMA-ES strategy.
+MOVED_MODULES = {"proleg.control.population": "proleg.learners.population"}
+
+
+class _StrategyUnpickler(pickle.Unpickler):
+    """``pickle``'s unpickler, reading the classes of ``MOVED_MODULES`` at their new place."""
+
+    def find_class(self, module: str, name: str) -> Any:
+        return super().find_class(MOVED_MODULES.get(module, module), name)
+
+
+def load_strategy(blob: bytes) -> Any:
+    """A CMA-ES strategy from a checkpoint's bytes, older checkpoints' included.
+
+    Args:
+        blob: the pickled ``cma.CMAEvolutionStrategy`` (``seed_state``'s ``cma_strategy``).
+
+    Returns:
+        The strategy, its ``randn`` option without a generator (``load_seed_states``
+        attaches the seed's).
+    """
+    return _StrategyUnpickler(io.BytesIO(blob)).load()
 
 
 def import_cma() -> Any:

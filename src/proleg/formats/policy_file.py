@@ -19,9 +19,9 @@ from typing import Any
 
 import numpy as np
 
-from proleg.control._files import write_text_atomically
 from proleg.control.controller import ControllerConfig
 from proleg.control.policy import PolicyConfig
+from proleg.formats.atomic_write import write_text_atomically
 
 FORMAT = "proleg-policy"
 FORMAT_VERSION = 1

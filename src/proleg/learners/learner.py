@@ -54,7 +54,7 @@ class LearnerConfig:
         kind: "ars" (the default since issue 12's comparison, docs/learners.md:
             augmented random search, Mania et al. 2018, V1-t), "pgpe" (symmetric PGPE,
             Sehnke et al. 2010) or "cmaes" (CMA-ES through the ``cma`` package): the
-            population learners of ``proleg.control.population``, which draw their own
+            population learners of ``proleg.learners.population``, which draw their own
             weight perturbations and run ``population`` deterministic episodes per update,
             side by side in one batch; or "reinforce", the paper's eq. 9 (the learner of
             ``--learner reinforce`` and ``--learner adaptive``), whose options

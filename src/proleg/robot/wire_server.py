@@ -20,8 +20,8 @@ import select
 import threading
 from collections.abc import Callable
 
-from proleg.control import wire_protocol as wire
-from proleg.control.robot_interface import Clock, Robot
+from proleg.robot import wire_protocol as wire
+from proleg.robot.interface import Clock, Robot
 
 
 class RobotServer:
@@ -132,3 +132,15 @@ class RobotServer:
             if len(buffer) > wire.MAX_FRAME_BYTES:  # no line end in sight: drop it, say so
                 buffer = b""
                 os.write(fd, self._refuse(0, 2))
+
+
+def open_pseudo_terminal() -> tuple[int, int, str]:
+    """A pseudo-terminal pair in raw mode: (master fd, slave fd, the slave's path).
+
+    ``proleg robot-sim`` serves a robot on its master end (POSIX only).
+    """
+    import tty  # POSIX only (termios)
+
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    return master, slave, os.ttyname(slave)

@@ -19,8 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from proleg.control import wire_protocol as wire
-from proleg.control.robot_interface import Clock, MonotonicClock, RobotFault, as_targets
+from proleg.robot import wire_protocol as wire
+from proleg.robot.interface import Clock, MonotonicClock, RobotFault, as_targets
 
 #: The default line speed (bits per second).
 DEFAULT_BAUD = 115200

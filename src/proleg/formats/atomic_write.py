@@ -3,8 +3,8 @@
 Every file the project writes for the user (figures, videos, exports, run-folder records,
 the study scripts' CSVs) goes through ``atomic_output``, so that Ctrl-C, SIGTERM or an
 error while it is written leaves the file that was there before untouched, never a
-shorter video or half a CSV. It lives in ``proleg.control``, the lowest layer, so that
-every layer above it and the scripts under ``scripts/`` can use it.
+shorter video or half a CSV. It lives in ``proleg.formats``, just above ``proleg.control``,
+so that every layer above it and the scripts under ``scripts/`` can use it.
 """
 
 from __future__ import annotations
