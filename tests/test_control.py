@@ -34,6 +34,19 @@ def test_control_imports_no_simulator():
     assert out.stdout.strip() == "False"
 
 
+@pytest.mark.parametrize(
+    "package", ["proleg.control", "proleg.learners", "proleg.formats", "proleg.robot.drive_loop"]
+)
+def test_the_numpy_layers_load_neither_gymnasium_nor_mujoco(package):
+    # the check, for the controller and for the layers a real robot needs with it
+    code = (
+        f"import sys, {package}; "
+        "assert not any(m.startswith(('gymnasium', 'mujoco')) for m in sys.modules), "
+        "sorted(m for m in sys.modules if m.startswith(('gymnasium', 'mujoco')))"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
 # eq. 1 ---------------------------------------------------------------------------------------
 def test_generator_hand_values():
     gen = SinusoidalGenerator.uniform(

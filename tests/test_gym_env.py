@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from proleg import DEFAULT_EPISODE_STEPS
 from proleg.config import ConfigError, load_config
 from proleg.control import TouchReflex
 from proleg.envs import flat_speed_cache
@@ -55,21 +54,27 @@ def test_gymnasium_make_by_id():
     other.close()
 
 
-def test_import_proleg_registers_the_id_and_the_env_truncates_at_its_own_length():
+def test_import_proleg_envs_registers_the_id_and_the_env_truncates_at_its_own_length():
     code = (
-        "import gymnasium, proleg; spec = gymnasium.spec('proleg/CaterpillarClimb-v0'); "
+        "import gymnasium, proleg.envs; spec = gymnasium.spec('proleg/CaterpillarClimb-v0'); "
         "print(spec.max_episode_steps)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "None"  # no time limit of the registry's: the env's n rules
-    env = gymnasium.make(f"proleg:{ENV_ID}", overrides=SHORT)  # gymnasium imports proleg
+    code = (
+        "import gymnasium; env = gymnasium.make('proleg.envs:proleg/CaterpillarClimb-v0', "
+        "episode_steps=3); print(env.unwrapped.episode_steps)"
+    )  # gymnasium imports proleg.envs, which registers the id
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "3"
+    env = gymnasium.make(f"proleg.envs:{ENV_ID}", overrides=SHORT)
     assert env.unwrapped.episode_steps == 100
     env.close()
     env = gymnasium.make(ENV_ID, episode_steps=7)
     env.reset()
     assert [env.step(np.zeros(6))[3] for _ in range(7)] == [False] * 6 + [True]
     env.close()
-    assert CaterpillarClimbEnv().episode_steps == DEFAULT_EPISODE_STEPS
+    assert CaterpillarClimbEnv().episode_steps == task.DEFAULT_EPISODE_STEPS
 
 
 def test_make_env_truncates_at_the_configured_episode_length():

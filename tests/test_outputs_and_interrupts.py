@@ -91,7 +91,7 @@ def _start_stopped(tmp_path: Path, at: str, args: list[str], launcher: str = "-m
 @pytest.mark.parametrize(
     ("at", "said"),
     [
-        ("numpy", "proleg"),  # gymnasium's, in ``import proleg``
+        ("numpy", "proleg"),  # the shell's arguments (the package root loads nothing)
         ("mujoco", "proleg"),
         ("proleg.shell.commands", "proleg"),  # while the parser is built
         ("proleg.shell.interrupts", "proleg export-xml"),  # the command is known by then
@@ -107,13 +107,13 @@ def test_ctrl_c_while_the_command_loads_prints_one_line(tmp_path, launcher, at, 
 def test_ctrl_c_while_any_subcommand_loads_prints_one_line(tmp_path):
     commands = build_parser()._subparsers._group_actions[0].choices
     assert len(commands) > 10
-    for command in commands:  # stopped as soon as it starts: about 0.1 s each
-        done = _start_stopped(tmp_path, "gymnasium", [command, "--help"])
+    for command in commands:  # stopped as MuJoCo loads, which every command does: ~0.1 s each
+        done = _start_stopped(tmp_path, "mujoco", [command, "--help"])
         assert (done.returncode, done.stderr) == (130, "proleg: interrupted\n"), command
 
 
 def test_a_library_import_stopped_by_ctrl_c_still_raises(tmp_path):
-    done = _start_stopped(tmp_path, "gymnasium", ["-c", "import proleg"], launcher="python")
+    done = _start_stopped(tmp_path, "gymnasium", ["-c", "import proleg.envs"], launcher="python")
     assert done.returncode != 0 and "KeyboardInterrupt" in done.stderr
     assert "proleg: interrupted" not in done.stderr
 

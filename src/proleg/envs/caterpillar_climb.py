@@ -67,14 +67,15 @@ Stepping past n is allowed and keeps adding the same per-step terms.
 reset; so every reset gives the same trajectory for the same actions (and the same seed).
 
 **Registration**: gymnasium 1.x no longer loads the ``gymnasium.envs`` entry points that
-gym 0.26 did (its plugin system, ``load_env_plugins``, was removed in 1.0), so
-``pyproject.toml``'s entry point alone registers nothing. Importing this module registers the
-environment (``register_envs``, idempotent), so either of these works::
+gym 0.26 did (its plugin system, ``load_env_plugins``, was removed in 1.0), so a package
+entry point would register nothing. Importing this module (``import proleg.envs``)
+registers the environment (``register_envs``, idempotent); the package root does not, so
+that ``import proleg.control`` loads no gymnasium. Either of these works::
 
-    import proleg  # noqa: F401
+    import proleg.envs  # noqa: F401
     env = gymnasium.make("proleg/CaterpillarClimb-v0", scenario="climb", episode_steps=400)
 
-    env = gymnasium.make("proleg:proleg/CaterpillarClimb-v0", terrain_height_m=0.2)
+    env = gymnasium.make("proleg.envs:proleg/CaterpillarClimb-v0", terrain_height_m=0.2)
 
 The keywords (``scenario``, ``config``, ``episode_steps``, ``terrain_height_m``,
 ``friction``, ``eta``, ``flat_speed_m_per_s``, and ``overrides`` for anything else) are
@@ -93,7 +94,6 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from proleg import GYM_ENV_ID, register_gym_env
 from proleg.config import (
     DEFAULT_SCENARIO,
     Config,
@@ -109,7 +109,8 @@ from proleg.world.rendering import make_renderer
 from proleg.world.simulation import Simulation
 from proleg.world.task import IMU_OBSERVATION, OBSERVATION, StepKernel, Task
 
-ENV_ID = GYM_ENV_ID
+#: The Gymnasium id of the climbing task; ``import proleg.envs`` registers it.
+ENV_ID = "proleg/CaterpillarClimb-v0"
 CAMERA = "track"
 
 #: The parts of the observation vector, in order: (name, what it is) (``Task.observation``).
@@ -376,8 +377,11 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
 
 
 def register_envs() -> None:
-    """Register ``proleg/CaterpillarClimb-v0`` with gymnasium (``import proleg`` does it too)."""
-    register_gym_env()
+    """Register ``proleg/CaterpillarClimb-v0`` with gymnasium, once (importing does it)."""
+    if ENV_ID not in gymnasium.registry:
+        gymnasium.register(
+            id=ENV_ID, entry_point="proleg.envs.caterpillar_climb:CaterpillarClimbEnv"
+        )
 
 
 def make_env(

@@ -20,7 +20,6 @@ from typing import Protocol
 
 import numpy as np
 
-from proleg import DEFAULT_EPISODE_STEPS
 from proleg.control import Controller, ControllerConfig
 from proleg.control._checks import bounded, in_range
 from proleg.control.imu import ImuConfig
@@ -37,6 +36,10 @@ FALL_DEPTH_M = 0.2
 #: time and several minutes of wall time per episode (the paper's episodes have 4000), so a
 #: larger value is a typing mistake, not an experiment, and would run for days.
 MAX_STEPS = 1_000_000
+
+#: The paper's episode length in control steps: ``EpisodeConfig.steps``'s default, which
+#: every shipped scenario but ``flat`` keeps.
+DEFAULT_EPISODE_STEPS = 4000
 
 
 @dataclass(frozen=True)
