@@ -1,13 +1,14 @@
 """The layers of Fig. 1 only point down: each subpackage imports only those below it.
 
-    control < world < config < learning, envs < shell
-    control < export < shell
+    control < learners, formats < export, robot < world < config < learning, envs < shell
 
-``control`` is numpy only (it could drive a real robot: no simulator); ``export`` writes
-it as C, MicroPython and JSON from ``control`` alone; the package root
-only holds the version and registers the Gymnasium id (with ``os`` and ``sys``, to end the
-``proleg`` command in one line on a Ctrl-C meanwhile). Every import statement counts,
-those inside functions too.
+in the one order ``ORDER`` that the README's Layout and ``proleg/__init__``'s docstring
+list too (a test compares the three); ``ALLOWED`` says which layers each may import, all
+of them before it in ``ORDER``. ``control``, ``learners``, ``formats``, ``export`` and
+``robot`` are numpy only (they could drive a real robot: no simulator); the package root
+holds only the version and imports nothing. Every import statement counts, those inside
+functions too, and ``from proleg import X`` and ``import proleg; proleg.X`` count as
+importing ``proleg.X``.
 """
 
 import ast
@@ -18,6 +19,20 @@ import pytest
 import proleg
 
 ROOT = Path(proleg.__file__).parent
+README = ROOT.parents[1] / "README.md"
+#: The layers, lowest first: each imports only layers before it.
+ORDER = [
+    "control",
+    "learners",
+    "formats",
+    "export",
+    "robot",
+    "world",
+    "config",
+    "learning",
+    "envs",
+    "shell",
+]
 ALLOWED = {
     "control": {"control"},
     "learners": {"control", "learners"},
@@ -28,18 +43,7 @@ ALLOWED = {
     "config": {"control", "learners", "world", "config", "scenarios"},
     "learning": {"control", "learners", "formats", "world", "config", "learning"},
     "envs": {"control", "formats", "world", "config", "envs"},
-    "shell": {
-        "control",
-        "learners",
-        "formats",
-        "export",
-        "robot",
-        "world",
-        "config",
-        "learning",
-        "envs",
-        "shell",
-    },
+    "shell": set(ORDER),
 }
 SIMULATORS = {"mujoco", "gymnasium", "ray", "matplotlib"}
 #: The layers that could run on a real robot: numpy only, no simulator.
@@ -51,17 +55,54 @@ def _layer(path: Path) -> str:
     return relative.parts[0] if len(relative.parts) > 1 else relative.stem
 
 
-def _imports(path: Path) -> list[tuple[int, str]]:
-    tree = ast.parse(path.read_text(), str(path))
+def _imports(source: str, name: str = "<module>") -> list[tuple[int, str]]:
+    """Every module an import statement names, with its line.
+
+    ``from proleg import a, b`` names ``proleg.a`` and ``proleg.b``; after ``import proleg``
+    every attribute ``proleg.x`` read names ``proleg.x``; the root's own dunders
+    (``proleg.__version__``, ``proleg.__file__``) name the root.
+    """
+    tree = ast.parse(source, name)
     found = []
+    bare = False
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             found += [(node.lineno, alias.name) for alias in node.names]
+            bare |= any(alias.name == "proleg" and alias.asname is None for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module == "proleg":
+            found += [(node.lineno, f"proleg.{alias.name}") for alias in node.names]
         elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
             found.append((node.lineno, node.module))
         elif isinstance(node, ast.ImportFrom) and node.level > 0:
             found.append((node.lineno, "<relative>"))
-    return found
+    if bare:
+        found += [
+            (node.lineno, f"proleg.{node.attr}")
+            for node in ast.walk(tree)
+            if isinstance(node, ast.Attribute)
+            and isinstance(node.value, ast.Name)
+            and node.value.id == "proleg"
+        ]
+    return [(line, _without_root_dunder(module)) for line, module in found]
+
+
+def _without_root_dunder(module: str) -> str:
+    parts = module.split(".")
+    return "proleg" if parts[0] == "proleg" and parts[1:2] and parts[1].startswith("__") else module
+
+
+def import_problems(source: str, layer: str, name: str = "<module>") -> list[str]:
+    """The imports of a module of ``layer`` that point up or sideways, one line each."""
+    wrong = []
+    for line, module in _imports(source, name):
+        parts = module.split(".")
+        if module == "<relative>":
+            wrong.append(f"line {line}: a relative import")
+        elif parts[0] == "proleg" and len(parts) > 1 and parts[1] not in ALLOWED[layer]:
+            wrong.append(f"line {line}: {module}")
+        elif layer in NUMPY_ONLY and parts[0] in SIMULATORS:
+            wrong.append(f"line {line}: {module} ({layer} imports no simulator)")
+    return wrong
 
 
 MODULES = sorted(p for p in ROOT.rglob("*.py") if _layer(p) in ALLOWED)
@@ -70,22 +111,66 @@ MODULES = sorted(p for p in ROOT.rglob("*.py") if _layer(p) in ALLOWED)
 @pytest.mark.parametrize("path", MODULES, ids=lambda p: str(p.relative_to(ROOT)))
 def test_imports_point_down(path):
     layer = _layer(path)
-    wrong = []
-    for line, module in _imports(path):
-        parts = module.split(".")
-        if module == "<relative>":
-            wrong.append(f"line {line}: a relative import")
-        elif parts[0] == "proleg" and len(parts) > 1 and parts[1] not in ALLOWED[layer]:
-            wrong.append(f"line {line}: {module}")
-        elif layer in NUMPY_ONLY and parts[0] in SIMULATORS:
-            wrong.append(f"line {line}: {module} ({layer} imports no simulator)")
+    wrong = import_problems(path.read_text(), layer, str(path))
     assert not wrong, f"{path.relative_to(ROOT)} ({layer}) imports above its layer: {wrong}"
 
 
-def test_the_package_root_only_registers():
-    for path in (ROOT / "__init__.py", ROOT / "__main__.py"):
-        modules = {m for _, m in _imports(path)}
-        assert modules <= {"gymnasium", "os", "sys", "proleg.shell.cli"}, (path.name, modules)
+@pytest.mark.parametrize(
+    ("source", "layer"),
+    [
+        ("from proleg import shell\n", "world"),
+        ("from proleg import config, world\n", "world"),
+        ("from proleg import DEFAULT_EPISODE_STEPS\n", "world"),  # a constant of no layer
+        ("def f():\n    from proleg import learning\n", "control"),
+        ("import proleg\nproleg.shell.cli.main()\n", "envs"),
+        ("import proleg.world\n", "robot"),
+        ("from proleg.learners import EpisodicReinforce\n", "control"),
+        ("import gymnasium\n", "learners"),
+        ("from . import feedback\n", "control"),
+    ],
+)
+def test_the_checker_refuses_an_import_up_in_every_spelling(source, layer):
+    assert import_problems(source, layer), source
+
+
+def test_the_checker_lets_the_version_and_imports_down_through():
+    source = (
+        "import proleg\nimport proleg.control\nfrom proleg import __version__, control\n"
+        "from proleg.formats import policy_file\nhome = proleg.__file__\n"
+    )
+    assert import_problems(source, "export") == []
+
+
+def test_every_layer_imports_only_layers_before_it():
+    for index, layer in enumerate(ORDER):
+        assert ALLOWED[layer] - {"scenarios"} <= set(ORDER[: index + 1]), layer
+    assert set(ALLOWED) == set(ORDER)
+
+
+def test_the_readme_and_the_package_docstring_give_the_same_order():
+    readme = README.read_text()
+    layout = readme[readme.index("## Layout") :].split("\n## ")[0]
+    listed = [
+        line.split()[0].removeprefix("src/proleg/").rstrip("/").removesuffix(".py")
+        for line in layout.splitlines()
+        if line.strip().startswith("src/proleg/")
+    ]
+    assert [name for name in listed if name != "scenarios"] == ORDER
+    docstring = [
+        line.split("``")[1].removeprefix("proleg.")
+        for line in proleg.__doc__.splitlines()
+        if line.startswith("- ``proleg.")
+    ]
+    assert docstring == ORDER
+
+
+def test_the_package_root_holds_only_the_version():
+    assert _imports((ROOT / "__init__.py").read_text()) == []
+    assert {m for _, m in _imports((ROOT / "__main__.py").read_text())} == {"proleg.shell.cli"}
+    names = {n for n in vars(proleg) if not n.startswith("__")} - {
+        p.stem for p in ROOT.iterdir() if p.is_dir() or p.suffix == ".py"
+    }
+    assert names == set(), names
 
 
 def test_every_module_is_in_a_layer():
@@ -98,12 +183,12 @@ def test_shell_modules_form_no_circle_and_only_cli_lists_the_commands():
     graph = {
         name: {
             module.split(".")[2]
-            for _, module in _imports(path)
+            for _, module in _imports(path.read_text())
             if module.startswith("proleg.shell.") and module.split(".")[2] in shell
         }
         | {
             alias
-            for _, module in _imports(path)
+            for _, module in _imports(path.read_text())
             if module == "proleg.shell"
             for alias in _from_names(path)
             if alias in shell
