@@ -121,7 +121,13 @@ def main() -> None:
                 dataclasses.replace(config.controller, generator=kind),
                 n_joints,
                 n_modules,
-                make_feedback(rule, n_joints, batch, robot=config.robot)[0],
+                make_feedback(
+                    rule,
+                    n_joints,
+                    batch,
+                    robot=config.robot,
+                    gravity_m_per_s2=config.physics.gravity_m_per_s2,
+                )[0],
                 batch,
             )
             for label, kind, rule in rows

@@ -59,7 +59,13 @@ def main() -> None:
         config = load_config(args.scenario, overrides=[f"{k}={v}" for k, v in setting.items()])
         runner = EpisodeRunner(config, batch_size=n)
         for name in args.controllers.split(","):
-            feedback = make_feedback(name, config.robot.n_joints, n, robot=config.robot)[0]
+            feedback = make_feedback(
+                name,
+                config.robot.n_joints,
+                n,
+                robot=config.robot,
+                gravity_m_per_s2=config.physics.gravity_m_per_s2,
+            )[0]
             controller = runner.controller(feedback)
             results = runner.run(controller, start_shift_m=shifts)[0]
             crossed = [r.steps_to_cross for r in results if r.crossed]

@@ -9,7 +9,7 @@ import pytest
 from helpers import metrics_without_wall_time
 from proleg.config import load_config
 from proleg.control import Controller, ControllerConfig, GaussianPolicy, PolicyConfig
-from proleg.control.feedback import FeedbackOutput, OpenLoop, TouchReflex
+from proleg.control.feedback import FeedbackOutput, OpenLoop, SensoryFeedback, TouchReflex
 from proleg.formats.policy_file import PolicyFile, PolicyFileError, load_policy, save_policy
 from proleg.learning.checkpoint import list_checkpoints, load_checkpoint
 from proleg.shell.cli import main
@@ -17,7 +17,7 @@ from proleg.shell.cli import main
 J, PADS = 6, 7  # joints, pads (= modules)
 
 
-class Held:
+class Held(SensoryFeedback):
     """A high level that holds λ at ``value`` (B, width) every step."""
 
     def __init__(self, value):
@@ -27,7 +27,7 @@ class Held:
     def reset(self):
         pass
 
-    def respond(self, contact, module_state):
+    def respond(self, contact, module_state, pitch_input=None):
         return FeedbackOutput(module_state, self.value.copy(), self.value.copy())
 
 

@@ -17,7 +17,7 @@ import pytest
 
 from proleg.config import dumps, from_dict, load_config
 from proleg.control import Controller, ControllerConfig, MatsuokaOscillators, PhaseOscillatorChain
-from proleg.control.feedback import FeedbackOutput, Tegotae, joint_load
+from proleg.control.feedback import FeedbackOutput, SensoryFeedback, Tegotae, joint_load
 from proleg.shell.cli import main
 
 A = np.deg2rad(20.0)
@@ -103,7 +103,7 @@ def test_matsuoka_phases_are_the_commanded_ones_exactly():
     np.testing.assert_allclose(generator.phase_rad, expected, rtol=1e-12)
 
 
-class _Held:
+class _Held(SensoryFeedback):
     """A high level holding λ at ``value`` (1, width)."""
 
     def __init__(self, value):
@@ -113,7 +113,7 @@ class _Held:
     def reset(self):
         pass
 
-    def respond(self, contact, module_state):
+    def respond(self, contact, module_state, pitch_input=None):
         return FeedbackOutput(module_state, self.value.copy(), self.value.copy())
 
 

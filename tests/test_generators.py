@@ -387,8 +387,13 @@ def test_touch_amplitude_scales_the_oscillation_of_joints_off_the_ground():
 def test_make_feedback_names_the_local_rules():
     config = load_config("climb", overrides=["controller.generator=phase_oscillator"])
     assert set(GENERATOR_RULES) == {"tegotae", "touch-amplitude"}
-    rule, _ = make_feedback("tegotae", J, 1, robot=config.robot)
-    assert rule.rest_force_n == pytest.approx(config.robot.total_mass_kg * 9.81 / (J + 1))
+    rule, _ = make_feedback(
+        "tegotae", J, 1, robot=config.robot, gravity_m_per_s2=config.physics.gravity_m_per_s2
+    )
+    assert rule.rest_force_n == config.robot.total_mass_kg * 9.81 / (J + 1)  # the default's
+    moon, _ = make_feedback("tegotae", J, 1, robot=config.robot, gravity_m_per_s2=-1.62)
+    assert moon.rest_force_n == config.robot.total_mass_kg * 1.62 / (J + 1)
+    assert make_feedback("tegotae", J, 1, robot=config.robot)[0].rest_force_n == rule.rest_force_n
     with pytest.raises(ValueError, match="needs the robot"):
         make_feedback("tegotae", J, 1)
     assert isinstance(make_feedback("touch-amplitude", J, 2)[0], TouchAmplitude)

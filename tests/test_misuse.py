@@ -158,6 +158,16 @@ def test_run_accepts_a_run_folder(tmp_path, capsys, run_dir):
 
 
 # -- C: silent surprises ------------------------------------------------------------------------
+@pytest.mark.parametrize(("name", "hint"), [("tegotea", " (did you mean 'tegotae'?)"), ("pid", "")])
+def test_a_mistyped_controller_is_an_unknown_name_not_a_missing_file(tmp_path, capsys, name, hint):
+    line = _refused(capsys, ["run", "--controller", name, *TINY])
+    names = "'open-loop', 'reflex', 'tegotae', 'touch-amplitude'"
+    expected = f"unknown controller '{name}'{hint}; one of {names}, or a policy file"
+    assert line == f"proleg run: error: {expected}"
+    missing = tmp_path / "policy.json"  # a path is still read as a file, and named
+    _refused(capsys, ["run", "--controller", str(missing), *TINY], str(missing))
+
+
 @pytest.mark.parametrize("text", ["", "# nothing\n", "[sweep]\n", '[sweep]\nname = "x"\n'])
 def test_an_empty_sweep_file_is_refused(tmp_path, capsys, text):
     path = tmp_path / "empty.toml"

@@ -272,8 +272,7 @@ class Controller:
         targets = config.feedback
         width = n_joints * len(targets)
         if "offset" not in targets and (
-            getattr(feedback, "drives_offset", False)
-            or (feedback.n_outputs == n_joints and width != n_joints)
+            feedback.drives_offset or (feedback.n_outputs == n_joints and width != n_joints)
         ):
             raise ValueError(
                 f"{type(feedback).__name__} drives the offset (eq. 4) with its {n_joints} "
@@ -334,14 +333,13 @@ class Controller:
             tau = np.repeat([taus[name] for name in self._others], n_joints)
             self.target_adapter = LeakyIntegrator(tau, batch_size)
         self._lag_gain_rad = float(np.deg2rad(config.phase_difference_gain_deg))
-        if getattr(feedback, "needs_phase", False) and config.generator != "phase_oscillator":
+        if feedback.needs_phase and config.generator != "phase_oscillator":
             raise ValueError(
                 f"{type(feedback).__name__} feeds the oscillators' phases: it needs "
                 f"controller.generator = 'phase_oscillator', got {config.generator!r}"
             )
         self.feedback = feedback
-        self._modulate = getattr(feedback, "modulate", None)
-        self._sensor_inputs = tuple(getattr(feedback, "sensor_inputs", ()))
+        self._sensor_inputs = tuple(feedback.sensor_inputs)
         if self._sensor_inputs and imu is None:
             raise ValueError(
                 f"policy.inputs lists {', '.join(map(repr, self._sensor_inputs))}, read from "
@@ -502,12 +500,12 @@ class Controller:
         force = batch_array("force_n", force_n, self.n_modules, self.batch_size)
         contact, state = self.sensor_filter.update(force)
         inertial = self.sense_imu(imu_reading) if self.imu is not None else None
+        pitch = None
         if self._sensor_inputs:
             assert inertial is not None  # checked in __init__
-            network_input, mean, lam = self.feedback.respond(contact, state, inertial.pitch_input)
-        else:
-            network_input, mean, lam = self.feedback.respond(contact, state)
-        drive = None if self._modulate is None else self._modulate(force, contact, state)
+            pitch = inertial.pitch_input
+        network_input, mean, lam = self.feedback.respond(contact, state, pitch)
+        drive = self.feedback.modulate(force, contact, state)
         t = self.t
         if self._pad:  # a J-output high level drives the offset; the other targets rest
             full = np.zeros((self.batch_size, self.n_outputs))

@@ -7,8 +7,9 @@ Each maps what the sensor filter computed this step (s and S, shape (B, I)) to a
 - ``TouchReflex``: a hand-made reflex on the raw contacts s, the reference of NOTES.md;
 - ``NeuralFeedback``: the paper's learned network (eqs. 5-7) on the module states S.
 
-Two local rules act on the generator instead of the offset (λ = 0), through
-``modulate``, which the controller calls after ``respond`` with the raw pad forces
+``SensoryFeedback`` declares what the controller uses of them. Two local rules act on the
+generator instead of the offset (λ = 0), through ``modulate``, which the controller calls
+after ``respond`` with the raw pad forces
 (reference controllers beside the reflex, issue 13; they learn nothing):
 
 - ``Tegotae``: each phase oscillator's own load slows or speeds its phase,
@@ -55,20 +56,62 @@ class GeneratorInput(NamedTuple):
 
 
 class SensoryFeedback(Protocol):
-    """What the controller asks of a high level."""
+    """What the controller asks of a high level: every attribute and method it uses.
+
+    The feedbacks here subclass it for its defaults (no offset of their own, no phase
+    rule, no inertial input, nothing for the generator); any object with these members
+    will do.
+
+    Attributes:
+        n_outputs: the width of λ: J (the offset, or J per target of
+            ``controller.feedback``).
+        drives_offset: λ is the offsets' (eq. 4) whatever the controller's other targets:
+            a controller whose ``controller.feedback`` lacks ``offset`` refuses it.
+        needs_phase: ``modulate`` feeds the oscillators' phases: it needs
+            ``controller.generator = "phase_oscillator"``.
+        sensor_inputs: the inputs it reads from the inertial sensor (``"pitch"``): the
+            controller then needs an IMU filter and passes ``respond`` the pitch.
+    """
 
     n_outputs: int
+    drives_offset: bool = False
+    needs_phase: bool = False
+    sensor_inputs: tuple[str, ...] = ()
 
     def reset(self) -> None:
         """Start a new episode."""
         ...
 
-    def respond(self, contact: np.ndarray, module_state: np.ndarray) -> FeedbackOutput:
-        """(x, y, λ) for one control step's s and S."""
+    def respond(
+        self,
+        contact: np.ndarray,
+        module_state: np.ndarray,
+        pitch_input: np.ndarray | None = None,
+    ) -> FeedbackOutput:
+        """(x, y, λ) for one control step.
+
+        Args:
+            contact: s of eq. 2, (B, I).
+            module_state: S of eq. 3, (B, I).
+            pitch_input: the IMU's scaled pitch, (B, I), when ``sensor_inputs`` lists
+                "pitch"; else None.
+        """
         ...
 
+    def modulate(
+        self, force_n: np.ndarray, contact: np.ndarray, module_state: np.ndarray
+    ) -> GeneratorInput | None:
+        """What a local rule gives the generator this step, after ``respond``; None: nothing.
 
-class OpenLoop:
+        Args:
+            force_n: the raw pad forces R, (B, I), newtons.
+            contact: s of eq. 2, (B, I).
+            module_state: S of eq. 3, (B, I).
+        """
+        return None
+
+
+class OpenLoop(SensoryFeedback):
     """No feedback: λ = y = 0, so Ω stays 0 and eq. 1 is the plain sine gait."""
 
     def __init__(self, n_outputs: int) -> None:
@@ -77,13 +120,18 @@ class OpenLoop:
     def reset(self) -> None:
         """Nothing to reset: it has no state."""
 
-    def respond(self, contact: np.ndarray, module_state: np.ndarray) -> FeedbackOutput:
+    def respond(
+        self,
+        contact: np.ndarray,
+        module_state: np.ndarray,
+        pitch_input: np.ndarray | None = None,
+    ) -> FeedbackOutput:
         """λ = 0 for every joint."""
         zeros = np.zeros((module_state.shape[0], self.n_outputs))
         return FeedbackOutput(module_state, zeros, zeros.copy())
 
 
-class TouchReflex:
+class TouchReflex(SensoryFeedback):
     """A reflex on raw touch that bridges dips (from ``../shared/NOTES.md``).
 
     λ_i = 1 when both pads next to joint i (pads i and i+1) are unloaded while some pad
@@ -94,7 +142,7 @@ class TouchReflex:
     """
 
     #: λ is meant for the offset (eq. 4), whatever other targets the controller has
-    drives_offset = True
+    drives_offset: bool = True
 
     def __init__(self, n_outputs: int) -> None:
         self.n_outputs = int(n_outputs)
@@ -102,7 +150,12 @@ class TouchReflex:
     def reset(self) -> None:
         """Nothing to reset: it has no state."""
 
-    def respond(self, contact: np.ndarray, module_state: np.ndarray) -> FeedbackOutput:
+    def respond(
+        self,
+        contact: np.ndarray,
+        module_state: np.ndarray,
+        pitch_input: np.ndarray | None = None,
+    ) -> FeedbackOutput:
         """λ from the raw contacts s of this step."""
         touching = contact > 0
         n = self.n_outputs
@@ -116,7 +169,7 @@ class TouchReflex:
         return FeedbackOutput(contact, lam, lam.copy())
 
 
-class NeuralFeedback:
+class NeuralFeedback(SensoryFeedback):
     """The paper's learned policy on the filtered module states S (eqs. 5-7).
 
     Attributes:
@@ -184,7 +237,7 @@ def joint_load(force_n: np.ndarray, rest_force_n: float) -> np.ndarray:
     return (force_n[:, :-1] + force_n[:, 1:]) / (2.0 * rest_force_n)
 
 
-class Tegotae:
+class Tegotae(SensoryFeedback):
     """Tegotae phase feedback (Owaki et al. 2013) on the phase-oscillator chain.
 
         dφ_i/dt = ω + Σ_j w sin(φ_j - φ_i - θ_ij) - σ N_i cos φ_i,
@@ -210,7 +263,7 @@ class Tegotae:
             a third of ω = 2π/T for T = 20).
     """
 
-    needs_phase = True
+    needs_phase: bool = True
 
     def __init__(self, n_outputs: int, rest_force_n: float, gain_per_step: float = 0.1) -> None:
         self.n_outputs = int(n_outputs)
@@ -222,7 +275,12 @@ class Tegotae:
     def reset(self) -> None:
         """Nothing to reset: it has no state."""
 
-    def respond(self, contact: np.ndarray, module_state: np.ndarray) -> FeedbackOutput:
+    def respond(
+        self,
+        contact: np.ndarray,
+        module_state: np.ndarray,
+        pitch_input: np.ndarray | None = None,
+    ) -> FeedbackOutput:
         """λ = 0: the rule acts on the phase, not the offset."""
         zeros = np.zeros((contact.shape[0], self.n_outputs))
         return FeedbackOutput(contact, zeros, zeros.copy())
@@ -234,7 +292,7 @@ class Tegotae:
         return GeneratorInput(phase_load=self.gain * joint_load(force_n, self.rest_force_n))
 
 
-class TouchAmplitude:
+class TouchAmplitude(SensoryFeedback):
     """A touch-to-amplitude rule: joints next to a pad off the ground swing wider.
 
         a_i ← a_i + (1 - e^(-1/τ)) ((2 - s_i - s_(i+1))/2 - a_i),   A_i ← A_i (1 + κ_T a_i),
@@ -268,7 +326,12 @@ class TouchAmplitude:
         """Back to a = 0: the plain gait."""
         self.share[...] = 0.0
 
-    def respond(self, contact: np.ndarray, module_state: np.ndarray) -> FeedbackOutput:
+    def respond(
+        self,
+        contact: np.ndarray,
+        module_state: np.ndarray,
+        pitch_input: np.ndarray | None = None,
+    ) -> FeedbackOutput:
         """λ = 0: the rule acts on the amplitude, not the offset."""
         zeros = np.zeros((contact.shape[0], self.n_outputs))
         return FeedbackOutput(contact, zeros, zeros.copy())

@@ -97,7 +97,13 @@ def _episode_frames(
         raise ValueError(f"the image must be at least 16 x 16 pixels, got {width} x {height}")
     runner = EpisodeRunner(config, 1)
     n_joints = config.robot.n_joints
-    feedback, trained_with = make_feedback(str(controller), n_joints, 1, robot=config.robot)
+    feedback, trained_with = make_feedback(
+        str(controller),
+        n_joints,
+        1,
+        robot=config.robot,
+        gravity_m_per_s2=config.physics.gravity_m_per_s2,
+    )
     control = runner.controller(feedback, trained_with)
     total = config.episode.steps if steps is None else int(steps)
     if total < 1:

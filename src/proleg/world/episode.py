@@ -9,6 +9,7 @@ per-step quantity for plots (off while training).
 from __future__ import annotations
 
 import functools
+import os
 import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -52,8 +53,6 @@ __all__ = [
     "lane_slices",
     "off_track",
 ]
-
-REFERENCE_CONTROLLERS = ("open-loop", "reflex")
 
 #: Called after each control step with the controller's quantities and the (B,) mask of the
 #: worlds still on the track.
@@ -135,11 +134,50 @@ class Recording:
         return out
 
 
+#: Builds a named high level: (J, B, the robot or None, physics.gravity_m_per_s2).
+FeedbackBuilder = Callable[[int, int, RobotConfig | None, float], SensoryFeedback]
+
+
+def _tegotae(
+    n_outputs: int, batch_size: int, robot: RobotConfig | None, gravity_m_per_s2: float
+) -> Tegotae:
+    """Tegotae with a pad's rest force: the robot's weight over its pads."""
+    if robot is None:
+        raise ValueError("the tegotae rule needs the robot (its pads' rest force)")
+    rest_force_n = robot.total_mass_kg * -gravity_m_per_s2 / robot.n_segments
+    return Tegotae(n_outputs, rest_force_n)
+
+
+#: The high levels ``make_feedback`` knows by name (no learning), in the order the
+#: command line lists them: the open loop, the touch reflex and the local rules on the
+#: generator.
+CONTROLLERS: dict[str, FeedbackBuilder] = {
+    "open-loop": lambda n_outputs, batch_size, robot, gravity: OpenLoop(n_outputs),
+    "reflex": lambda n_outputs, batch_size, robot, gravity: TouchReflex(n_outputs),
+    "tegotae": _tegotae,
+    "touch-amplitude": lambda n_outputs, batch_size, robot, gravity: TouchAmplitude(
+        n_outputs, batch_size
+    ),
+}
 #: The local rules that act on the generator (``make_feedback`` names, beside "reflex").
 GENERATOR_RULES = ("tegotae", "touch-amplitude")
-#: The high levels ``make_feedback`` knows by name (no learning): the open loop, the touch
-#: reflex and the local rules on the generator.
-REFERENCE_CONTROLLERS = ("open-loop", "reflex", *GENERATOR_RULES)
+#: The names of ``CONTROLLERS``.
+REFERENCE_CONTROLLERS = tuple(CONTROLLERS)
+
+
+def unknown_controller(name: str) -> str:
+    """Why ``name`` names no controller, in one line, with the names that do."""
+    import difflib
+
+    names = ", ".join(f"'{known}'" for known in CONTROLLERS)
+    close = difflib.get_close_matches(name, CONTROLLERS, n=1)
+    hint = f" (did you mean '{close[0]}'?)" if close else ""
+    return f"unknown controller {name!r}{hint}; one of {names}, or a policy file"
+
+
+def _is_a_path(text: str) -> bool:
+    """Whether ``text`` means a file rather than a name: it exists, or looks like a path."""
+    return Path(text).exists() or "/" in text or os.sep in text or text.endswith(".json")
 
 
 def make_feedback(
@@ -148,28 +186,36 @@ def make_feedback(
     batch_size: int,
     rngs: Sequence[np.random.Generator] | None = None,
     robot: RobotConfig | None = None,
+    gravity_m_per_s2: float = PhysicsConfig.gravity_m_per_s2,
 ) -> tuple[SensoryFeedback, ControllerConfig | None]:
-    """The high level named by ``controller``: "open-loop", "reflex" or a policy file path.
+    """The high level ``controller`` names: one of ``CONTROLLERS``, or a policy file path.
 
-    Also the local rules on the generator (``GENERATOR_RULES``): "tegotae" (needs
-    ``controller.generator = "phase_oscillator"`` and ``robot``, for a pad's rest force,
-    the weight over the pads at 9.81 m/s²) and "touch-amplitude".
-    A policy file runs deterministically (the paper's evaluation), unless ``rngs`` is given.
+    The names: "open-loop", "reflex", and the local rules on the generator
+    (``GENERATOR_RULES``): "tegotae" (needs ``controller.generator = "phase_oscillator"``
+    and ``robot``, for a pad's rest force, the robot's weight over its pads under
+    ``gravity_m_per_s2``) and "touch-amplitude". A policy file runs deterministically (the
+    paper's evaluation), unless ``rngs`` is given.
+
+    Args:
+        controller: a name of ``CONTROLLERS`` or a policy file's path.
+        n_outputs: J, the robot's joints.
+        batch_size: B.
+        rngs: the policy's exploration generators (None: deterministic).
+        robot: the robot (tegotae's rest force; checks a policy's inputs).
+        gravity_m_per_s2: ``physics.gravity_m_per_s2`` (negative pulls down; the default's
+            by default).
 
     Returns:
         The feedback and, for a policy file, the controller parameters it was trained with.
+
+    Raises:
+        ValueError: an unknown name (naming the known ones), or a policy file that cannot
+            be read or does not fit the robot.
     """
-    if controller == "open-loop":
-        return OpenLoop(n_outputs), None
-    if controller == "reflex":
-        return TouchReflex(n_outputs), None
-    if controller == "tegotae":
-        if robot is None:
-            raise ValueError("the tegotae rule needs the robot (its pads' rest force)")
-        rest_force_n = robot.total_mass_kg * 9.81 / robot.n_segments
-        return Tegotae(n_outputs, rest_force_n), None
-    if controller == "touch-amplitude":
-        return TouchAmplitude(n_outputs, batch_size), None
+    if controller in CONTROLLERS:
+        return CONTROLLERS[controller](n_outputs, batch_size, robot, gravity_m_per_s2), None
+    if not _is_a_path(controller):  # a mistyped name, not a missing file
+        raise ValueError(unknown_controller(controller))
     policy_file = load_policy(controller)
     targets = policy_file.controller.feedback
     if policy_file.n_outputs != n_outputs * len(targets):
