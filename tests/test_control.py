@@ -13,9 +13,7 @@ from proleg.control import (
     BehaviourAdapter,
     Controller,
     ControllerConfig,
-    EpisodicReinforce,
     GaussianPolicy,
-    LearnerConfig,
     NeuralFeedback,
     OpenLoop,
     PolicyConfig,
@@ -24,15 +22,29 @@ from proleg.control import (
     TouchReflex,
     instantaneous_contact,
 )
-from proleg.control.learner import eligibility_increment
 from proleg.control.policy import log_density, mean_output
-from proleg.control.policy_file import PolicyFile, PolicyFileError, load_policy, save_policy
+from proleg.formats.policy_file import PolicyFile, PolicyFileError, load_policy, save_policy
+from proleg.learners import EpisodicReinforce, LearnerConfig
+from proleg.learners.learner import eligibility_increment
 
 
 def test_control_imports_no_simulator():
-    code = "import sys, proleg.control, proleg.control.policy_file; print('mujoco' in sys.modules)"
+    code = "import sys, proleg.control, proleg.formats.policy_file; print('mujoco' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+@pytest.mark.parametrize(
+    "package", ["proleg.control", "proleg.learners", "proleg.formats", "proleg.robot.drive_loop"]
+)
+def test_the_numpy_layers_load_neither_gymnasium_nor_mujoco(package):
+    # the check, for the controller and for the layers a real robot needs with it
+    code = (
+        f"import sys, {package}; "
+        "assert not any(m.startswith(('gymnasium', 'mujoco')) for m in sys.modules), "
+        "sorted(m for m in sys.modules if m.startswith(('gymnasium', 'mujoco')))"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
 
 
 # eq. 1 ---------------------------------------------------------------------------------------

@@ -3,7 +3,7 @@ a state the next command understands.
 
 - a Ctrl-C while the command loads (gymnasium, numpy, MuJoCo, the commands' modules: about
   a second) prints one line and exits 130, for every subcommand, as later in the command;
-- every output file goes through ``proleg.control._files.atomic_output`` (a temporary
+- every output file goes through ``proleg.formats.atomic_write.atomic_output`` (a temporary
   name in the same folder, then one rename): an interrupted render, plot, export or study
   script leaves the file that was there untouched and no temporary behind;
 - a training start stopped before its first episode leaves no folder holding only
@@ -31,7 +31,7 @@ import pytest
 
 from helpers import ADAPTIVE, metrics_without_wall_time
 from proleg.config import load_config
-from proleg.control._files import atomic_output, temporary_name, write_text_atomically
+from proleg.formats.atomic_write import atomic_output, temporary_name, write_text_atomically
 from proleg.learning.checkpoint import list_checkpoints, load_checkpoint
 from proleg.learning.run_folder import METRIC_FIELDS, RunFolderLocked, RunLock, read_metrics
 from proleg.learning.trainer import Trainer
@@ -91,7 +91,7 @@ def _start_stopped(tmp_path: Path, at: str, args: list[str], launcher: str = "-m
 @pytest.mark.parametrize(
     ("at", "said"),
     [
-        ("numpy", "proleg"),  # gymnasium's, in ``import proleg``
+        ("numpy", "proleg"),  # the shell's arguments (the package root loads nothing)
         ("mujoco", "proleg"),
         ("proleg.shell.commands", "proleg"),  # while the parser is built
         ("proleg.shell.interrupts", "proleg export-xml"),  # the command is known by then
@@ -107,13 +107,13 @@ def test_ctrl_c_while_the_command_loads_prints_one_line(tmp_path, launcher, at, 
 def test_ctrl_c_while_any_subcommand_loads_prints_one_line(tmp_path):
     commands = build_parser()._subparsers._group_actions[0].choices
     assert len(commands) > 10
-    for command in commands:  # stopped as soon as it starts: about 0.1 s each
-        done = _start_stopped(tmp_path, "gymnasium", [command, "--help"])
+    for command in commands:  # stopped as MuJoCo loads, which every command does: ~0.1 s each
+        done = _start_stopped(tmp_path, "mujoco", [command, "--help"])
         assert (done.returncode, done.stderr) == (130, "proleg: interrupted\n"), command
 
 
 def test_a_library_import_stopped_by_ctrl_c_still_raises(tmp_path):
-    done = _start_stopped(tmp_path, "gymnasium", ["-c", "import proleg"], launcher="python")
+    done = _start_stopped(tmp_path, "gymnasium", ["-c", "import proleg.envs"], launcher="python")
     assert done.returncode != 0 and "KeyboardInterrupt" in done.stderr
     assert "proleg: interrupted" not in done.stderr
 
