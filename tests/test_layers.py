@@ -19,7 +19,7 @@ import pytest
 import proleg
 
 ROOT = Path(proleg.__file__).parent
-README = ROOT.parents[1] / "README.md"
+README = Path(__file__).parents[1] / "README.md"  # the repository's, also when installed
 #: The layers, lowest first: each imports only layers before it.
 ORDER = [
     "control",
