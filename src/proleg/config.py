@@ -501,8 +501,9 @@ def _too_many(value: Any, count: int) -> TooManySeeds:
 #: ``proleg train --learner NAME``: each learner with the settings measured for it
 #: (docs/learners.md). Every preset sets every key that any of them sets, so the preset
 #: alone decides the learner whatever the layers below it hold; ``--set`` still overrides.
-#: "ars" is the default learner (the dataclasses' defaults, since issue 12's comparison);
-#: "adaptive" the default before it; "reinforce" is the paper's, exactly (eq. 9 with
+#: "ars" is the default learner (the dataclasses' defaults, since it crossed earliest and
+#: most reliably of the learners compared on one budget, docs/learners.md); "adaptive" was
+#: the default until ARS; "reinforce" is the paper's, exactly (eq. 9 with
 #: σ = 0.1 on the outputs, α = 0.1, b = 0).
 LEARNER_PRESETS: dict[str, dict[str, dict[str, Any]]] = {
     "adaptive": {
@@ -681,11 +682,12 @@ def from_dict(data: dict[str, Any], source: str = "config") -> Config:
 
 #: Keys added after run folders were written without them, whose default is not the value
 #: those runs had: a resolved configuration (``dumps`` writes every key) that lacks one was
-#: written before the key existed, in a world where it had this value. Issue 11 gave the
-#: servos an armature (default 3e-3 kg·m²); runs trained before it had none.
+#: written before the key existed, in a world where it had this value. The servos were given
+#: an armature (default 3e-3 kg·m², docs/physics.md, "Servo inertia"); runs trained before
+#: it had none.
 KEYS_ADDED_LATER: dict[tuple[str, str], Any] = {
     ("robot", "joint_armature_kgm2"): 0.0,
-    # the population learners (issue 12; ARS the default since): a folder written before
+    # the population learners (ARS among them, the default since): a folder written before
     # learner.kind existed trained eq. 9 (their other keys are unused by it)
     ("learner", "kind"): "reinforce",
 }

@@ -3,7 +3,7 @@
 Data flows one way: sensor filter (eqs. 2-3) → high level (λ) → behaviour adapter (eq. 4)
 → rhythm generator (eq. 1's sine by default; ``generators`` for the others).
 
-**Feedback targets** (``controller.feedback``, issue 13): the high level's outputs drive
+**Feedback targets** (``controller.feedback``, docs/feedback.md): the high level's outputs drive
 the listed targets, J outputs each, in the listed order: λ = (λ^(1), ..., λ^(K)), (B, J K).
 Each block goes through its own leaky integrator (eq. 4's exact zero-order-hold step with
 its own τ, ``behaviour_adapter``), u_i ← u_i + (1 - e^(-1/τ)) (clip(λ_i, -1, 1) - u_i):

@@ -10,7 +10,7 @@ Each maps what the sensor filter computed this step (s and S, shape (B, I)) to a
 ``SensoryFeedback`` declares what the controller uses of them. Two local rules act on the
 generator instead of the offset (λ = 0), through ``modulate``, which the controller calls
 after ``respond`` with the raw pad forces
-(reference controllers beside the reflex, issue 13; they learn nothing):
+(reference controllers beside the reflex, docs/feedback.md; they learn nothing):
 
 - ``Tegotae``: each phase oscillator's own load slows or speeds its phase,
   dφ_i/dt = ω + (coupling) - σ N_i cos φ_i (Owaki et al. 2013, whose rule has no

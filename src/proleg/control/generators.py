@@ -819,7 +819,7 @@ class MatsuokaOscillators(_OdeGenerator):
     ``CYCLE_SAMPLES`` samples (the cycle computed once, by the exact flow through the
     kinks, ``MatsuokaKinkFlow``), then y_k = max(0, x_k): within 3e-6 A of the ODE (RK4 at
     64 substeps per step, ``tests/test_generators.py``). So the lags are the phases', to
-    rounding (``tests/test_generator_lags.py``): until issue 25 each joint integrated its
+    rounding (``tests/test_generator_lags.py``): before this scheme each joint integrated its
     own neurons, 3 substeps per step of the exact flow of the piece a substep started in,
     whose error at the kinks locked the phases near a grid of 6° (θ = 100° ran at
     96.5-101.5°). A state off the cycle, which no input of the generator produces, has no

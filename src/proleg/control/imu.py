@@ -1,4 +1,4 @@
-"""The inertial sensor's numpy side: noise and bias, and the pitch filter (issue 13, item 3).
+"""The inertial sensor's numpy side: noise and bias, and the pitch filter (docs/feedback.md).
 
 The world gives each segment's accelerometer a (specific force, m/s², gravity included)
 and gyro ω (rad/s), both in the segment's frame (x forward, y the joint axis, z up out of

@@ -51,7 +51,7 @@ class LearnerConfig:
     """The learner: the episodic update of eq. 9, or a population learner.
 
     Attributes:
-        kind: "ars" (the default since issue 12's comparison, docs/learners.md:
+        kind: "ars" (the default since the learners' comparison, docs/learners.md:
             augmented random search, Mania et al. 2018, V1-t), "pgpe" (symmetric PGPE,
             Sehnke et al. 2010) or "cmaes" (CMA-ES through the ``cma`` package): the
             population learners of ``proleg.learners.population``, which draw their own

@@ -124,7 +124,7 @@ class RobotConfig:
             ``armature``. Default 3e-3 kg·m²: a hobby RC servo's rotor (~1e-7 kg·m²)
             behind a 100-300:1 gear train reflects 1e-3 to 1e-2 kg·m² (docs/physics.md);
             a deviation from the paper's ODE world, which had none (0: the world before
-            issue 11, ``examples/world_v1.toml``).
+            the servo inertia, ``examples/world_v1.toml``).
         joint_damping_nms_per_rad: Passive viscous damping of each joint (0: none).
         joint_frictionloss_nm: Dry friction of each joint's gear train (0: none).
         imu: An accelerometer and a gyro on every segment (MuJoCo's own sensors on the
