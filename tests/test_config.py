@@ -33,7 +33,7 @@ def test_defaults_are_the_papers():
     assert (config.learner.kind, config.learner.population) == ("ars", 8)
     assert (config.learner.top_directions, config.policy.exploration_std) == (2, 0.3)
     assert (config.learner.learning_rate, config.learner.std_learning_rate) == (0.05, 0.0)
-    # the default before it: parameter exploration with σ adapted (adaptive_exploration.toml)
+    # the default until ARS: parameter exploration with σ adapted (adaptive_exploration.toml)
     adaptive = load_config(learner="adaptive")
     assert adaptive.learner.kind == "reinforce"
     assert (adaptive.policy.exploration, adaptive.policy.exploration_std) == ("parameter", 0.5)

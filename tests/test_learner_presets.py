@@ -74,7 +74,7 @@ def test_the_default_is_the_ars_preset_and_its_example():
     assert default == load_config("climb", learner="ars")
     example = load_config("climb", EXAMPLES / "ars.toml")
     assert (example.policy, example.learner) == (default.policy, default.learner)
-    # the default before it: --learner adaptive, examples/adaptive_exploration.toml
+    # the default until ARS: --learner adaptive, examples/adaptive_exploration.toml
     adaptive = load_config("climb", learner="adaptive")
     example = load_config("climb", EXAMPLES / "adaptive_exploration.toml")
     assert (example.policy, example.learner) == (adaptive.policy, adaptive.learner)
