@@ -178,13 +178,18 @@ def test_render_writes_a_video_and_a_strip(tmp_path, run_dir, capsys):
     assert str(strip) in capsys.readouterr().out
 
 
-def test_view_without_a_desktop_exits_2(monkeypatch, capsys):
+def test_view_without_a_desktop_serves_the_web_viewer_on_loopback(monkeypatch):
+    from proleg.shell import web_view
+
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     monkeypatch.setattr("sys.platform", "linux")
-    assert main(["view", "open-loop"]) == 2
-    error = capsys.readouterr().err
-    assert "needs a desktop" in error and "proleg render" in error
+    served = {}
+    monkeypatch.setattr(web_view, "check_port", lambda host, port: None)  # 8000 may be taken
+    monkeypatch.setattr(web_view, "serve", lambda **kw: served.update(kw) or 0)
+    assert main(["view", "open-loop", "--steps", "3"]) == 0
+    assert served["host"] is None and served["port"] == web_view.DEFAULT_PORT == 8000
+    assert served["total"] == 3
 
 
 class _FakeViewer:

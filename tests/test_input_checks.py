@@ -197,4 +197,5 @@ def test_view_checks_its_target_before_the_display(tmp_path, capsys, monkeypatch
     nope = str(tmp_path / "NOPE")
     line = _refused(capsys, ["view", nope], f"{nope}: not a run folder, a policy file")
     assert "desktop" not in line and "DISPLAY" not in line
-    _refused(capsys, ["view", "open-loop", "--steps", "1"], "needs a desktop")  # then the display
+    # then the port (without a desktop, the web viewer's)
+    _refused(capsys, ["view", "open-loop", "--steps", "1", "--port", "0"], "--port must be in")

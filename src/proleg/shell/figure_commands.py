@@ -335,12 +335,6 @@ def _cmd_render_checked(args: argparse.Namespace) -> int:
 
 
 # -- proleg view --------------------------------------------------------------------------------
-NO_DESKTOP = (
-    "the interactive viewer needs a desktop (neither DISPLAY nor WAYLAND_DISPLAY is set); "
-    "on a machine without one, write a video instead: proleg render {source} -o climb.mp4"
-)
-
-
 def _start_glfw(source: str) -> None:
     """Start GLFW here, so that a display it cannot open is one line, not GLFW's own output.
 
@@ -370,8 +364,8 @@ def _start_glfw(source: str) -> None:
         glfw.ERROR_REPORTING = saved
     if not started:
         raise UsageError(
-            f"cannot open the viewer on display {display}: {reason}; on a machine without a "
-            f"desktop, write a video instead: proleg render {source} -o climb.mp4"
+            f"cannot open the viewer on display {display}: {reason}; watch it in a browser "
+            f"(proleg view {source} --web) or write a video (proleg render {source} -o climb.mp4)"
         )
 
 
@@ -383,16 +377,28 @@ def _glfw_reason(error: Exception) -> str:
 
 
 def cmd_view(args: argparse.Namespace) -> int:
-    """MuJoCo's viewer, the controller stepping the robot in real time."""
+    """MuJoCo's viewer, the controller stepping the robot in real time.
+
+    The desktop viewer where a display exists; else, or with ``--web`` or ``--host``, MuJoCo
+    Studio's web viewer (``proleg.shell.web_view``), on loopback unless ``--host``.
+    """
     from proleg.world.rendering import has_display
 
     _steps(args.steps)
+    web = args.web or args.host is not None or not has_display()
+    if args.port is not None and not web:
+        raise UsageError("--port is for the web viewer; add --web")
     source = resolve_source(args.source, args)  # what to show first, then where
-    if not has_display():
-        raise UsageError(NO_DESKTOP.format(source=args.source))
-    _start_glfw(args.source)
+    if web:
+        from proleg.shell import web_view
+
+        web_view.check_port(
+            "127.0.0.1" if args.host in (None, *web_view.LOOPBACK) else "0.0.0.0",
+            web_view.DEFAULT_PORT if args.port is None else args.port,
+        )
+    else:
+        _start_glfw(args.source)
     import mujoco
-    import mujoco.viewer
 
     from proleg.world.episode import EpisodeRunner, flat_speed, make_feedback
     from proleg.world.task import StepKernel
@@ -409,6 +415,26 @@ def cmd_view(args: argparse.Namespace) -> int:
     total = config.episode.steps if args.steps is None else args.steps
     kernel = StepKernel(sim, control, runner.task(v0, total))  # the runner's own step
     kernel.reset()
+    if web:
+        from proleg.shell import web_view
+
+        def done() -> None:
+            result = kernel.results()[0]
+            print(f"{source.name}: {_summary(result)} ({total} steps); Ctrl-C to quit")
+
+        return web_view.serve(
+            kernel=kernel,
+            model=sim.model,
+            source=lambda: sim.get_data(0),
+            period_s=sim.control_step_s,
+            total=total,
+            host=args.host,
+            port=web_view.DEFAULT_PORT if args.port is None else args.port,
+            title=f"proleg view {source.name}",
+            on_done=done,
+        )
+    import mujoco.viewer
+
     model, data = sim.model, sim.get_data(0)
     try:
         handle = mujoco.viewer.launch_passive(model, data)
@@ -504,9 +530,29 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     view = sub.add_parser(
         "view",
-        help="watch the controller in MuJoCo's interactive viewer (needs a desktop)",
+        help="watch the controller in MuJoCo's interactive viewer (in a browser without a "
+        "desktop, or with --web)",
+        description="The controller steps the robot in real time: in MuJoCo's desktop viewer "
+        "where a display exists, else (or with --web) in MuJoCo Studio's web viewer, served "
+        "on this machine only (127.0.0.1) unless --host. From another machine: "
+        "ssh -L 8000:localhost:8000 HOST, then open http://localhost:8000/.",
     )
     view.add_argument("source", metavar=SOURCE_METAVAR, help="what controls the robot")
+    view.add_argument(
+        "--web", action="store_true", help="serve the browser viewer even where a desktop exists"
+    )
+    view.add_argument(
+        "--port",
+        type=int,
+        metavar="PORT",
+        help="web viewer port (default 8000)",
+    )
+    view.add_argument(
+        "--host",
+        metavar="ADDR",
+        help="serve other machines too (every interface; ADDR is how they reach this one); "
+        "there is no authentication: by default only this machine can connect",
+    )
     view.add_argument(
         "--steps", type=int, metavar="N", help="control steps (default: the scenario's)"
     )
