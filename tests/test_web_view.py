@@ -153,3 +153,18 @@ def test_chromium_draws_the_robot_and_a_step_moves_it(
         Image.fromarray(later).save(tmp_path / "later.png")
     moved = (_robot(first) ^ _robot(later)).sum()
     assert moved > 200, f"the robot did not move in 2 s ({moved} pixels changed)"
+
+
+@pytest.mark.skipif(not Path("/proc/net/tcp").is_file(), reason="no /proc/net/tcp (not Linux)")
+def test_host_serves_every_interface_and_says_so_in_one_line() -> None:
+    port = _free_port()
+    process, line = _start(port, "--host", "viewer.example", "--steps", "5")
+    try:
+        listening = _listeners(port)
+    finally:
+        _stop(process)
+    assert line == (
+        "proleg view open-loop: serving every interface (::), no authentication: "
+        f"open http://viewer.example:{port}/ (Ctrl-C to quit)"
+    )
+    assert listening & {"00000000", "00000000000000000000000000000000"}  # 0.0.0.0 or ::
