@@ -168,3 +168,39 @@ def test_host_serves_every_interface_and_says_so_in_one_line() -> None:
         f"open http://viewer.example:{port}/ (Ctrl-C to quit)"
     )
     assert listening & {"00000000", "00000000000000000000000000000000"}  # 0.0.0.0 or ::
+
+
+def test_the_web_viewer_steps_the_same_physics_as_the_runner(monkeypatch) -> None:
+    """Studio's step events step proleg's kernel: the state the browser gets is the runner's."""
+    import mujoco
+
+    from proleg.config import load_config
+    from proleg.shell import web_view
+    from proleg.shell.cli import main
+    from proleg.world.episode import EpisodeRunner, make_feedback
+
+    fast = ["episode.steps=60", "reward.flat_steps=40"]
+    shown = {}
+
+    def serve(**kw: object) -> int:  # Studio's loop, without a server: eight step events
+        stepper = web_view._kernel_plugin(
+            kw["kernel"], kw["model"], kw["source"], kw["period_s"], kw["total"]
+        )
+        data = mujoco.MjData(kw["model"])
+        for _ in range(8):
+            stepper.single = True
+            stepper._on_step(type("StepEvent", (), {"data": data})())
+        shown["data"], shown["steps"] = data, stepper.steps
+        return 0
+
+    monkeypatch.setattr(web_view, "check_port", lambda host, port: None)
+    monkeypatch.setattr(web_view, "serve", serve)
+    overrides = [arg for override in fast for arg in ("--set", override)]
+    assert main(["view", "reflex", "--web", "--steps", "5", *overrides]) == 0
+    assert shown["steps"] == 5  # the episode's end holds until a reset
+    config = load_config(overrides=fast)
+    runner = EpisodeRunner(config, 1)
+    feedback, _ = make_feedback("reflex", config.robot.n_joints, 1)
+    runner.run(runner.controller(feedback), steps=5)
+    np.testing.assert_array_equal(shown["data"].qpos, runner.simulation.get_data(0).qpos)
+    np.testing.assert_array_equal(shown["data"].qvel, runner.simulation.get_data(0).qvel)
