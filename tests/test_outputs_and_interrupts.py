@@ -343,7 +343,7 @@ def test_resume_keeps_one_metrics_row_per_episode_the_last(tmp_path, capsys, epi
 def test_run_json_says_the_newest_checkpoint_at_every_moment_of_a_training(tmp_path, monkeypatch):
     run = tmp_path / "run"
     seen = []
-    real = Trainer._episode
+    real = Trainer._round  # a round of the trainer's loop: one episode of eq. 9's learner
 
     def episode(self):  # the state a kill -9 before this episode leaves
         info = json.loads((run / "run.json").read_text())
@@ -351,7 +351,7 @@ def test_run_json_says_the_newest_checkpoint_at_every_moment_of_a_training(tmp_p
         seen.append((info["status"], info["episodes_done"], newest))
         return real(self)
 
-    monkeypatch.setattr(Trainer, "_episode", episode)
+    monkeypatch.setattr(Trainer, "_round", episode)
     _train(run)
     assert seen == [("running", n, n) for n in (0, 0, 2, 2, 4, 4)]
     info = json.loads((run / "run.json").read_text())

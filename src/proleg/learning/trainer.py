@@ -29,12 +29,7 @@ from proleg.control import (
 from proleg.control.imu import imu_generators
 from proleg.formats.atomic_write import write_text_atomically
 from proleg.formats.policy_file import PolicyFile, save_policy
-from proleg.learners import (
-    EpisodicLearner,
-    EpisodicReinforce,
-    PopulationLearner,
-    make_population_learner,
-)
+from proleg.learners.interface import Learner, SeedState, make_learner
 from proleg.learning.checkpoint import (
     Checkpoint,
     CheckpointError,
@@ -173,10 +168,12 @@ def seed_generators(seed: int) -> tuple[np.random.Generator, np.random.Generator
 class Trainer:
     """Training on one scenario for the seeds of ``run_dirs``: eq. 9, or a population learner.
 
-    With ``learner.kind = "reinforce"`` (the paper's) the B seeds run one episode each per
-    iteration, in lockstep. With a population learner (``proleg.learners.population``)
-    each iteration is one update: the P candidates of every seed run side by side, B x P
-    worlds in one batch, and each of them is an episode of the run (P rows of
+    One loop drives every learner (``proleg.learners.interface.Learner``): each round it
+    asks for the policy of B x ``members`` worlds, runs them side by side in one batch
+    (the learner observing every step: eq. 9's eligibility), and tells it the rewards
+    (eq. 10). With ``learner.kind = "reinforce"`` (the paper's) a round is one episode per
+    seed; with a population learner (``proleg.learners.population``) it is one update, the
+    P candidates of every seed, each of them an episode of the run (P rows of
     metrics.csv): the budget and the first crossing count every simulated episode.
 
     Use ``Trainer.create`` for a new run and ``Trainer.resume`` to continue one.
@@ -202,32 +199,25 @@ class Trainer:
         self.config = config
         self.seeds = list(seeds)
         self.run_dirs = [Path(p) for p in run_dirs]
-        population = config.learner.kind != "reinforce"
-        #: episodes per seed in one iteration: 1, or the population P
-        self.members = config.learner.population if population else 1
-        worlds = [seed for seed in self.seeds for _ in range(self.members)]
-        self.runner = EpisodeRunner(config, len(worlds), nthread, worlds)
         n_joints, n_modules = config.robot.n_joints, config.robot.n_segments
         generators = [seed_generators(seed) for seed in self.seeds]
         self.noise_rngs = [noise for _, noise in generators]
         n_inputs = config.policy.n_network_inputs(n_modules)  # I per input of policy.inputs
         n_outputs = n_joints * len(config.controller.feedback)  # J per feedback target
         init = GaussianPolicy.random(n_inputs, n_outputs, config.policy, [g for g, _ in generators])
-        self.learner: EpisodicLearner | PopulationLearner
-        if population:
-            self.policy = GaussianPolicy(
-                np.repeat(init.weights, self.members, axis=0), config.policy, deterministic=True
-            )
-            self.learner = make_population_learner(
-                config.learner,
-                init.weights.reshape(len(self.seeds), -1),
-                config.policy.exploration_std,
-                self.noise_rngs,
-            )
-        else:
-            self.policy = GaussianPolicy(init.weights, config.policy, self.noise_rngs)
-            self.learner = EpisodicReinforce(config.learner, self.policy.weights.shape)
-        self.controller = self.runner.controller(NeuralFeedback(self.policy))
+        self.learner: Learner = make_learner(
+            config.learner,
+            config.policy,
+            init.weights,
+            self.noise_rngs,
+            config.training.episodes_per_update,
+        )
+        #: episodes per seed in one round: 1, or the population P
+        self.members = self.learner.members
+        #: the seed of each world, B x ``members`` (seed-major)
+        self.worlds = [seed for seed in self.seeds for _ in range(self.members)]
+        self.runner = EpisodeRunner(config, len(self.worlds), nthread, self.worlds)
+        self.controller = self.runner.controller(NeuralFeedback(self.learner.policy))
         self.episode = 0
         self._metrics: list[MetricsLog] = []
         self._locks: list[RunLock] = []
@@ -392,53 +382,28 @@ class Trainer:
 
     def _restore(self, checkpoints: Sequence[Checkpoint]) -> None:
         """Weights, learner, generators and σ of every seed from its checkpoint."""
-        if isinstance(self.learner, PopulationLearner):
-            for rng, c in zip(self.noise_rngs, checkpoints, strict=True):
-                rng.bit_generator.state = c.rng_state
-            self.learner.load_seed_states([c.learner for c in checkpoints])
-            return
-        self.policy.weights = np.stack([c.weights for c in checkpoints])
-        self.learner.load_state_dict(
-            {
-                key: np.concatenate([c.learner[key] for c in checkpoints])
-                if isinstance(value, np.ndarray)
-                else value
-                for key, value in checkpoints[0].learner.items()
-            }
+        self.learner.load_seed_states(
+            [SeedState(c.weights, c.learner, c.exploration_std) for c in checkpoints]
         )
         for rng, c in zip(self.noise_rngs, checkpoints, strict=True):
             rng.bit_generator.state = c.rng_state
-        if all(c.exploration_std is not None for c in checkpoints):
-            self.policy.std = np.stack([c.exploration_std for c in checkpoints])
 
     # -- training ------------------------------------------------------------------------------
     def _snapshot(self) -> list[Checkpoint]:
         """Each seed's state now, copied; taken between updates only."""
-        if isinstance(self.learner, PopulationLearner):
-            shape = self.policy.weights.shape[1:]
-            return [
+        snapshot = []
+        for b, rng in enumerate(self.noise_rngs):
+            state = self.learner.seed_state(b)
+            snapshot.append(
                 Checkpoint(
                     episode=self.episode,
-                    weights=self.learner.mean[b].reshape(shape).copy(),
-                    learner=self.learner.seed_state(b),
-                    rng_state=self.noise_rngs[b].bit_generator.state,
+                    weights=state.weights,
+                    learner=state.learner,
+                    rng_state=rng.bit_generator.state,
+                    exploration_std=state.exploration_std,
                 )
-                for b in range(len(self.run_dirs))
-            ]
-        state = self.learner.state_dict()
-        return [
-            Checkpoint(
-                episode=self.episode,
-                weights=self.policy.weights[b].copy(),
-                learner={
-                    key: value[b : b + 1].copy() if isinstance(value, np.ndarray) else value
-                    for key, value in state.items()
-                },
-                rng_state=self.noise_rngs[b].bit_generator.state,
-                exploration_std=self.policy.std[b].copy(),
             )
-            for b in range(len(self.run_dirs))
-        ]
+        return snapshot
 
     def _save(self, snapshot: list[Checkpoint]) -> None:
         for run_dir, checkpoint in zip(self.run_dirs, snapshot, strict=True):
@@ -458,9 +423,7 @@ class Trainer:
 
     def final_weights(self) -> np.ndarray:
         """Each seed's trained weights w, (B, I', J): a population learner's mean θ."""
-        if isinstance(self.learner, PopulationLearner):
-            return self.learner.mean.reshape(len(self.seeds), *self.policy.weights.shape[1:])
-        return self.policy.weights
+        return self.learner.weights
 
     def _save_policies(self) -> None:
         weights = self.final_weights()
@@ -500,11 +463,8 @@ class Trainer:
         try:
             while self.episode < total:
                 before = self.episode
-                if isinstance(self.learner, PopulationLearner):
-                    episodes = self._generation()
-                else:
-                    episodes = [self._episode()]
-                if self._between_updates():  # an update: a state to resume from
+                episodes = self._round()
+                if self.learner.between_updates:  # an update: a state to resume from
                     self.boundary = self._snapshot()
                     if self.episode // every > before // every or self.episode == total:
                         self._save(self.boundary)
@@ -532,46 +492,59 @@ class Trainer:
         self.close()
         return self.episode
 
-    def _between_updates(self) -> bool:
-        """True right after an update (a population learner's iteration is one)."""
-        return isinstance(self.learner, PopulationLearner) or self.learner.pending_episodes == 0
+    def _round(self) -> list[list[EpisodeResult]]:
+        """One round of the learner: ask, run its episodes (observed), tell; the metrics.
 
-    def _generation(self) -> list[list[EpisodeResult]]:
-        """One update of a population learner: P episodes of every seed in one batch.
+        The ``members`` episodes of every seed run side by side in one batch; episode k of
+        the round is episode ``episode + k + 1`` of the run.
 
         Returns:
-            Per episode of the update (candidate k is episode ``episode + k + 1``), the
-            result of every seed: what the progress display is told, as for P episodes
-            of ``reinforce``.
+            Per episode of the round, the result of every seed: what the progress display
+            is told.
         """
-        assert isinstance(self.learner, PopulationLearner)
         seeds, members = len(self.seeds), self.members
         tick = time.perf_counter()
-        candidates = self.learner.ask()
-        self.policy.weights = candidates.reshape(seeds * members, *self.policy.weights.shape[1:])
-        worlds = [seed for seed in self.seeds for _ in range(members)]
+        policy = self.learner.ask()
         numbers = [self.episode + k + 1 for _ in self.seeds for k in range(members)]
-
-        def build(lane: EpisodeRunner, rows: slice) -> Controller:
-            weights = self.policy.weights[rows]
-            policy = GaussianPolicy(weights, self.config.policy, deterministic=True)
-            controller = lane.controller(NeuralFeedback(policy))
-            self._reseed_imu(controller, worlds[rows], numbers[rows])
-            return controller
-
-        try:  # the lanes of the batch step concurrently, one per thread
-            results = self.runner.run_lanes(build, flat_speed_m_per_s=self.v0)
-        except SimulationDiverged:
-            results = self._one_by_one(self.policy.weights)
+        results = self._run(policy, numbers)
         reward = np.array([r.reward for r in results]).reshape(seeds, members)
         std_used = self.learner.exploration_std
-        self.learner.tell(reward)
+        final = self.episode + members >= self.config.training.episodes
+        self.learner.tell(reward, final)
         wall_s = (time.perf_counter() - tick) / members
         for b, log in enumerate(self._metrics):
             for k in range(members):
                 self._log(log, self.episode + k + 1, wall_s, results[b * members + k], std_used[b])
         self.episode += members
         return [[results[b * members + k] for b in range(seeds)] for k in range(members)]
+
+    def _run(self, policy: GaussianPolicy, numbers: Sequence[int]) -> list[EpisodeResult]:
+        """The round's episodes, world b's the run's episode ``numbers[b]``.
+
+        A learner that observes the steps (eq. 9's eligibility) runs on the one batched
+        controller of its stochastic policy, and a diverged world fails the run. The
+        deterministic candidates of the others run in lanes, and after a divergence one
+        world at a time (``_one_by_one``).
+        """
+        if self.learner.observes_steps:
+            self._reseed_imu(self.controller, self.worlds, numbers)
+            results, _ = self.runner.run(
+                self.controller, flat_speed_m_per_s=self.v0, on_step=self.learner.observe_step
+            )
+            return results
+
+        def build(lane: EpisodeRunner, rows: slice) -> Controller:
+            lane_policy = GaussianPolicy(
+                policy.weights[rows], self.config.policy, deterministic=True
+            )
+            controller = lane.controller(NeuralFeedback(lane_policy))
+            self._reseed_imu(controller, self.worlds[rows], numbers[rows])
+            return controller
+
+        try:  # the lanes of the batch step concurrently, one per thread
+            return self.runner.run_lanes(build, flat_speed_m_per_s=self.v0)
+        except SimulationDiverged:
+            return self._one_by_one(policy.weights)
 
     def _one_by_one(self, weights: np.ndarray) -> list[EpisodeResult]:
         """The population's episodes one world at a time, after the batch diverged.
@@ -630,25 +603,6 @@ class Trainer:
                 **{k: v for k, v in result.as_dict().items() if k != "speed_m_per_s"},
             }
         )
-
-    def _episode(self) -> list[EpisodeResult]:
-        """One episode of every seed, the learner's update if one is due, its metrics row."""
-        total = self.config.training.episodes
-        tick = time.perf_counter()
-        self._reseed_imu(self.controller, self.seeds, [self.episode + 1] * len(self.seeds))
-        results, _ = self.runner.run(
-            self.controller, flat_speed_m_per_s=self.v0, on_step=self.learner.observe_step
-        )
-        self.learner.finish_episode(self.policy, np.array([r.reward for r in results]))
-        std_used = self.policy.std.mean(axis=(1, 2))
-        per_update = self.config.training.episodes_per_update
-        if self.learner.pending_episodes == per_update or self.episode + 1 == total:
-            self.learner.update_policy(self.policy)
-        self.episode += 1
-        wall_s = time.perf_counter() - tick
-        for log, result, std in zip(self._metrics, results, std_used, strict=True):
-            self._log(log, self.episode, wall_s, result, std)
-        return results
 
     @property
     def episodes_saved(self) -> int:
