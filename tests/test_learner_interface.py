@@ -1,6 +1,7 @@
 """The one learner interface (``proleg.learners.interface``) and the one trainer loop."""
 
 import ast
+import typing
 from pathlib import Path
 
 import numpy as np
@@ -99,3 +100,38 @@ def _rngs_of(learner: Learner) -> list[np.random.Generator]:
     if isinstance(learner, PopulationSearch):
         return learner.learner.rngs
     return learner.policy.rngs
+
+
+# -- the one registry of names (proleg.learners.names) ---------------------------------------
+def test_every_place_that_names_a_learner_reads_the_registry():
+    from proleg.config import LEARNER_PRESETS
+    from proleg.learners.learner import LearnerKind
+    from proleg.learners.names import KINDS, POPULATION_KINDS, PRESETS
+    from proleg.learners.population import CLASSES
+    from proleg.shell.arguments import LEARNERS
+
+    assert typing.get_args(LearnerKind) == tuple(KINDS)
+    assert tuple(CLASSES) == POPULATION_KINDS == ("pgpe", "ars", "cmaes")
+    assert LEARNERS == tuple(PRESETS) == ("ars", "adaptive", "reinforce", "pgpe", "cmaes")
+    assert set(LEARNER_PRESETS) == set(PRESETS)
+    for name, preset in PRESETS.items():
+        assert preset.kind in KINDS
+        assert LEARNER_PRESETS[name]["learner"]["kind"] == preset.kind
+
+
+def test_an_unknown_kind_is_told_the_registrys_kinds():
+    with pytest.raises(
+        ValueError, match="^learner.kind must be 'reinforce', 'pgpe', 'ars' or 'cmaes', got 'x'$"
+    ):
+        LearnerConfig(kind="x")
+
+
+def test_config_lists_the_presets_with_their_kinds(capsys):
+    from proleg.learners.names import PRESETS
+    from proleg.shell.cli import main
+
+    assert main(["config", "--list-learners"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in lines] == list(PRESETS)
+    for line, preset in zip(lines, PRESETS.values(), strict=True):
+        assert f"learner.kind = '{preset.kind}'" in line

@@ -33,6 +33,7 @@ from proleg.control.controller import ControllerConfig
 from proleg.control.imu import ImuConfig
 from proleg.control.policy import PolicyConfig
 from proleg.learners.learner import LearnerConfig
+from proleg.learners.names import KINDS, POPULATION_KINDS, PRESETS, kind_choices, title
 from proleg.world.physics import PhysicsConfig
 from proleg.world.robot import RobotConfig
 from proleg.world.task import MAX_STEPS as MAX_STEPS  # re-exported: the episode's section
@@ -100,10 +101,6 @@ class TrainingConfig:
         in_range("training.episodes_per_update", self.episodes_per_update, 1, MAX_EPISODES)
 
 
-#: How the notes of ``rounding_note`` name the population learners.
-LEARNER_NAMES = {"ars": "ARS", "pgpe": "PGPE", "cmaes": "CMA-ES", "reinforce": "reinforce"}
-
-
 def whole_updates(episodes: int, learner: LearnerConfig) -> int:
     """``episodes`` rounded up to whole updates of ``learner`` (a multiple of its population).
 
@@ -111,7 +108,7 @@ def whole_updates(episodes: int, learner: LearnerConfig) -> int:
     an update, every one of them counted; ``reinforce`` takes any number (its last update
     may be short), so its ``episodes`` come back as they are.
     """
-    if learner.kind == "reinforce":
+    if not KINDS[learner.kind].population:
         return episodes
     population = learner.population
     return -(-episodes // population) * population
@@ -128,7 +125,7 @@ def rounding_note(given: str, episodes: int, learner: LearnerConfig) -> str:
     """
     if not given.startswith("--"):
         given = f"training.episodes = {episodes} ({given})"
-    name = LEARNER_NAMES.get(learner.kind, learner.kind)
+    name = title(learner.kind)
     return (
         f"{given} rounded up to {whole_updates(episodes, learner)}: "
         f"{name} updates every {learner.population} episodes"
@@ -177,7 +174,7 @@ class Config:
                 f"takes whole +/- pairs), got {self.training.episodes_per_update}"
             )
         kind = self.learner.kind
-        if kind == "reinforce":
+        if not KINDS[kind].population:
             if self.learner.std_learning_rate > 0 and self.policy.exploration != "parameter":
                 raise ValueError(
                     "learner.std_learning_rate > 0 needs policy.exploration = 'parameter' "
@@ -192,7 +189,7 @@ class Config:
                 if value != getattr(defaults, key) and (key, value) != ("top_directions", 0):
                     raise ValueError(
                         f"learner.{key} = {value!r} is an option of the population learners "
-                        "(learner.kind = 'pgpe', 'ars' or 'cmaes'), not of 'reinforce'"
+                        f"(learner.kind = {kind_choices(POPULATION_KINDS)}), not of '{kind}'"
                     )
             return
         # the population learners draw their own perturbations, a population per update
@@ -504,11 +501,11 @@ def _too_many(value: Any, count: int) -> TooManySeeds:
 #: "ars" is the default learner (the dataclasses' defaults, since it crossed earliest and
 #: most reliably of the learners compared on one budget, docs/learners.md); "adaptive" was
 #: the default until ARS; "reinforce" is the paper's, exactly (eq. 9 with
-#: σ = 0.1 on the outputs, α = 0.1, b = 0).
+#: σ = 0.1 on the outputs, α = 0.1, b = 0). The names and each one's ``learner.kind`` are
+#: those of the registry, ``proleg.learners.names.PRESETS`` (``_complete_presets``).
 LEARNER_PRESETS: dict[str, dict[str, dict[str, Any]]] = {
     "adaptive": {
         "learner": {
-            "kind": "reinforce",
             "learning_rate": 1.0,
             "baseline": "moving_average",
             "std_learning_rate": 0.5,
@@ -518,7 +515,6 @@ LEARNER_PRESETS: dict[str, dict[str, dict[str, Any]]] = {
     },
     "reinforce": {
         "learner": {
-            "kind": "reinforce",
             "learning_rate": 0.1,
             "baseline": "zero",
             "std_learning_rate": 0.0,
@@ -528,7 +524,6 @@ LEARNER_PRESETS: dict[str, dict[str, dict[str, Any]]] = {
     },
     "pgpe": {
         "learner": {
-            "kind": "pgpe",
             "population": 8,
             "learning_rate": 0.1,
             "std_learning_rate": 0.1,
@@ -538,7 +533,6 @@ LEARNER_PRESETS: dict[str, dict[str, dict[str, Any]]] = {
     },
     "ars": {
         "learner": {
-            "kind": "ars",
             "population": 8,
             "top_directions": 2,
             "learning_rate": 0.05,
@@ -547,14 +541,18 @@ LEARNER_PRESETS: dict[str, dict[str, dict[str, Any]]] = {
         "policy": {"exploration_std": 0.3},
     },
     "cmaes": {
-        "learner": {"kind": "cmaes", "population": 10, "std_learning_rate": 0.0},
+        "learner": {"population": 10, "std_learning_rate": 0.0},
         "policy": {"exploration_std": 0.5},
     },
 }
 
 
 def _complete_presets() -> None:
-    """Give every preset the keys it leaves out, at the dataclasses' defaults."""
+    """Give every preset its registry's kind, and the keys it leaves out at their defaults."""
+    if set(LEARNER_PRESETS) != set(PRESETS):
+        raise RuntimeError("LEARNER_PRESETS and proleg.learners.names.PRESETS name two sets")
+    for name, preset in LEARNER_PRESETS.items():
+        preset["learner"] = {"kind": PRESETS[name].kind, **preset["learner"]}
     defaults = {"learner": to_dict(LearnerConfig()), "policy": to_dict(PolicyConfig())}
     keys = {
         (section, key)

@@ -26,6 +26,7 @@ import numpy as np
 from proleg.control.controller import ControlStep
 from proleg.control.policy import GaussianPolicy, PolicyConfig
 from proleg.learners.learner import EpisodicReinforce, LearnerConfig
+from proleg.learners.names import KINDS
 from proleg.learners.population import PopulationLearner, make_population_learner
 
 
@@ -247,7 +248,7 @@ def make_learner(
         rngs: one exploration generator per seed.
         episodes_per_update: REINFORCE's rounds per update.
     """
-    if config.kind == "reinforce":
+    if not KINDS[config.kind].population:
         policy = GaussianPolicy(weights, policy_config, list(rngs))
         return ReinforceLearner(config, policy, episodes_per_update)
     members = config.population

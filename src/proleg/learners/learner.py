@@ -20,9 +20,11 @@ import numpy as np
 from proleg.control._checks import in_range, positive
 from proleg.control.controller import ControlStep
 from proleg.control.policy import GaussianPolicy
+from proleg.learners.names import KINDS, kind_choices
 
 BaselineKind = Literal["zero", "moving_average"]
 EligibilityKind = Literal["sum", "mean"]
+#: ``proleg.learners.names.KINDS``, spelled out for type checkers (a test keeps them equal)
 LearnerKind = Literal["reinforce", "pgpe", "ars", "cmaes"]
 FitnessShaping = Literal["none", "std", "centered_rank"]
 
@@ -92,10 +94,8 @@ class LearnerConfig:
     top_directions: int = 2
 
     def __post_init__(self) -> None:
-        if self.kind not in ("reinforce", "pgpe", "ars", "cmaes"):
-            raise ValueError(
-                f"learner.kind must be 'reinforce', 'pgpe', 'ars' or 'cmaes', got {self.kind!r}"
-            )
+        if self.kind not in KINDS:
+            raise ValueError(f"learner.kind must be {kind_choices()}, got {self.kind!r}")
         positive("learner.learning_rate", self.learning_rate)
         in_range("learner.population", self.population, 2, 4096)
         if self.kind in ("pgpe", "ars") and self.population % 2:
@@ -127,7 +127,7 @@ class LearnerConfig:
         positive("learner.std_min", self.std_min)
         if (
             self.std_learning_rate > 0
-            and self.kind == "reinforce"
+            and not KINDS[self.kind].population
             and (self.baseline != "moving_average")
         ):
             raise ValueError(

@@ -40,9 +40,7 @@ import numpy as np
 
 from proleg.control._checks import MissingOptionalPackage
 from proleg.learners.learner import LearnerConfig
-
-#: The learners of this module, by ``learner.kind``.
-POPULATION_KINDS = ("pgpe", "ars", "cmaes")
+from proleg.learners.names import POPULATION_KINDS
 
 
 def shape_fitness(reward: np.ndarray, kind: str) -> np.ndarray:
@@ -381,6 +379,14 @@ class CovarianceMatrixAdaptation(PopulationLearner):
         self.updates = int(states[0]["updates"])
 
 
+#: The class of each population kind (``proleg.learners.names.POPULATION_KINDS``, in order).
+CLASSES: dict[str, type[PopulationLearner]] = {
+    "pgpe": SymmetricPGPE,
+    "ars": AugmentedRandomSearch,
+    "cmaes": CovarianceMatrixAdaptation,
+}
+
+
 #: Where the classes pickled in older checkpoints live now: module before -> module now.
 #: Checkpoints written while the learners were in ``proleg.control`` name
 #: ``proleg.control.population._GeneratorNormals`` inside their CMA-ES strategy.
@@ -426,11 +432,6 @@ def make_population_learner(
     rngs: Sequence[np.random.Generator],
 ) -> PopulationLearner:
     """The learner of ``config.kind`` (one of ``POPULATION_KINDS``)."""
-    classes = {
-        "pgpe": SymmetricPGPE,
-        "ars": AugmentedRandomSearch,
-        "cmaes": CovarianceMatrixAdaptation,
-    }
-    if config.kind not in classes:
+    if config.kind not in POPULATION_KINDS:
         raise ValueError(f"learner.kind {config.kind!r} is not a population learner")
-    return classes[config.kind](config, mean, std, rngs)
+    return CLASSES[config.kind](config, mean, std, rngs)

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from proleg.control._checks import in_range
+from proleg.learners.names import PRESETS
 
 if TYPE_CHECKING:
     from proleg.config import Config
@@ -210,8 +211,8 @@ def config_arguments(parser: argparse.ArgumentParser, scenario_help: str | None 
     )
 
 
-#: ``--learner``'s choices: the learner presets of ``proleg.config.LEARNER_PRESETS``.
-LEARNERS = ("ars", "adaptive", "reinforce", "pgpe", "cmaes")
+#: ``--learner``'s choices: the learner presets of the registry (``proleg.learners.names``).
+LEARNERS = tuple(PRESETS)
 
 
 def learner_argument(parser: argparse.ArgumentParser) -> None:

@@ -90,9 +90,13 @@ def cmd_export_xml(args: argparse.Namespace) -> int:
 def cmd_config(args: argparse.Namespace) -> int:
     """Print the resolved configuration as TOML."""
     from proleg.config import dumps, scenario_names
+    from proleg.learners.names import preset_listing
 
     if args.list_scenarios:
         print("\n".join(scenario_names()))
+        return 0
+    if args.list_learners:
+        print(preset_listing())
         return 0
     sys.stdout.write(dumps(load_config_from(args, command="config")))  # what train runs
     return 0
@@ -129,4 +133,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     learner_argument(config)
     config.add_argument("--show", action="store_true", help="print it (the default action)")
     config.add_argument("--list-scenarios", action="store_true", help="list shipped scenarios")
+    config.add_argument(
+        "--list-learners",
+        action="store_true",
+        help="list the learner presets of --learner, each with its learner.kind",
+    )
     config.set_defaults(func=cmd_config)
