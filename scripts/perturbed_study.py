@@ -10,9 +10,12 @@ friction and masses scaled by 1 ± spread and the servo armature raised by up to
 ``--armature-max``. In each world the deterministic policies of all RUNs (one study: the
 same controller settings) run in one lockstep batch, and with ``--references`` the open
 loop and the touch reflex run too. Rewards use the nominal world's v0. A world whose
-simulation diverges is counted as diverged, not crossed. One CSV row per (controller,
-world); the summary per controller on standard error: crossing rate, median steps to
-cross.
+batch diverges runs again controller by controller, as in ``proleg evaluate``
+(``proleg.learning.studies``): only a controller that diverges alone counts as diverged.
+One CSV row per (controller, world); the summary per controller on standard error:
+crossing rate, median steps to cross. The defaults are the standard set
+(``STANDARD_PERTURBATION``, ``proleg evaluate --perturbed``): 20 worlds, jitter 0.1,
+friction and mass spread 0.1, armature up to 0.003.
 """
 
 from __future__ import annotations
@@ -21,7 +24,6 @@ import argparse
 import csv
 import statistics
 import sys
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -30,10 +32,16 @@ from proleg.config import load_config, read_config
 from proleg.control import Controller, GaussianPolicy, NeuralFeedback
 from proleg.formats.atomic_write import atomic_output
 from proleg.formats.policy_file import load_policy
+from proleg.learning.studies import Entrants, evaluate_in_worlds, nominal_flat_speed
 from proleg.shell.interrupts import run_script
-from proleg.world.episode import EpisodeRunner, flat_speed, make_feedback
-from proleg.world.perturbation import PerturbationRanges, perturbed_worlds
-from proleg.world.simulation import SimulationDiverged
+from proleg.world.episode import EpisodeRunner, make_feedback
+from proleg.world.perturbation import (
+    STANDARD_EPISODES,
+    STANDARD_PERTURBATION,
+    PerturbationRanges,
+    PerturbedWorld,
+    perturbed_worlds,
+)
 
 REFERENCES = ("open-loop", "reflex")
 
@@ -42,11 +50,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="*", type=Path, help="run folders of one study")
     parser.add_argument("--scenario", help="default: the first run's (or climb)")
-    parser.add_argument("--episodes", type=int, default=20)
-    parser.add_argument("--jitter", type=float, default=0.1)
-    parser.add_argument("--friction-spread", type=float, default=0.1)
-    parser.add_argument("--mass-spread", type=float, default=0.1)
-    parser.add_argument("--armature-max", type=float, default=0.003)
+    standard = STANDARD_PERTURBATION
+    parser.add_argument("--episodes", type=int, default=STANDARD_EPISODES)
+    parser.add_argument("--jitter", type=float, default=standard.start_shift_m)
+    parser.add_argument("--friction-spread", type=float, default=standard.friction_spread)
+    parser.add_argument("--mass-spread", type=float, default=standard.mass_spread)
+    parser.add_argument("--armature-max", type=float, default=standard.armature_max_kgm2)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--references", action="store_true", help="open loop and reflex too")
     parser.add_argument("--csv", help="write the per-world rows here")
@@ -65,8 +74,7 @@ def main() -> None:
         args.jitter, args.friction_spread, args.mass_spread, args.armature_max
     )
     worlds = perturbed_worlds(config.robot, ranges, args.episodes, np.random.default_rng(args.seed))
-    v0 = flat_speed(config.robot, config.physics, controller_config, config.reward.flat_steps)
-    rows: list[dict] = []
+    v0 = nominal_flat_speed(config, controller_config)
     weights = np.stack([f.weights for f in files]) if files else None
 
     def policies(lane: EpisodeRunner, members: slice) -> Controller:
@@ -78,37 +86,32 @@ def main() -> None:
         feedback = make_feedback(REFERENCES[members.start], config.robot.n_joints, 1)[0]
         return lane.controller(feedback, controller_config)
 
-    for index, world in enumerate(worlds):
-        world_config = config.replace(robot=world.robot)
-        shift = world.start_shift_m
-        batches: list[tuple[list[str], Callable[[EpisodeRunner, slice], Controller], int]] = []
-        if files:
-            batches.append(([str(run) for run in args.runs], policies, len(files)))
-        if args.references:  # one lane each: world b runs REFERENCES[b]
-            batches.append((list(REFERENCES), references, len(REFERENCES)))
-        for names, build, size in batches:
-            lanes = size if build is references else None
-            runner = EpisodeRunner(world_config, size, lanes)
-            try:  # the policies in lanes, one per core (EpisodeRunner.run_lanes)
-                results = runner.run_lanes(
-                    build, flat_speed_m_per_s=v0, start_shift_m=np.full(size, shift)
-                )
-            except SimulationDiverged:
-                results = [None] * size
-            for name, result in zip(names, results, strict=True):
-                rows.append(
-                    {
-                        "controller": name,
-                        "world": index,
-                        **world.as_dict(),
-                        "diverged": result is None,
-                        "crossed": bool(result and result.crossed),
-                        "steps_to_cross": (result.steps_to_cross if result else None) or "",
-                        "distance_m": f"{result.distance_m:.4f}" if result else "",
-                        "reward": f"{result.reward:.4f}" if result else "",
-                    }
-                )
+    groups = []
+    if files:  # the policies in lanes, one per core (EpisodeRunner.run_lanes)
+        groups.append(Entrants(tuple(str(run) for run in args.runs), policies))
+    if args.references:  # one lane each: member b runs REFERENCES[b]
+        groups.append(Entrants(REFERENCES, references, nthread=len(REFERENCES)))
+    names = [name for group in groups for name in group.names]
+
+    def done(index: int, world: PerturbedWorld, results: list) -> None:
         print(f"world {index + 1}/{len(worlds)} done", file=sys.stderr)
+
+    table = evaluate_in_worlds(config, worlds, groups, v0, on_world=done)
+    rows: list[dict] = []
+    for index, (world, results) in enumerate(zip(worlds, table, strict=True)):
+        for name, result in zip(names, results, strict=True):
+            rows.append(
+                {
+                    "controller": name,
+                    "world": index,
+                    **world.as_dict(),
+                    "diverged": result is None,
+                    "crossed": bool(result and result.crossed),
+                    "steps_to_cross": (result.steps_to_cross if result else None) or "",
+                    "distance_m": f"{result.distance_m:.4f}" if result else "",
+                    "reward": f"{result.reward:.4f}" if result else "",
+                }
+            )
     if args.csv:
         with atomic_output(args.csv) as temporary, open(temporary, "w", newline="") as handle:
             writer = csv.DictWriter(handle, list(rows[0]), lineterminator="\n")

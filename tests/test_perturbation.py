@@ -104,3 +104,67 @@ def test_bad_ranges_are_one_line_naming_the_option(run, capsys, option, value):
     assert main(["evaluate", str(run), "--episodes", "2", *TINY, option, value]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(f"proleg evaluate: error: {option} must be")
+
+
+def _load_perturbed_study():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "perturbed_study.py"
+    spec = importlib.util.spec_from_file_location("perturbed_study", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_script_and_evaluate_count_a_diverged_world_the_same_way(
+    run, capsys, monkeypatch, tmp_path
+):
+    """In the second world every batch diverges and, alone, only the open loop does: both
+    ``proleg evaluate`` and ``scripts/perturbed_study.py`` (``learning.studies``) count that
+    world as diverged for the open loop only, and as run for the policy and the reflex."""
+    from proleg.control.feedback import OpenLoop
+
+    spread = ["--friction-spread", "0.3", "--mass-spread", "0.1", "--armature-max", "0.001"]
+    ranges = PerturbationRanges(0.1, 0.3, 0.1, 0.001)
+    robot = load_config("climb").robot  # the run's (--scenario climb's defaults)
+    doomed = perturbed_worlds(robot, ranges, 3, np.random.default_rng(0))[1].robot
+    real_lanes, real_run = episode.EpisodeRunner.run_lanes, episode.EpisodeRunner.run
+
+    def lanes_or_diverge(self, *args, **kwargs):
+        if self.config.robot == doomed:
+            raise SimulationDiverged("MuJoCo warning in world 0")
+        return real_lanes(self, *args, **kwargs)
+
+    def run_or_diverge(self, controller, *args, **kwargs):
+        if self.config.robot == doomed and isinstance(controller.feedback, OpenLoop):
+            raise SimulationDiverged("MuJoCo warning in world 0")
+        return real_run(self, controller, *args, **kwargs)
+
+    monkeypatch.setattr(episode.EpisodeRunner, "run_lanes", lanes_or_diverge)
+    monkeypatch.setattr(episode.EpisodeRunner, "run", run_or_diverge)
+    evaluated = _evaluate(run, capsys, "--jitter", "0.1", *spread)["controllers"]
+    by_cli = {name: [r is None for r in results] for name, results in evaluated.items()}
+    assert by_cli == {
+        "policy": [False, False, False],
+        "open-loop": [False, True, False],
+        "reflex": [False, False, False],
+    }
+    out = tmp_path / "perturbed.csv"
+    argv = ["perturbed_study.py", str(run), "--episodes", "3", "--references", "--csv", str(out)]
+    monkeypatch.setattr("sys.argv", [*argv, "--jitter", "0.1", *spread])
+    _load_perturbed_study().main()
+    import csv
+
+    rows = list(csv.DictReader(open(out)))
+    by_script = {
+        name: [r["diverged"] == "True" for r in rows if r["controller"] == name]
+        for name in (str(run), "open-loop", "reflex")
+    }
+    assert by_script == {
+        str(run): by_cli["policy"],
+        "open-loop": by_cli["open-loop"],
+        "reflex": by_cli["reflex"],
+    }
+    reflex = [r["reward"] for r in rows if r["controller"] == "reflex"]
+    assert reflex == [f"{r['reward']:.4f}" for r in evaluated["reflex"]]  # the same worlds

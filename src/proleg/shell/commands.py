@@ -463,64 +463,32 @@ def _perturbation_ranges(args: argparse.Namespace):
         raise UsageError(message) from None
 
 
-def _episode_alone(config, world, source: str, settings, steps: int, v0: float):
-    """One episode of the controller ``source`` alone in the perturbed ``world``.
-
-    Returns:
-        Its result, or None if its simulation diverges.
-    """
-    import numpy as np
-
-    from proleg.world.episode import EpisodeRunner, make_feedback
-    from proleg.world.simulation import SimulationDiverged
-
-    runner = EpisodeRunner(config.replace(robot=world.robot), 1)
-    controller = runner.controller(make_feedback(source, config.robot.n_joints, 1)[0], settings)
-    shift = np.array([world.start_shift_m])
-    try:
-        return runner.run(controller, steps=steps, flat_speed_m_per_s=v0, start_shift_m=shift)[0][0]
-    except SimulationDiverged:
-        return None
-
-
 def _perturbed_episodes(config, policy: Path, settings, ranges, args: argparse.Namespace):
-    """One episode per perturbed world and controller (each world its own model).
+    """One episode per perturbed world and controller (``learning.studies``).
 
-    Rewards use the nominal world's v0, so that they compare across worlds. A world whose
-    simulation diverges counts as such (None) instead of ending the evaluation.
+    The three controllers of a world run side by side, one lane each; rewards use the
+    nominal world's v0. A world that diverges is run again controller by controller, and
+    only those that diverge alone count as such (None).
     """
     import numpy as np
 
-    from proleg.world.episode import EpisodeRunner, flat_speed, make_feedback
+    from proleg.learning.studies import Entrants, evaluate_in_worlds, nominal_flat_speed
+    from proleg.world.episode import make_feedback
     from proleg.world.perturbation import perturbed_worlds
-    from proleg.world.simulation import SimulationDiverged
 
-    trained_with = settings["policy"]
-    v0 = flat_speed(config.robot, config.physics, trained_with, config.reward.flat_steps)
+    v0 = nominal_flat_speed(config, settings["policy"])
     worlds = perturbed_worlds(config.robot, ranges, args.episodes, np.random.default_rng(args.seed))
-    results: dict[str, list] = {name: [] for name in settings}
-    sources = [str(policy) if name == "policy" else name for name in results]
+    names = tuple(settings)
+    sources = [str(policy) if name == "policy" else name for name in names]
     per_row = list(settings.values())
 
     def build(lane: EpisodeRunner, rows: slice) -> Controller:  # world b: controller b
         feedback, _ = make_feedback(sources[rows.start], config.robot.n_joints, 1)
         return lane.controller(feedback, per_row[rows.start])
 
-    for world in worlds:
-        # the three controllers side by side, one lane each (EpisodeRunner.run_lanes)
-        runner = EpisodeRunner(config.replace(robot=world.robot), 3, nthread=3)
-        shift = np.full(3, world.start_shift_m)
-        try:
-            episodes = runner.run_lanes(
-                build, steps=args.steps, flat_speed_m_per_s=v0, start_shift_m=shift
-            )
-        except SimulationDiverged:  # which of the three diverged: each again, alone
-            episodes = [
-                _episode_alone(config, world, source, row, args.steps, v0)
-                for source, row in zip(sources, per_row, strict=True)
-            ]
-        for name, result in zip(results, episodes, strict=True):
-            results[name].append(result)
+    group = Entrants(names, build, nthread=len(names))
+    table = evaluate_in_worlds(config, worlds, [group], v0, args.steps)
+    results = {name: [row[k] for row in table] for k, name in enumerate(names)}
     return results, worlds
 
 

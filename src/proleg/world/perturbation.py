@@ -61,6 +61,16 @@ class PerturbationRanges:
         return bool(self.friction_spread or self.mass_spread or self.armature_max_kgm2)
 
 
+#: The standard perturbed worlds of the studies (``proleg evaluate --perturbed``,
+#: ``scripts/perturbed_study.py``'s defaults): starts within ±0.1 m, friction and masses
+#: within ±10 %, servo armature raised by up to 0.003 kg·m².
+STANDARD_PERTURBATION = PerturbationRanges(
+    start_shift_m=0.1, friction_spread=0.1, mass_spread=0.1, armature_max_kgm2=0.003
+)
+#: The standard number of worlds: the nominal one and 19 drawn (seed 0).
+STANDARD_EPISODES = 20
+
+
 @dataclass(frozen=True)
 class PerturbedWorld:
     """One evaluation episode's world.

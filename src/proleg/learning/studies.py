@@ -1,0 +1,124 @@
+"""Studies over perturbed worlds: controllers side by side in each world, one way.
+
+``proleg evaluate --episodes N`` with perturbed robots and ``scripts/perturbed_study.py``
+both run here: in every world (``proleg.world.perturbation.perturbed_worlds``) each
+``Entrants`` group runs in one lockstep batch, in lanes (``EpisodeRunner.run_lanes``),
+with the rewards on the nominal world's v0 so that they compare across worlds. A world
+whose batch diverges is not fatal and does not sink its neighbours: each controller of
+that group runs again alone, and only those that diverge alone count as diverged (None).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from proleg.config import Config
+from proleg.control import Controller, ControllerConfig
+from proleg.world.episode import EpisodeResult, EpisodeRunner, flat_speed
+from proleg.world.perturbation import PerturbedWorld
+from proleg.world.simulation import SimulationDiverged
+
+#: ``build(lane_runner, rows)``: the controller of the batch's members ``rows`` (a slice).
+Build = Callable[[EpisodeRunner, slice], Controller]
+#: Called after each world with its index and results (e.g. for a progress line).
+OnWorld = Callable[[int, PerturbedWorld, list["EpisodeResult | None"]], None]
+
+
+@dataclass(frozen=True)
+class Entrants:
+    """Controllers that run side by side in every world: one batch, member b is ``names[b]``.
+
+    Attributes:
+        names: the controllers' names, one per member of the batch.
+        build: the controllers of members ``rows`` on a (lane's) runner; alone, member b
+            is built as ``build(runner_of_one, slice(b, b + 1))``.
+        nthread: the batch's threads, i.e. lanes (default: one per core, at most B).
+    """
+
+    names: tuple[str, ...]
+    build: Build
+    nthread: int | None = None
+
+
+def nominal_flat_speed(config: Config, controller: ControllerConfig) -> float:
+    """v0 of eq. 10 on the nominal world: the one the rewards of every world use."""
+    return flat_speed(config.robot, config.physics, controller, config.reward.flat_steps)
+
+
+def run_alone(
+    config: Config,
+    build: Build,
+    member: int,
+    start_shift_m: float,
+    steps: int | None,
+    flat_speed_m_per_s: float,
+) -> EpisodeResult | None:
+    """Member ``member`` of a group alone in the world of ``config``; None if it diverges."""
+    runner = EpisodeRunner(config, 1)
+    controller = build(runner, slice(member, member + 1))
+    try:
+        return runner.run(
+            controller,
+            steps=steps,
+            flat_speed_m_per_s=flat_speed_m_per_s,
+            start_shift_m=np.array([start_shift_m]),
+        )[0][0]
+    except SimulationDiverged:
+        return None
+
+
+def evaluate_in_worlds(
+    config: Config,
+    worlds: Sequence[PerturbedWorld],
+    groups: Sequence[Entrants],
+    flat_speed_m_per_s: float,
+    steps: int | None = None,
+    on_world: OnWorld | None = None,
+) -> list[list[EpisodeResult | None]]:
+    """One episode of every controller of ``groups`` in every world (each its own model).
+
+    Args:
+        config: the nominal configuration; world w runs ``config`` with ``worlds[w].robot``
+            from ``worlds[w].start_shift_m``.
+        worlds: the worlds, e.g. ``perturbed_worlds``'s.
+        groups: the controllers, one batch per group and world.
+        flat_speed_m_per_s: v0 of every world's reward (the nominal world's).
+        steps: control steps (default: the scenario's).
+        on_world: called after each world.
+
+    Returns:
+        Per world, the results of the groups' members in order (None: diverged alone).
+    """
+    table = []
+    for index, world in enumerate(worlds):
+        world_config = config.replace(robot=world.robot)
+        row: list[EpisodeResult | None] = []
+        for group in groups:
+            size = len(group.names)
+            runner = EpisodeRunner(world_config, size, group.nthread)
+            try:
+                row += runner.run_lanes(
+                    group.build,
+                    steps=steps,
+                    flat_speed_m_per_s=flat_speed_m_per_s,
+                    start_shift_m=np.full(size, world.start_shift_m),
+                )
+            except SimulationDiverged:  # which of them diverged: each again, alone
+                row += [
+                    run_alone(
+                        world_config,
+                        group.build,
+                        member,
+                        world.start_shift_m,
+                        steps,
+                        flat_speed_m_per_s,
+                    )
+                    for member in range(size)
+                ]
+        table.append(row)
+        if on_world is not None:
+            on_world(index, world, row)
+    return table
