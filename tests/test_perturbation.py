@@ -168,3 +168,20 @@ def test_the_script_and_evaluate_count_a_diverged_world_the_same_way(
     }
     reflex = [r["reward"] for r in rows if r["controller"] == "reflex"]
     assert reflex == [f"{r['reward']:.4f}" for r in evaluated["reflex"]]  # the same worlds
+
+
+def test_perturbed_is_the_standard_set_in_20_worlds(run, capsys):
+    """``evaluate --perturbed``: STANDARD_PERTURBATION (the script's defaults), 20 worlds."""
+    from proleg.world.perturbation import STANDARD_EPISODES, STANDARD_PERTURBATION
+
+    assert STANDARD_PERTURBATION == PerturbationRanges(0.1, 0.1, 0.1, 0.003)
+    spelled = ["--friction-spread", "0.1", "--mass-spread", "0.1", "--armature-max", "0.003"]
+    assert _evaluate(run, capsys, "--perturbed") == _evaluate(run, capsys, *spelled)
+    argv = ["evaluate", str(run), "--perturbed", "--json", *TINY]
+    assert main(argv) == 0
+    worlds = json.loads(capsys.readouterr().out)["worlds"]
+    assert len(worlds) == STANDARD_EPISODES == 20
+    friction = load_config("climb").robot.friction
+    assert max(abs(w["friction"] / friction - 1) for w in worlds) > 0.05
+    both = _evaluate(run, capsys, "--perturbed", "--friction-spread", "0")
+    assert {w["friction"] for w in both["worlds"]} == {friction}  # a given option wins

@@ -363,6 +363,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     config = evaluation_config(args, run_config)
     from proleg.config import MAX_SEED, MAX_STEPS
 
+    _standard_perturbation(args)
     arguments.check_range("--episodes", args.episodes, 1, MAX_EVALUATION_EPISODES)
     arguments.check_range("--steps", args.steps, 1, MAX_STEPS)
     arguments.check_range("--seed", args.seed, 0, MAX_SEED)
@@ -440,6 +441,28 @@ def _settings_by_controller(trained_with: ControllerConfig) -> dict[str, Control
     if "offset" not in trained_with.feedback:
         reference = dataclasses.replace(trained_with, feedback=("offset", *trained_with.feedback))
     return {"policy": trained_with, "open-loop": reference, "reflex": reference}
+
+
+def _standard_perturbation(args: argparse.Namespace) -> None:
+    """Fill in evaluate's options not given: ``--perturbed``'s standard set, else none.
+
+    ``--perturbed`` is ``STANDARD_PERTURBATION`` in ``STANDARD_EPISODES`` worlds (the
+    studies' 20); an option given beside it keeps its value.
+    """
+    from proleg.world.perturbation import STANDARD_EPISODES, STANDARD_PERTURBATION
+
+    standard = STANDARD_PERTURBATION if args.perturbed else None
+    if args.episodes is None:
+        args.episodes = STANDARD_EPISODES if standard else 1
+    if args.jitter is None and standard:
+        args.jitter = standard.start_shift_m
+    for name, field in (
+        ("friction_spread", "friction_spread"),
+        ("mass_spread", "mass_spread"),
+        ("armature_max", "armature_max_kgm2"),
+    ):
+        if getattr(args, name) is None:
+            setattr(args, name, getattr(standard, field) if standard else 0.0)
 
 
 def _perturbation_ranges(args: argparse.Namespace):
@@ -541,9 +564,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     evaluate.add_argument(
         "--episodes",
         type=int,
-        default=1,
-        help="episodes per controller, with shifted starts (default 1, at most "
-        f"{MAX_EVALUATION_EPISODES})",
+        help="episodes per controller, with shifted starts (default 1, with --perturbed "
+        f"20; at most {MAX_EVALUATION_EPISODES})",
+    )
+    evaluate.add_argument(
+        "--perturbed",
+        action="store_true",
+        help="the studies' standard worlds (STANDARD_PERTURBATION): --episodes 20 "
+        "--jitter 0.1 --friction-spread 0.1 --mass-spread 0.1 --armature-max 0.003, "
+        "each unless given",
     )
     evaluate.add_argument(
         "--jitter",
@@ -555,21 +584,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     evaluate.add_argument(
         "--friction-spread",
         type=float,
-        default=0.0,
         metavar="F",
-        help="perturb each episode after the first: friction scaled by 1 ± F (0..0.9)",
+        help="perturb each episode after the first: friction scaled by 1 ± F (0..0.9, default 0)",
     )
     evaluate.add_argument(
         "--mass-spread",
         type=float,
-        default=0.0,
         metavar="F",
         help="... segment and pad masses scaled by 1 ± F (0..0.9)",
     )
     evaluate.add_argument(
         "--armature-max",
         type=float,
-        default=0.0,
         metavar="KGM2",
         help="... servo armature raised by up to KGM2 (0..0.1 kg m²); any of the three runs "
         "each world on its own model",
