@@ -12,14 +12,11 @@ sine first.
 from __future__ import annotations
 
 import dataclasses
-import os
-import platform
-import statistics
 
-import mujoco
 import numpy as np
 
-from bench_generators import climb_timing_setup, controller_seconds, physics_seconds
+import harness
+from bench_generators import controller_seconds, physics_seconds, timing_setup
 from proleg.control import Controller, GaussianPolicy, NeuralFeedback
 
 #: (generator, targets)
@@ -38,17 +35,11 @@ ROWS = [
 
 
 def main() -> None:
-    args, config, model, substeps = climb_timing_setup(__doc__)
+    args, config, model, substeps = timing_setup(__doc__)
     n_joints, n_modules = config.robot.n_joints, config.robot.n_segments
     rest_force_n = config.robot.total_mass_kg * 9.81 / n_modules
-    print(
-        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-        f"load {os.getloadavg()[0]:.2f}, mujoco {mujoco.__version__}, numpy {np.__version__}"
-    )
-    print(
-        f"command: python benchmarks/bench_feedback_targets.py --steps {args.steps} "
-        f"--repeats {args.repeats}"
-    )
+    print(harness.machine())
+    print(harness.command(args, "steps", "repeats"))
     print(f"{'B':>2} {'generator':<17} {'targets':<44} {'µs':>7} {'physics µs':>10} {'%':>6}")
     for batch in (1, 4, 8):  # 4: a lane of one seed's ARS update on 2 threads
         controllers = {}
@@ -66,9 +57,10 @@ def main() -> None:
                 times.setdefault(key, []).append(
                     controller_seconds(controller, args.steps, rest_force_n)
                 )
-        physics = statistics.median(times["physics"])
+        median = harness.medians(times)
+        physics = median["physics"]
         for generator, targets in controllers:
-            whole = statistics.median(times[(generator, targets)])
+            whole = median[(generator, targets)]
             print(
                 f"{batch:>2} {generator:<17} {','.join(targets):<44} {whole * 1e6:>7.1f} "
                 f"{physics * 1e6:>10.0f} {100 * whole / physics:>5.1f}%"

@@ -12,8 +12,8 @@ Side by side in one process, alternating, medians of the repeats, per control st
   on the generator as the high level (``tegotae`` on the phase oscillators,
   ``touch-amplitude`` on the sine), whose generator column is their generator alone;
 - physics: ``mujoco.mj_step(model, data, substeps)`` (25 substeps of 2 ms) for each of the
-  B worlds in turn, one thread, on the default scenario ``climb``'s model; with threads the
-  batch's physics is faster by at most the number of cores.
+  B worlds in turn, one thread, on the default scenario ``climb``'s model (``--scenario``);
+  with threads the batch's physics is faster by at most the number of cores.
 The goal (issue 13): the controller stays under 10 % of the physics of a control step.
 """
 
@@ -21,15 +21,13 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import os
-import platform
-import statistics
 import time
 
 import mujoco
 import numpy as np
 
-from proleg.config import Config, load_config
+import harness
+from proleg.config import Config
 from proleg.control import GENERATOR_NAMES, Controller
 from proleg.world.episode import EpisodeRunner, make_feedback
 
@@ -79,30 +77,22 @@ def physics_seconds(model: mujoco.MjModel, batch: int, steps: int, substeps: int
     return (time.perf_counter() - start) / steps
 
 
-def climb_timing_setup(doc: str) -> tuple[argparse.Namespace, Config, mujoco.MjModel, int]:
-    """The options (``--steps``, ``--repeats``), described by ``doc``'s first line; the
-    default scenario ``climb``'s config, its compiled model and the physics substeps."""
-    parser = argparse.ArgumentParser(description=doc.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=2000, help="control steps per repeat")
-    parser.add_argument("--repeats", type=int, default=5)
-    args = parser.parse_args()
-    config = load_config("climb")
+def timing_setup(doc: str | None) -> tuple[argparse.Namespace, Config, mujoco.MjModel, int]:
+    """The options (``--steps``, ``--repeats``, the harness's world), described by ``doc``'s
+    first line; the world's config (``climb`` by default), its compiled model and the
+    physics substeps."""
+    args = harness.parser(doc, 2000, 5, "control steps per repeat").parse_args()
+    config = harness.world(args)
     runner = EpisodeRunner(config, 1, 1)
     return args, config, runner.simulation.model, config.physics.substeps
 
 
 def main() -> None:
-    args, config, model, substeps = climb_timing_setup(__doc__)
+    args, config, model, substeps = timing_setup(__doc__)
     n_joints, n_modules = config.robot.n_joints, config.robot.n_segments
     physics_steps = max(1, args.steps // 10)
-    print(
-        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-        f"load {os.getloadavg()[0]:.2f}, mujoco {mujoco.__version__}, numpy {np.__version__}"
-    )
-    print(
-        f"command: python benchmarks/bench_generators.py --steps {args.steps} "
-        f"--repeats {args.repeats}"
-    )
+    print(harness.machine())
+    print(harness.command(args, "steps", "repeats"))
     print("per control step, medians of the repeats (µs); % of the physics of that batch")
     print(
         f"{'B':>2} {'generator':<17} {'generator µs':>12} {'driven µs':>9} "
@@ -144,11 +134,12 @@ def main() -> None:
                 times[f"{kind} controller"].append(
                     controller_seconds(controller, args.steps, rest_force_n)
                 )
-        physics = statistics.median(times["physics"])
+        median = harness.medians(times)
+        physics = median["physics"]
         for kind in controllers:
-            generator = statistics.median(times[f"{kind} generator"])
-            driven = statistics.median(times[f"{kind} driven"])
-            whole = statistics.median(times[f"{kind} controller"])
+            generator = median[f"{kind} generator"]
+            driven = median[f"{kind} driven"]
+            whole = median[f"{kind} controller"]
             print(
                 f"{batch:>2} {kind:<17} {generator * 1e6:>12.1f} {driven * 1e6:>9.1f} "
                 f"{whole * 1e6:>13.1f} {physics * 1e6:>10.0f} {100 * generator / physics:>10.1f}% "

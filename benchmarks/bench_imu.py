@@ -3,7 +3,7 @@
 Run:  python benchmarks/bench_imu.py [--steps 400] [--repeats 5]
 
 Side by side in one process, alternating, medians of the repeats, per control step, on the
-default scenario ``climb`` under the open-loop gait, one thread:
+default scenario ``climb`` (``--scenario``) under the open-loop gait, one thread:
 - physics: ``Simulation.step`` (25 substeps of 2 ms for every world) without and with
   ``robot.imu`` (MuJoCo then computes the accelerometers' body accelerations,
   ``mj_rnePostConstraint``, in every substep);
@@ -17,36 +17,28 @@ from __future__ import annotations
 
 import argparse
 import platform
-import statistics
-import time
 
 import numpy as np
 
-from proleg.config import load_config
+import harness
 from proleg.control import GaussianPolicy, NeuralFeedback
 from proleg.world.episode import EpisodeRunner
 from proleg.world.simulation import Simulation
 
-
-def per_step(function, steps: int) -> float:
-    """Seconds per call of ``function(t)`` over ``steps`` calls."""
-    start = time.perf_counter()
-    for t in range(steps):
-        function(t)
-    return (time.perf_counter() - start) / steps
+per_step = harness.per_call
 
 
-def physics_seconds(batch: int, steps: int, imu: bool) -> float:
+def physics_seconds(args: argparse.Namespace, batch: int, steps: int, imu: bool) -> float:
     """``Simulation.step`` of B worlds at rest targets, with or without the IMU sensors."""
-    config = load_config("climb", None, [f"robot.imu={str(imu).lower()}"])
+    config = harness.world(args, f"robot.imu={str(imu).lower()}")
     sim = Simulation(config.robot, config.terrain, config.physics, 0.75, batch, nthread=1)
     target = np.zeros((batch, config.robot.n_joints))
     return per_step(lambda t: sim.step(target), steps)
 
 
-def imu_seconds(batch: int, steps: int) -> dict[str, float]:
+def imu_seconds(args: argparse.Namespace, batch: int, steps: int) -> dict[str, float]:
     """Reading the IMUs, filtering them, and the controller on S against [S, pitch]."""
-    config = load_config("climb", None, ["robot.imu=true"])
+    config = harness.world(args, "robot.imu=true")
     sim = Simulation(config.robot, config.terrain, config.physics, 0.75, batch, nthread=1)
     out = {"read": per_step(lambda t: sim.imu(), steps)}
     imu_filter = EpisodeRunner(config, batch, 1).imu_filter()
@@ -55,7 +47,7 @@ def imu_seconds(batch: int, steps: int) -> dict[str, float]:
     out["filter"] = per_step(lambda t: imu_filter.update(*reading), steps)
     force = sim.pad_forces_n()
     for imu, inputs in (("false", '"module_state"'), ("true", '["module_state", "pitch"]')):
-        with_inputs = load_config("climb", None, [f"robot.imu={imu}", f"policy.inputs={inputs}"])
+        with_inputs = harness.world(args, f"robot.imu={imu}", f"policy.inputs={inputs}")
         rows = with_inputs.policy.n_network_inputs(with_inputs.robot.n_segments)
         weights = np.full((batch, rows, with_inputs.robot.n_joints), 0.1)
         policy = GaussianPolicy(weights, with_inputs.policy, None, deterministic=True)
@@ -66,24 +58,21 @@ def imu_seconds(batch: int, steps: int) -> dict[str, float]:
     return out
 
 
-def measure(batch: int, steps: int) -> dict[str, float]:
+def measure(args: argparse.Namespace, batch: int, steps: int) -> dict[str, float]:
     """One repeat of every quantity for B = ``batch``, seconds per control step."""
     return {
-        "physics, imu off": physics_seconds(batch, steps, False),
-        "physics, imu on": physics_seconds(batch, steps, True),
-        **imu_seconds(batch, steps),
+        "physics, imu off": physics_seconds(args, batch, steps, False),
+        "physics, imu on": physics_seconds(args, batch, steps, True),
+        **imu_seconds(args, batch, steps),
     }
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=400)
-    parser.add_argument("--repeats", type=int, default=5)
-    args = parser.parse_args()
+    args = harness.parser(__doc__, 400, 5).parse_args()
     print(f"{platform.processor() or platform.machine()}, python {platform.python_version()}")
     for batch in (1, 8):
-        runs = [measure(batch, args.steps) for _ in range(args.repeats)]
-        medians = {k: statistics.median(r[k] for r in runs) for k in runs[0]}
+        runs = [measure(args, batch, args.steps) for _ in range(args.repeats)]
+        medians = harness.medians({k: [r[k] for r in runs] for k in runs[0]})
         physics = medians["physics, imu off"]
         print(f"B = {batch}: per control step (median of {args.repeats} x {args.steps} steps)")
         for name, seconds in medians.items():

@@ -9,11 +9,10 @@ and the peak (VmHWM). A leak shows as RSS rising with the episode count.
 
 from __future__ import annotations
 
-import argparse
 import tempfile
 from pathlib import Path
 
-from proleg.config import load_config
+import harness
 from proleg.learning.trainer import Trainer
 
 
@@ -25,12 +24,12 @@ def memory_mib(field: str) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = harness.parser(__doc__)
     parser.add_argument("--episodes", type=int, default=1000)
     parser.add_argument("--steps", type=int, default=40)
     args = parser.parse_args()
-    config = load_config(
-        overrides=[f"training.episodes={args.episodes}", f"episode.steps={args.steps}"]
+    config = harness.world(
+        args, f"training.episodes={args.episodes}", f"episode.steps={args.steps}"
     )
     samples = []
 
@@ -40,10 +39,7 @@ def main() -> None:
 
     with tempfile.TemporaryDirectory() as tmp:
         Trainer.create(config, [0], [Path(tmp) / "run"]).train(progress)
-    print(
-        f"command: python benchmarks/bench_memory.py --episodes {args.episodes} "
-        f"--steps {args.steps}"
-    )
+    print(harness.command(args, "episodes", "steps"))
     for episode, rss in samples:
         print(f"  after episode {episode:5d}: RSS {rss:7.1f} MiB")
     first, last = samples[0][1], samples[-1][1]

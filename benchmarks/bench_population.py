@@ -14,16 +14,17 @@ and a single-seed run close to the machine's physics limit.
 from __future__ import annotations
 
 import argparse
-import statistics
 import tempfile
 import time
 from pathlib import Path
 
-from proleg.config import load_config
+import harness
 from proleg.learning.trainer import Trainer
 
 
-def per_episode_s(kind: str, threads: int, steps: int, population: int) -> float:
+def per_episode_s(
+    args: argparse.Namespace, kind: str, threads: int, steps: int, population: int
+) -> float:
     """Wall time per episode of ``population`` episodes of one seed (training included)."""
     overrides = [
         f"episode.steps={steps}",
@@ -33,7 +34,7 @@ def per_episode_s(kind: str, threads: int, steps: int, population: int) -> float
     ]
     if kind != "reinforce":
         overrides += [f"learner.kind='{kind}'", f"learner.population={population}"]
-    config = load_config("climb", overrides=overrides)
+    config = harness.world(args, *overrides)
     with tempfile.TemporaryDirectory() as folder:
         trainer = Trainer.create(config, [0], [Path(folder) / "run"], threads)
         start = time.perf_counter()
@@ -42,31 +43,29 @@ def per_episode_s(kind: str, threads: int, steps: int, population: int) -> float
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=400)
+    parser = harness.parser(__doc__, 400, 3)
     parser.add_argument("--population", type=int, default=8)
-    parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
-    cases = {
+    learners = {
         "reinforce (one by one)": ("reinforce", 1),
         "pgpe, 1 thread": ("pgpe", 1),
         "pgpe, 2 threads": ("pgpe", 2),
     }
-    times: dict[str, list[float]] = {name: [] for name in cases}
-    for _ in range(args.repeats):
-        for name, (kind, threads) in cases.items():
-            times[name].append(per_episode_s(kind, threads, args.steps, args.population))
-    print(
-        f"command: python benchmarks/bench_population.py --steps {args.steps} "
-        f"--population {args.population} --repeats {args.repeats}"
-    )
-    base = statistics.median(times["reinforce (one by one)"])
+    cases = {
+        name: lambda kind=kind, threads=threads: per_episode_s(
+            args, kind, threads, args.steps, args.population
+        )
+        for name, (kind, threads) in learners.items()
+    }
+    median = harness.medians(harness.interleaved(cases, args.repeats))
+    print(harness.command(args, "steps", "population", "repeats"))
+    base = median["reinforce (one by one)"]
     print("| case | s per episode | speed-up over one by one |")
     print("| --- | ---: | ---: |")
     for name in cases:
-        value = statistics.median(times[name])
+        value = median[name]
         print(f"| {name} | {value:.3f} | {base / value:.2f}x |")
-    one, two = (statistics.median(times[f"pgpe, {n}"]) for n in ("1 thread", "2 threads"))
+    one, two = (median[f"pgpe, {n}"] for n in ("1 thread", "2 threads"))
     print(f"2 threads over 1 thread at B = {args.population}: {one / two:.2f}x")
 
 

@@ -29,7 +29,7 @@ import time
 import mujoco
 import numpy as np
 
-from proleg.config import load_config
+import harness
 from proleg.world.episode import EpisodeRunner, make_feedback
 from proleg.world.model import build_model
 
@@ -40,9 +40,9 @@ WORLDS = {
 }
 
 
-def physics_step_us(overrides: list[str], control_steps: int) -> float:
-    """Mean wall time of one ``mj_step`` (µs) of the open-loop gait on climb."""
-    config = load_config("climb", overrides=overrides)
+def physics_step_us(args: argparse.Namespace, overrides: list[str], control_steps: int) -> float:
+    """Mean CPU time of one ``mj_step`` (µs) of the open-loop gait on the world timed."""
+    config = harness.world(args, *overrides)
     model = build_model(config.robot, config.terrain, config.physics, config.episode.head_x_m)
     data = mujoco.MjData(model)
     substeps = round(config.physics.control_step_s / config.physics.timestep_s)
@@ -58,9 +58,9 @@ def physics_step_us(overrides: list[str], control_steps: int) -> float:
     return (time.process_time() - start) / (control_steps * substeps) * 1e6
 
 
-def episode_s(overrides: list[str], control_steps: int) -> float:
-    """Wall time (s) of ``control_steps`` of the reflex on climb through ``EpisodeRunner``."""
-    config = load_config("climb", overrides=[*overrides, f"episode.steps={control_steps}"])
+def episode_s(args: argparse.Namespace, overrides: list[str], control_steps: int) -> float:
+    """CPU time (s) of ``control_steps`` of the reflex on the world timed (``EpisodeRunner``)."""
+    config = harness.world(args, *overrides, f"episode.steps={control_steps}")
     runner = EpisodeRunner(config, 1, 1)
     feedback, _ = make_feedback("reflex", config.robot.n_joints, 1)
     controller = runner.controller(feedback)
@@ -70,26 +70,20 @@ def episode_s(overrides: list[str], control_steps: int) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=7)
-    parser.add_argument("--steps", type=int, default=1000, help="control steps per timing")
-    args = parser.parse_args()
+    args = harness.parser(__doc__, 1000, 7, "control steps per timing").parse_args()
     step = {name: [] for name in WORLDS}
     episode = {name: [] for name in WORLDS}
     for _ in range(args.repeats):
         for name, overrides in WORLDS.items():
-            step[name].append(physics_step_us(overrides, args.steps))
-            episode[name].append(episode_s(overrides, args.steps))
-    print(
-        f"command: python benchmarks/bench_robot_options.py --repeats {args.repeats} "
-        f"--steps {args.steps}"
-    )
-    base_step = statistics.median(step["world_v1"])
-    base_episode = statistics.median(episode["world_v1"])
+            step[name].append(physics_step_us(args, overrides, args.steps))
+            episode[name].append(episode_s(args, overrides, args.steps))
+    print(harness.command(args, "repeats", "steps"))
+    step_median, episode_median = harness.medians(step), harness.medians(episode)
+    base_step, base_episode = step_median["world_v1"], episode_median["world_v1"]
     print("| world | mj_step (µs) | ratio | episode (s) | ratio |")
     print("| --- | ---: | ---: | ---: | ---: |")
     for name in WORLDS:
-        s, e = statistics.median(step[name]), statistics.median(episode[name])
+        s, e = step_median[name], episode_median[name]
         print(f"| {name} | {s:.1f} | {s / base_step:.3f} | {e:.2f} | {e / base_episode:.3f} |")
     own = [a / b for a, b in zip(step["armature + adhesion"], step["armature"], strict=True)]
     print(f"adhesion's own cost per mj_step (paired ratios): median {statistics.median(own):.3f}")

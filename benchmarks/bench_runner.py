@@ -8,29 +8,26 @@ Side by side in one process, alternating, medians of the repeats:
 - episode: ``EpisodeRunner.run`` with the open-loop controller (B = 1), which reads the
   pads, runs the whole controller stack (eqs. 1-4), steps ``mujoco.batch.Batch`` and
   checks MuJoCo's warnings every control step.
-Both on the same compiled model of the default scenario ``climb``.
+Both on the same compiled model of the default scenario ``climb`` (``--scenario``).
 Also: lockstep batches, episodes per second for B = 1, 2, 8 with 1 and 2 threads.
 """
 
 from __future__ import annotations
 
-import argparse
-import os
-import platform
 import statistics
 import time
 
 import mujoco
 import numpy as np
 
-from proleg.config import load_config
+import harness
 from proleg.control import SinusoidalGenerator
 from proleg.world.episode import EpisodeRunner, flat_speed, make_feedback
 
 
-def open_loop_controls(steps: int) -> np.ndarray:
-    """The open-loop gait's servo targets (eq. 1 with Ω = 0), (steps, 6), precomputed."""
-    gait = SinusoidalGenerator.uniform(6, 20.0, 20, 120.0)
+def open_loop_controls(steps: int, n_joints: int = 6) -> np.ndarray:
+    """The open-loop gait's servo targets (eq. 1 with Ω = 0), (steps, J), precomputed."""
+    gait = SinusoidalGenerator.uniform(n_joints, 20.0, 20, 120.0)
     return np.array([gait.oscillation_rad(t) for t in range(steps)])
 
 
@@ -45,7 +42,7 @@ def bare_seconds(model: mujoco.MjModel, controls: np.ndarray, substeps: int) -> 
 
 
 def episode_seconds(runner: EpisodeRunner, steps: int, v0: float) -> float:
-    feedback, _ = make_feedback("open-loop", 6, runner.batch_size)
+    feedback, _ = make_feedback("open-loop", runner.config.robot.n_joints, runner.batch_size)
     controller = runner.controller(feedback)
     start = time.perf_counter()
     runner.run(controller, steps=steps, flat_speed_m_per_s=v0)
@@ -53,28 +50,22 @@ def episode_seconds(runner: EpisodeRunner, steps: int, v0: float) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=3200)
-    parser.add_argument("--repeats", type=int, default=5)
+    parser = harness.parser(__doc__, 3200, 5)
     parser.add_argument("--no-batches", action="store_true", help="skip the batch throughput")
     args = parser.parse_args()
-    config = load_config("climb")
+    config = harness.world(args)
     v0 = flat_speed(config.robot, config.physics, config.controller, config.reward.flat_steps)
     runner = EpisodeRunner(config, 1, 1)
     model, substeps = runner.simulation.model, config.physics.substeps
-    controls = open_loop_controls(args.steps)
-    bare, episode = [], []
-    for _ in range(args.repeats):
-        bare.append(bare_seconds(model, controls, substeps))
-        episode.append(episode_seconds(runner, args.steps, v0))
-    b, e = statistics.median(bare), statistics.median(episode)
-    print(
-        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-        f"mujoco {mujoco.__version__}, numpy {np.__version__}"
-    )
-    print(
-        f"command: python benchmarks/bench_runner.py --steps {args.steps} --repeats {args.repeats}"
-    )
+    controls = open_loop_controls(args.steps, config.robot.n_joints)
+    cases = {
+        "bare": lambda: bare_seconds(model, controls, substeps),
+        "episode": lambda: episode_seconds(runner, args.steps, v0),
+    }
+    median = harness.medians(harness.interleaved(cases, args.repeats))
+    b, e = median["bare"], median["episode"]
+    print(harness.machine(load=False))
+    print(harness.command(args, "steps", "repeats"))
     print(f"{args.steps}-step episode, median of {args.repeats}:")
     print(f"  bare mj_step  {b:.3f} s  ({args.steps * substeps / b / 1000:.1f} k physics steps/s)")
     print(f"  episode       {e:.3f} s")

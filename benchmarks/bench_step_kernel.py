@@ -3,7 +3,7 @@
 Run:  python benchmarks/bench_step_kernel.py [--steps 1600] [--repeats 7]
 
 Side by side in one process, alternating, medians of the repeats, on the default scenario
-``climb`` with the open-loop controller (B = 1, one thread):
+``climb`` (``--scenario``) with the open-loop controller (B = 1, one thread):
 - bare: ``mujoco.mj_step`` per control step with precomputed servo targets;
 - before: the loop body of ``EpisodeRunner.run`` before the Task existed (copied below, as
   it was at commit 6226c02: controller step, ``Simulation.step``, touch sum, crossing and
@@ -14,24 +14,22 @@ The goal: kernel / bare at most 1.05, and kernel / before about 1.
 
 from __future__ import annotations
 
-import argparse
-import os
-import platform
 import statistics
 import time
 
-import mujoco
 import numpy as np
 
+import harness
 from bench_runner import bare_seconds, open_loop_controls
-from proleg.config import load_config
 from proleg.world.episode import EpisodeRunner, flat_speed, make_feedback
 from proleg.world.task import off_track
 
 
 def before_seconds(runner: EpisodeRunner, steps: int) -> float:
     """The runner's loop as it was before the Task (bookkeeping inline)."""
-    controller = runner.controller(make_feedback("open-loop", 6, runner.batch_size)[0])
+    controller = runner.controller(
+        make_feedback("open-loop", runner.config.robot.n_joints, runner.batch_size)[0]
+    )
     sim, terrain, batch = runner.simulation, runner.config.terrain, runner.batch_size
     start = time.perf_counter()
     sim.reset()
@@ -56,37 +54,31 @@ def before_seconds(runner: EpisodeRunner, steps: int) -> float:
 
 def kernel_seconds(runner: EpisodeRunner, steps: int, v0: float) -> float:
     """``EpisodeRunner.run`` as it is."""
-    controller = runner.controller(make_feedback("open-loop", 6, runner.batch_size)[0])
+    controller = runner.controller(
+        make_feedback("open-loop", runner.config.robot.n_joints, runner.batch_size)[0]
+    )
     start = time.perf_counter()
     runner.run(controller, steps=steps, flat_speed_m_per_s=v0)
     return time.perf_counter() - start
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=1600)
-    parser.add_argument("--repeats", type=int, default=7)
-    args = parser.parse_args()
-    config = load_config("climb")
+    args = harness.parser(__doc__, 1600, 7).parse_args()
+    config = harness.world(args)
     v0 = flat_speed(config.robot, config.physics, config.controller, config.reward.flat_steps)
     runner = EpisodeRunner(config, 1, 1)
     model, substeps = runner.simulation.model, config.physics.substeps
-    controls = open_loop_controls(args.steps)
-    times: dict[str, list[float]] = {"bare": [], "before": [], "kernel": []}
-    for _ in range(args.repeats):
-        times["bare"].append(bare_seconds(model, controls, substeps))
-        times["before"].append(before_seconds(runner, args.steps))
-        times["kernel"].append(kernel_seconds(runner, args.steps, v0))
-    median = {name: statistics.median(values) for name, values in times.items()}
+    controls = open_loop_controls(args.steps, config.robot.n_joints)
+    cases = {
+        "bare": lambda: bare_seconds(model, controls, substeps),
+        "before": lambda: before_seconds(runner, args.steps),
+        "kernel": lambda: kernel_seconds(runner, args.steps, v0),
+    }
+    times = harness.interleaved(cases, args.repeats)
+    median = harness.medians(times)
     ratios = [k / b for k, b in zip(times["kernel"], times["before"], strict=True)]
-    print(
-        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-        f"mujoco {mujoco.__version__}, numpy {np.__version__}, load {os.getloadavg()[0]:.2f}"
-    )
-    print(
-        f"command: python benchmarks/bench_step_kernel.py --steps {args.steps} "
-        f"--repeats {args.repeats}"
-    )
+    print(harness.machine())
+    print(harness.command(args, "steps", "repeats"))
     for name, value in median.items():
         print(f"  {name:7s} {value:.3f} s (median of {args.repeats})")
     print(f"  kernel / bare   = {median['kernel'] / median['bare']:.3f}")

@@ -20,10 +20,6 @@ Issue 12's goals: 2 threads >= 1.9x one thread at every B >= 2, and the episode 
 
 from __future__ import annotations
 
-import argparse
-import os
-import platform
-import statistics
 import threading
 import time
 from functools import partial
@@ -32,8 +28,9 @@ import mujoco
 import numpy as np
 from mujoco.batch import Batch
 
-from proleg.config import load_config
-from proleg.control import Controller, SinusoidalGenerator
+import harness
+from bench_runner import open_loop_controls
+from proleg.control import Controller
 from proleg.world.episode import EpisodeRunner, flat_speed, make_feedback
 
 
@@ -60,7 +57,7 @@ def bare_s(model: mujoco.MjModel, controls: np.ndarray, sizes: list[int], subste
 def pool_s(config, batch: int, threads: int, steps: int, v0: float) -> float:
     """``EpisodeRunner.run`` on one batch with ``threads`` threads of MuJoCo's pool."""
     runner = EpisodeRunner(config, batch, threads)
-    controller = runner.controller(make_feedback("open-loop", 6, batch)[0])
+    controller = runner.controller(make_feedback("open-loop", config.robot.n_joints, batch)[0])
     start = time.perf_counter()
     runner.run(controller, steps=steps, flat_speed_m_per_s=v0)
     return time.perf_counter() - start
@@ -72,7 +69,8 @@ def lanes_s(config, batch: int, lanes: int, steps: int, v0: float) -> float:
     runner.lanes  # noqa: B018  (builds the lanes' models outside the timing)
 
     def build(lane: EpisodeRunner, rows: slice) -> Controller:
-        return lane.controller(make_feedback("open-loop", 6, rows.stop - rows.start)[0])
+        feedback = make_feedback("open-loop", config.robot.n_joints, rows.stop - rows.start)[0]
+        return lane.controller(feedback)
 
     start = time.perf_counter()
     runner.run_lanes(build, steps=steps, flat_speed_m_per_s=v0)
@@ -80,25 +78,16 @@ def lanes_s(config, batch: int, lanes: int, steps: int, v0: float) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=400)
-    parser.add_argument("--repeats", type=int, default=3)
+    parser = harness.parser(__doc__, 400, 3)
     parser.add_argument("--sizes", default="2,4,8,16", help="batch sizes B, comma-separated")
     args = parser.parse_args()
-    config = load_config("climb")
+    config = harness.world(args)
     v0 = flat_speed(config.robot, config.physics, config.controller, config.reward.flat_steps)
     model = EpisodeRunner(config, 1, 1).simulation.model
     substeps = config.physics.substeps
-    gait = SinusoidalGenerator.uniform(6, 20.0, 20, 120.0)
-    controls = np.array([gait.oscillation_rad(t) for t in range(args.steps)])
-    print(
-        f"machine: {platform.machine()}, {os.cpu_count()} cores, load "
-        f"{os.getloadavg()[0]:.2f}, mujoco {mujoco.__version__}, numpy {np.__version__}"
-    )
-    print(
-        f"command: python benchmarks/bench_thread_scaling.py --steps {args.steps} "
-        f"--repeats {args.repeats} --sizes {args.sizes}"
-    )
+    controls = open_loop_controls(args.steps, config.robot.n_joints)
+    print(harness.machine())
+    print(harness.command(args, "steps", "repeats", "sizes"))
     print(f"seconds per {args.steps}-step episode of the whole batch, medians of {args.repeats}")
     header = (
         " B   bare 1  bare lanes   pool 1   pool 2  lanes 2 | bare 2/1  pool 2/1  lanes/pool 1"
@@ -114,11 +103,7 @@ def main() -> None:
             "pool 2": partial(pool_s, config, batch, 2, args.steps, v0),
             "lanes 2": partial(lanes_s, config, batch, 2, args.steps, v0),
         }
-        times: dict[str, list[float]] = {name: [] for name in cases}
-        for _ in range(args.repeats):
-            for name, case in cases.items():
-                times[name].append(case())
-        m = {name: statistics.median(values) for name, values in times.items()}
+        m = harness.medians(harness.interleaved(cases, args.repeats))
         print(
             f"{batch:2d} {m['bare 1']:8.3f} {m['bare lanes']:11.3f} {m['pool 1']:8.3f} "
             f"{m['pool 2']:8.3f} {m['lanes 2']:8.3f} | {m['bare 1'] / m['bare lanes']:7.2f}x "

@@ -21,13 +21,13 @@ import tempfile
 import time
 from pathlib import Path
 
-from proleg.config import load_config
+import harness
 from proleg.learning.trainer import Trainer
 
 
-def train_s(episodes: int, seed: int, threads: int) -> float:
+def train_s(args: argparse.Namespace, episodes: int, seed: int, threads: int) -> float:
     """Wall time of training ``episodes`` episodes of ``seed`` with the default learner."""
-    config = load_config("climb", overrides=[f"training.episodes={episodes}"])
+    config = harness.world(args, f"training.episodes={episodes}")
     with tempfile.TemporaryDirectory() as folder:
         trainer = Trainer.create(config, [seed], [Path(folder) / "run"], threads)
         start = time.perf_counter()
@@ -36,23 +36,20 @@ def train_s(episodes: int, seed: int, threads: int) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = harness.parser(__doc__)
     parser.add_argument("--episodes", type=int, default=16, help="a multiple of 8")
     parser.add_argument("--seed", type=int, default=3)
     args = parser.parse_args()
     profile = cProfile.Profile()
     profile.enable()
-    one = train_s(args.episodes, args.seed, 1)
+    one = train_s(args, args.episodes, args.seed, 1)
     profile.disable()
     stats = pstats.Stats(profile).stats  # type: ignore[attr-defined]
     physics = sum(v[3] for k, v in stats.items() if k[2] == "<built-in method mujoco._batch.step>")
-    lanes = [train_s(args.episodes, args.seed, 2) for _ in range(2)]
+    lanes = [train_s(args, args.episodes, args.seed, 2) for _ in range(2)]
     limit = physics / 2
     print(f"machine: {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}")
-    print(
-        f"command: python benchmarks/bench_training_limit.py --episodes {args.episodes} "
-        f"--seed {args.seed}"
-    )
+    print(harness.command(args, "episodes", "seed"))
     print(f"1 thread, profiled: {one:.1f} s, of which Batch.step {physics:.1f} s")
     print(f"physics limit on 2 cores: {limit:.1f} s ({limit / args.episodes:.2f} s per episode)")
     print(
