@@ -23,8 +23,8 @@ import statistics
 from pathlib import Path
 
 from proleg.formats.atomic_write import atomic_output
+from proleg.learning.studies import quartiles, summarize_training
 from proleg.shell.interrupts import run_script
-from study_summary import FINAL, quartiles  # scripts/ is on sys.path when run
 
 
 def perturbed_worlds(paths: list[Path]) -> dict[str, list[dict[str, str]]]:
@@ -53,17 +53,16 @@ def seed_row(run: Path, worlds: list[dict[str, str]], crest_m: float) -> dict[st
     """One seed's line of the per-cell CSV."""
     with open(run / "metrics.csv", newline="") as handle:
         metrics = list(csv.DictReader(handle))
-    crossed = [int(m["episode"]) for m in metrics if m["crossed"] == "True"]
-    rewards = [float(m["reward"]) for m in metrics]
+    summary = summarize_training(metrics)
     stuck = sum(float(m["distance_m"]) < crest_m for m in metrics) / len(metrics)
     steps = [int(w["steps_to_cross"]) for w in worlds if w["crossed"] == "True"]
     nominal = next((w for w in worlds if w["world"] == "0"), None)
     return {
         "run": "/".join(run.parts[-2:]),
-        "episodes": len(metrics),
-        "first_crossing": crossed[0] if crossed else "",
-        "crossing_episodes": len(crossed),
-        "final_reward": round(statistics.fmean(rewards[-FINAL:]), 4),
+        "episodes": summary.episodes,
+        "first_crossing": "" if summary.first_crossing is None else summary.first_crossing,
+        "crossing_episodes": len(summary.crossing_episodes),
+        "final_reward": round(summary.final_reward, 4),
         "stuck_share": round(stuck, 3),
         "wall_s": round(sum(float(m["wall_s"]) for m in metrics), 1),
         "nominal_crossed": "" if nominal is None else nominal["crossed"],

@@ -11,26 +11,14 @@ Then the median and the interquartile range over the seeds.
 from __future__ import annotations
 
 import argparse
-import statistics
 from pathlib import Path
-
-import numpy as np
 
 from proleg.config import read_config
 from proleg.formats.atomic_write import atomic_output
 from proleg.learning.run_folder import read_metrics
+from proleg.learning.studies import quartiles, summarize_training
 from proleg.shell.interrupts import run_script
 from proleg.world.episode import evaluate_policy_files
-
-FINAL = 20
-
-
-def quartiles(values: list[float], digits: int = 3) -> str:
-    """``median [Q1, Q3]`` of the values to ``digits`` significant digits, or ``-``."""
-    if not values:
-        return "-"
-    q1, q2, q3 = np.percentile(values, [25, 50, 75])
-    return f"{q2:.{digits}g} [{q1:.{digits}g}, {q3:.{digits}g}]"
 
 
 def main() -> None:
@@ -41,18 +29,16 @@ def main() -> None:
     args = parser.parse_args()
     rows = []
     for run in args.runs:
-        metrics = read_metrics(run / "metrics.csv")
-        crossed = [int(m["episode"]) for m in metrics if m["crossed"] == "True"]
-        rewards = [float(m["reward"]) for m in metrics]
+        summary = summarize_training(read_metrics(run / "metrics.csv"))
         rows.append(
             {
                 "run": run.name,
-                "episodes": len(metrics),
-                "first": crossed[0] if crossed else None,
-                "crossings": len(crossed),
-                "final": statistics.fmean(rewards[-FINAL:]),
-                "best": max(rewards),
-                "max_distance_m": max(float(m["distance_m"]) for m in metrics),
+                "episodes": summary.episodes,
+                "first": summary.first_crossing,
+                "crossings": len(summary.crossing_episodes),
+                "final": summary.final_reward,
+                "best": summary.best_reward,
+                "max_distance_m": summary.max_distance_m,
             }
         )
     evaluated = []

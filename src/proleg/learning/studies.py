@@ -6,11 +6,16 @@ both run here: in every world (``proleg.world.perturbation.perturbed_worlds``) e
 with the rewards on the nominal world's v0 so that they compare across worlds. A world
 whose batch diverges is not fatal and does not sink its neighbours: each controller of
 that group runs again alone, and only those that diverge alone count as diverged (None).
+
+The summaries of a multi-seed study (``scripts/study_summary.py``,
+``scripts/compare_cells.py``) are here too: a run's training (``summarize_training``) and
+medians with their interquartile range (``quartiles``).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+import statistics
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -122,3 +127,51 @@ def evaluate_in_worlds(
         if on_world is not None:
             on_world(index, world, row)
     return table
+
+
+#: The last episodes whose mean reward is a run's final reward.
+FINAL_EPISODES = 20
+
+
+def quartiles(values: Sequence[float], digits: int = 3) -> str:
+    """``median [Q1, Q3]`` of the values to ``digits`` significant digits, or ``-``."""
+    if not values:
+        return "-"
+    q1, q2, q3 = np.percentile(values, [25, 50, 75])
+    return f"{q2:.{digits}g} [{q1:.{digits}g}, {q3:.{digits}g}]"
+
+
+@dataclass(frozen=True)
+class TrainingSummary:
+    """One run's training, from the rows of its ``metrics.csv``.
+
+    Attributes:
+        episodes: the rows.
+        crossing_episodes: the episodes that crossed, in order.
+        final_reward: the mean reward of the last ``FINAL_EPISODES`` episodes.
+        best_reward: the largest reward.
+        max_distance_m: the farthest distance.
+    """
+
+    episodes: int
+    crossing_episodes: tuple[int, ...]
+    final_reward: float
+    best_reward: float
+    max_distance_m: float
+
+    @property
+    def first_crossing(self) -> int | None:
+        """The first training episode that crossed (None: none did)."""
+        return self.crossing_episodes[0] if self.crossing_episodes else None
+
+
+def summarize_training(metrics: Sequence[Mapping[str, str]]) -> TrainingSummary:
+    """The ``TrainingSummary`` of a run's metrics rows (``read_metrics``'s, or a CSV's)."""
+    rewards = [float(m["reward"]) for m in metrics]
+    return TrainingSummary(
+        episodes=len(metrics),
+        crossing_episodes=tuple(int(m["episode"]) for m in metrics if m["crossed"] == "True"),
+        final_reward=statistics.fmean(rewards[-FINAL_EPISODES:]),
+        best_reward=max(rewards),
+        max_distance_m=max(float(m["distance_m"]) for m in metrics),
+    )
