@@ -17,11 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from proleg.config import read_config
 from proleg.formats.atomic_write import atomic_output
-from proleg.learning.checkpoint import list_checkpoints, load_checkpoint
+from proleg.learning.studies import checkpoint_curve
 from proleg.shell.interrupts import run_script
-from proleg.world.episode import evaluate_weights
 
 
 def main() -> None:
@@ -32,30 +30,15 @@ def main() -> None:
     args = parser.parse_args()
     if args.every < 1:
         parser.error("--every must be >= 1")
-    config = read_config(args.runs[0] / "config.toml")
-    rows: list[tuple[int, int, np.ndarray]] = []  # (run index, episode, weights)
-    for r, run in enumerate(args.runs):
-        other = read_config(run / "config.toml")
-        if (other.policy, other.controller, other.terrain) != (
-            config.policy,
-            config.controller,
-            config.terrain,
-        ):
-            parser.error(f"{run}: trained with other policy, controller or terrain parameters")
-        for path in list_checkpoints(run):
-            checkpoint = load_checkpoint(path)
-            if checkpoint.episode % args.every == 0:
-                rows.append((r, checkpoint.episode, checkpoint.weights))
-    if not rows:
-        parser.error(f"no checkpoint at a multiple of {args.every} episodes")
-    weights = np.stack([w for _, _, w in rows])
-    results = evaluate_weights(config, weights, config.policy, config.controller)
-    episodes = sorted({e for _, e, _ in rows})
+    try:
+        points = checkpoint_curve(args.runs, args.every)
+    except ValueError as error:
+        parser.error(str(error))
     curve = []
     print("| episode | seeds | greedy policies that cross | median reward [min, max] |")
     print("| --- | --- | --- | --- |")
-    for episode in episodes:
-        picked = [res for (_, e, _), res in zip(rows, results, strict=True) if e == episode]
+    for point in points:
+        episode, picked = point.episode, point.results
         rewards = np.array([res.reward for res in picked])
         crossed = sum(res.crossed for res in picked)
         steps = sorted(res.steps_to_cross for res in picked if res.crossed)

@@ -23,18 +23,8 @@ from _csv_rows import write_rows
 from proleg.config import read_config
 from proleg.formats.atomic_write import atomic_output
 from proleg.formats.policy_file import load_policy
+from proleg.learning.studies import parse_scales, reward_landscape
 from proleg.shell.interrupts import run_script
-from proleg.world.episode import evaluate_weights
-
-
-def parse_scales(text: str) -> np.ndarray:
-    """'START:STOP:STEP' (STOP included) or a comma-separated list, as floats."""
-    if ":" in text:
-        start, stop, step = (float(part) for part in text.split(":"))
-        if step <= 0 or stop < start:
-            raise ValueError(f"--scales {text}: needs STEP > 0 and STOP >= START")
-        return np.round(np.arange(start, stop + step / 2, step), 10)
-    return np.array([float(part) for part in text.split(",")])
 
 
 def main() -> None:
@@ -52,23 +42,23 @@ def main() -> None:
     if any(read_config(run / "config.toml").terrain != config.terrain for run in args.runs):
         parser.error("the runs were trained on different terrains: give one study's runs")
     files = [load_policy(run / "policy.json") for run in args.runs]
-    if any(f.controller != files[0].controller or f.policy != files[0].policy for f in files):
-        parser.error("the runs were trained with different controller or policy parameters")
-    weights = np.stack([s * f.weights for f in files for s in scales])
-    results = evaluate_weights(config, weights, files[0].policy, files[0].controller)
+    try:
+        landscape = reward_landscape(config, files, scales)
+    except ValueError as error:
+        parser.error(str(error))
     rows = []
-    for index, result in enumerate(results):
-        run, scale = args.runs[index // len(scales)], scales[index % len(scales)]
-        rows.append(
-            {
-                "run": str(run),
-                "scale": float(scale),
-                "reward": round(result.reward, 4),
-                "crossed": result.crossed,
-                "steps_to_cross": result.steps_to_cross if result.crossed else "",
-                "distance_m": round(result.distance_m, 4),
-            }
-        )
+    for run, results in zip(args.runs, landscape, strict=True):
+        for scale, result in zip(scales, results, strict=True):
+            rows.append(
+                {
+                    "run": str(run),
+                    "scale": float(scale),
+                    "reward": round(result.reward, 4),
+                    "crossed": result.crossed,
+                    "steps_to_cross": result.steps_to_cross if result.crossed else "",
+                    "distance_m": round(result.distance_m, 4),
+                }
+            )
     header = " | ".join(run.name for run in args.runs)
     print(f"| s | {header} |")
     print("| --- |" + " --- |" * len(args.runs))

@@ -9,7 +9,9 @@ that group runs again alone, and only those that diverge alone count as diverged
 
 The summaries of a multi-seed study (``scripts/study_summary.py``,
 ``scripts/compare_cells.py``) are here too: a run's training (``summarize_training``) and
-medians with their interquartile range (``quartiles``).
+medians with their interquartile range (``quartiles``); and the two views of what a
+training learned: the reward along w = s · w* (``reward_landscape``) and the greedy policy
+at each checkpoint (``checkpoint_curve``).
 """
 
 from __future__ import annotations
@@ -17,12 +19,15 @@ from __future__ import annotations
 import statistics
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
-from proleg.config import Config
+from proleg.config import Config, read_config
 from proleg.control import Controller, ControllerConfig
-from proleg.world.episode import EpisodeResult, EpisodeRunner, flat_speed
+from proleg.formats.policy_file import PolicyFile
+from proleg.learning.checkpoint import list_checkpoints, load_checkpoint
+from proleg.world.episode import EpisodeResult, EpisodeRunner, evaluate_weights, flat_speed
 from proleg.world.perturbation import PerturbedWorld
 from proleg.world.simulation import SimulationDiverged
 
@@ -175,3 +180,79 @@ def summarize_training(metrics: Sequence[Mapping[str, str]]) -> TrainingSummary:
         best_reward=max(rewards),
         max_distance_m=max(float(m["distance_m"]) for m in metrics),
     )
+
+
+def parse_scales(text: str) -> np.ndarray:
+    """'START:STOP:STEP' (STOP included) or a comma-separated list, as floats."""
+    if ":" in text:
+        start, stop, step = (float(part) for part in text.split(":"))
+        if step <= 0 or stop < start:
+            raise ValueError(f"--scales {text}: needs STEP > 0 and STOP >= START")
+        return np.round(np.arange(start, stop + step / 2, step), 10)
+    return np.array([float(part) for part in text.split(",")])
+
+
+def reward_landscape(
+    config: Config, files: Sequence[PolicyFile], scales: np.ndarray
+) -> list[list[EpisodeResult]]:
+    """One deterministic episode of w = s · w* per policy file and scale s, in one batch.
+
+    Returns:
+        Per file, its results in the order of ``scales`` (s = 0: the open loop).
+
+    Raises:
+        ValueError: the files were trained with different controller or policy parameters.
+    """
+    if any(f.controller != files[0].controller or f.policy != files[0].policy for f in files):
+        raise ValueError("the runs were trained with different controller or policy parameters")
+    weights = np.stack([s * f.weights for f in files for s in scales])
+    results = evaluate_weights(config, weights, files[0].policy, files[0].controller)
+    return [results[k * len(scales) : (k + 1) * len(scales)] for k in range(len(files))]
+
+
+@dataclass(frozen=True)
+class CurvePoint:
+    """The greedy policies of a number of training episodes, one per seed that has one.
+
+    Attributes:
+        episode: the training episodes of the checkpoints.
+        results: one deterministic episode per seed's checkpoint, in the order of the runs.
+    """
+
+    episode: int
+    results: tuple[EpisodeResult, ...]
+
+
+def checkpoint_curve(runs: Sequence[Path], every: int) -> list[CurvePoint]:
+    """One deterministic episode per checkpoint at a multiple of ``every`` episodes.
+
+    All of them in one lockstep batch, on the first run's scenario.
+
+    Raises:
+        ValueError: a run trained with other policy, controller or terrain parameters than
+            the first, or no checkpoint at a multiple of ``every``.
+    """
+    config = read_config(runs[0] / "config.toml")
+    rows: list[tuple[int, np.ndarray]] = []  # (episode, weights)
+    for run in runs:
+        other = read_config(run / "config.toml")
+        if (other.policy, other.controller, other.terrain) != (
+            config.policy,
+            config.controller,
+            config.terrain,
+        ):
+            raise ValueError(f"{run}: trained with other policy, controller or terrain parameters")
+        for path in list_checkpoints(run):
+            checkpoint = load_checkpoint(path)
+            if checkpoint.episode % every == 0:
+                rows.append((checkpoint.episode, checkpoint.weights))
+    if not rows:
+        raise ValueError(f"no checkpoint at a multiple of {every} episodes")
+    weights = np.stack([w for _, w in rows])
+    results = evaluate_weights(config, weights, config.policy, config.controller)
+    return [
+        CurvePoint(
+            episode, tuple(r for (e, _), r in zip(rows, results, strict=True) if e == episode)
+        )
+        for episode in sorted({e for e, _ in rows})
+    ]
