@@ -3,7 +3,10 @@
 import hashlib
 from pathlib import Path
 
+import numpy as np
+
 from proleg.control import PolicyConfig
+from proleg.control.feedback import FeedbackOutput, SensoryFeedback
 from proleg.learners import LearnerConfig
 from proleg.learning.run_folder import read_metrics
 
@@ -56,3 +59,17 @@ def refused(capsys, argv: list[str], *needles: str) -> str:
     for needle in needles:
         assert needle in lines[0], err
     return lines[0]
+
+
+class HeldFeedback(SensoryFeedback):
+    """A high level that holds λ at ``value`` (B, width) every step."""
+
+    def __init__(self, value):
+        self.value = np.atleast_2d(np.asarray(value, dtype=np.float64))
+        self.n_outputs = self.value.shape[1]
+
+    def reset(self):
+        pass
+
+    def respond(self, contact, module_state, pitch_input=None):
+        return FeedbackOutput(module_state, self.value.copy(), self.value.copy())

@@ -6,29 +6,15 @@ import json
 import numpy as np
 import pytest
 
-from helpers import metrics_without_wall_time
+from helpers import HeldFeedback, metrics_without_wall_time
 from proleg.config import load_config
 from proleg.control import Controller, ControllerConfig, GaussianPolicy, PolicyConfig
-from proleg.control.feedback import FeedbackOutput, OpenLoop, SensoryFeedback, TouchReflex
+from proleg.control.feedback import OpenLoop, TouchReflex
 from proleg.formats.policy_file import PolicyFile, PolicyFileError, load_policy, save_policy
 from proleg.learning.checkpoint import list_checkpoints, load_checkpoint
 from proleg.shell.cli import main
 
 J, PADS = 6, 7  # joints, pads (= modules)
-
-
-class Held(SensoryFeedback):
-    """A high level that holds λ at ``value`` (B, width) every step."""
-
-    def __init__(self, value):
-        self.value = np.atleast_2d(np.asarray(value, dtype=np.float64))
-        self.n_outputs = self.value.shape[1]
-
-    def reset(self):
-        pass
-
-    def respond(self, contact, module_state, pitch_input=None):
-        return FeedbackOutput(module_state, self.value.copy(), self.value.copy())
 
 
 def _run(config, feedback, steps, force=None):
@@ -55,9 +41,11 @@ def test_the_default_is_the_paper_offset_and_resting_targets_change_no_bit():
     rng = np.random.default_rng(0)
     force = rng.uniform(0, 2, (200, 1, PADS))
     lam = rng.uniform(-1, 1, (1, J))
-    paper = Controller(ControllerConfig(), J, PADS, Held(lam))
+    paper = Controller(ControllerConfig(), J, PADS, HeldFeedback(lam))
     wide_config = ControllerConfig(feedback=["offset", "amplitude", "phase_difference"])
-    wide = Controller(wide_config, J, PADS, Held(np.concatenate([lam, 0 * lam, 0 * lam], 1)))
+    wide = Controller(
+        wide_config, J, PADS, HeldFeedback(np.concatenate([lam, 0 * lam, 0 * lam], 1))
+    )
     reflex_paper = Controller(ControllerConfig(), J, PADS, TouchReflex(J))
     reflex_wide = Controller(ControllerConfig(feedback=["amplitude", "offset"]), J, PADS,
                              TouchReflex(J))  # fmt: skip
@@ -87,7 +75,7 @@ def test_a_held_amplitude_input_settles_at_a_times_one_plus_kappa():
     """λ^A = 1 held: u_t = 1 - (1 - g)^(t+1) (the adapter's exact step, g = 1 - e^(-1/τ)),
     φ_t = A (1 + κ_A u_t) sin(...); after 200 steps the amplitude is A (1 + κ_A)."""
     config = ControllerConfig(feedback=["amplitude"], amplitude_gain=0.4, amplitude_tau_steps=3)
-    _, target = _run(config, Held(np.ones((1, J))), 200)
+    _, target = _run(config, HeldFeedback(np.ones((1, J))), 200)
     g = -np.expm1(-1 / 3)
     t = np.arange(200)
     u = 1 - (1 - g) ** (t + 1)
@@ -103,8 +91,8 @@ def test_an_amplitude_input_scales_every_generator():
     for generator in ("phase_oscillator", "hopf", "matsuoka"):
         plain = ControllerConfig(generator=generator)
         scaled = ControllerConfig(generator=generator, feedback=["amplitude"], amplitude_gain=1)
-        _, a = _run(plain, Held(np.zeros((1, J))), 120)
-        _, b = _run(scaled, Held(-np.ones((1, J))), 120)  # u → -1: 1 + κ u → 0
+        _, a = _run(plain, HeldFeedback(np.zeros((1, J))), 120)
+        _, b = _run(scaled, HeldFeedback(-np.ones((1, J))), 120)  # u → -1: 1 + κ u → 0
         assert np.abs(b[-20:]).max() < 1e-6 * np.abs(a[-20:]).max() + 1e-9
 
 
@@ -113,7 +101,7 @@ def test_phase_difference_shifts_the_sine_neighbour_lags_as_written():
     """Lag between joints i and i+1 = θ + κ_θ u_i (i = 1..J-1): ψ_i = κ_θ Σ_(k<i) u_k."""
     config = ControllerConfig(feedback=["phase_difference"], phase_difference_gain_deg=30)
     lam = np.array([[1.0, -1.0, 0.5, 0.0, -0.5, 0.7]])
-    _, target = _run(config, Held(lam), 150)
+    _, target = _run(config, HeldFeedback(lam), 150)
     g = -np.expm1(-1 / config.phase_difference_tau_steps)
     for t in (0, 7, 149):
         u = lam[0] * (1 - (1 - g) ** (t + 1))
@@ -125,7 +113,7 @@ def test_phase_difference_shifts_the_sine_neighbour_lags_as_written():
 def test_phase_difference_relocks_the_chains_at_the_shifted_lags(generator):
     config = ControllerConfig(generator=generator, feedback=["phase_difference"])
     lam = np.array([[1.0, -1.0, 0.5, 0.0, -0.5, 0.7]])
-    controller, _ = _run(config, Held(lam), 400)
+    controller, _ = _run(config, HeldFeedback(lam), 400)
     state = controller.generator.state[0]
     lag = np.diff(state) if generator == "phase_oscillator" else np.angle(state[1:] / state[:-1])
     expected = np.deg2rad(120 + 30 * lam[0, :-1])  # the adapter has settled (τ = 5)
@@ -138,7 +126,7 @@ def test_phase_input_scales_each_oscillators_frequency(generator):
     """λ^φ = c held on every joint: the period becomes T / (1 + κ_φ c)."""
     config = ControllerConfig(generator=generator, feedback=["phase"], phase_gain=0.5)
     c = 0.5
-    _, target = _run(config, Held(np.full((1, J), c)), 400)
+    _, target = _run(config, HeldFeedback(np.full((1, J), c)), 400)
     signal = target[100:, 0]
     up = np.flatnonzero((signal[:-1] < 0) & (signal[1:] >= 0))
     # interpolated upward zero crossings of joint 1

@@ -15,9 +15,10 @@ import tomllib
 import numpy as np
 import pytest
 
+from helpers import HeldFeedback
 from proleg.config import dumps, from_dict, load_config
 from proleg.control import Controller, ControllerConfig, MatsuokaOscillators, PhaseOscillatorChain
-from proleg.control.feedback import FeedbackOutput, SensoryFeedback, Tegotae, joint_load
+from proleg.control.feedback import Tegotae, joint_load
 from proleg.shell.cli import main
 
 A = np.deg2rad(20.0)
@@ -103,20 +104,6 @@ def test_matsuoka_phases_are_the_commanded_ones_exactly():
     np.testing.assert_allclose(generator.phase_rad, expected, rtol=1e-12)
 
 
-class _Held(SensoryFeedback):
-    """A high level holding λ at ``value`` (1, width)."""
-
-    def __init__(self, value):
-        self.value = np.atleast_2d(np.asarray(value, dtype=np.float64))
-        self.n_outputs = self.value.shape[1]
-
-    def reset(self):
-        pass
-
-    def respond(self, contact, module_state, pitch_input=None):
-        return FeedbackOutput(module_state, self.value.copy(), self.value.copy())
-
-
 def test_the_phase_target_on_matsuoka_keeps_the_lag_of_equal_inputs():
     """``controller.feedback = ["phase"]`` with the same λ^φ held on every joint: the period
     becomes T / (1 + κ_φ λ^φ) = 16.6 steps, every lag stays θ = 100°."""
@@ -124,7 +111,7 @@ def test_the_phase_target_on_matsuoka_keeps_the_lag_of_equal_inputs():
         generator="matsuoka", feedback=["phase"], phase_gain=0.25, phase_difference_deg=100.0
     )
     lam = (20 / (16 + GOLDEN) - 1) / 0.25  # 0.81
-    controller = Controller(config, J, J + 1, _Held(np.full((1, J), lam)), batch_size=1)
+    controller = Controller(config, J, J + 1, HeldFeedback(np.full((1, J), lam)), batch_size=1)
     targets = np.stack([controller.step(np.ones((1, J + 1)))[0] for _ in range(4000)])
     lags = fitted_lags_deg(targets[1000:], 16 + GOLDEN)  # the adapter has settled (τ = 5)
     np.testing.assert_allclose(lags, 100.0, atol=0.1)
