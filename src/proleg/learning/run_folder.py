@@ -19,10 +19,14 @@ import platform
 import socket
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 from proleg.formats.atomic_write import atomic_output, write_text_atomically
+
+if TYPE_CHECKING:
+    from proleg.config import Config
 
 METRIC_FIELDS = (
     "episode",
@@ -67,7 +71,7 @@ def version_drift(run_dir: Path) -> str | None:
     ``run.json``, or one whose versions cannot be read, gives None: nothing to compare.
     """
     try:
-        recorded = json.loads((Path(run_dir) / "run.json").read_text())["versions"]
+        recorded = json.loads(RunFolder(run_dir).run_json.read_text())["versions"]
         recorded = {name: str(recorded[name]) for name in DECIDING_PACKAGES}
     except (OSError, ValueError, KeyError, TypeError):
         return None
@@ -94,6 +98,106 @@ def default_run_dir(root: Path, scenario: str, seed: int) -> Path:
 
 
 LOCK_NAME = ".lock"
+
+
+class RunFolder:
+    """The layout of one run folder: where each of its files lies, and their reads and writes.
+
+    Every module and script names a run folder's files through this type, never by a
+    literal: ``RunFolder(path).metrics`` is ``path/metrics.csv``.
+
+    Args:
+        path: the run folder (need not exist).
+    """
+
+    CONFIG = "config.toml"
+    RUN_JSON = "run.json"
+    METRICS = "metrics.csv"
+    POLICY = "policy.json"
+    CHECKPOINTS = "checkpoints"
+    FIGURES = "figures"
+    LOCK = LOCK_NAME
+
+    #: Every name a run folder (or a start that failed) may hold.
+    NAMES = (LOCK, CONFIG, RUN_JSON, METRICS, POLICY, CHECKPOINTS, FIGURES)
+
+    #: The files a run writes (``checkpoints/`` and ``.lock`` aside), in the order it writes.
+    FILES = (RUN_JSON, CONFIG, METRICS, POLICY)
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+
+    def __repr__(self) -> str:
+        return f"RunFolder({str(self.path)!r})"
+
+    @property
+    def config(self) -> Path:
+        """``config.toml``: the resolved configuration."""
+        return self.path / self.CONFIG
+
+    @property
+    def run_json(self) -> Path:
+        """``run.json``: seed, package versions, v0, status, episodes done."""
+        return self.path / self.RUN_JSON
+
+    @property
+    def metrics(self) -> Path:
+        """``metrics.csv``: one row per episode."""
+        return self.path / self.METRICS
+
+    @property
+    def policy(self) -> Path:
+        """``policy.json``: the final deterministic policy (a policy file)."""
+        return self.path / self.POLICY
+
+    @property
+    def checkpoints(self) -> Path:
+        """``checkpoints/``: the checkpoints of the run."""
+        return self.path / self.CHECKPOINTS
+
+    @property
+    def figures(self) -> Path:
+        """``figures/``: the default folder of a run's figures."""
+        return self.path / self.FIGURES
+
+    @property
+    def lock(self) -> Path:
+        """``.lock``: who trains in the folder now (see ``RunLock``)."""
+        return self.path / self.LOCK
+
+    def is_run(self) -> bool:
+        """Whether the folder holds ``run.json`` (a run was started in it)."""
+        return self.run_json.exists()
+
+    def has_policy(self) -> bool:
+        """Whether the folder holds a final ``policy.json``."""
+        return self.policy.is_file()
+
+    def has_config(self) -> bool:
+        """Whether the folder holds a ``config.toml``."""
+        return self.config.is_file()
+
+    def read_config(self, overrides: Sequence[str] = ()) -> Config:
+        """The run's configuration (``config.toml``) with ``overrides`` applied."""
+        from proleg.config import read_config
+
+        return read_config(self.config, overrides)
+
+    def read_metrics(self) -> list[dict[str, str]]:
+        """The complete rows of ``metrics.csv``."""
+        return read_metrics(self.metrics)
+
+    def read_run_json(self) -> dict[str, Any]:
+        """``run.json``, naming the file if it is missing or broken."""
+        return read_json(self.run_json)
+
+    def write_run_json(self, document: dict[str, Any]) -> None:
+        """Write ``run.json`` atomically."""
+        write_json(self.run_json, document)
+
+    def write_config(self, text: str) -> None:
+        """Write ``config.toml`` atomically."""
+        write_text_atomically(self.config, text)
 
 
 def _same_file(handle: TextIO, path: Path) -> bool:

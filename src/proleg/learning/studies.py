@@ -23,10 +23,11 @@ from pathlib import Path
 
 import numpy as np
 
-from proleg.config import Config, read_config
+from proleg.config import Config
 from proleg.control import Controller, ControllerConfig
 from proleg.formats.policy_file import PolicyFile
 from proleg.learning.checkpoint import list_checkpoints, load_checkpoint
+from proleg.learning.run_folder import RunFolder
 from proleg.world.episode import EpisodeResult, EpisodeRunner, evaluate_weights, flat_speed
 from proleg.world.perturbation import PerturbedWorld
 from proleg.world.simulation import SimulationDiverged
@@ -232,10 +233,10 @@ def checkpoint_curve(runs: Sequence[Path], every: int) -> list[CurvePoint]:
         ValueError: a run trained with other policy, controller or terrain parameters than
             the first, or no checkpoint at a multiple of ``every``.
     """
-    config = read_config(runs[0] / "config.toml")
+    config = RunFolder(runs[0]).read_config()
     rows: list[tuple[int, np.ndarray]] = []  # (episode, weights)
     for run in runs:
-        other = read_config(run / "config.toml")
+        other = RunFolder(run).read_config()
         if (other.policy, other.controller, other.terrain) != (
             config.policy,
             config.controller,

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from proleg.config import Config, dumps, read_config
+from proleg.config import Config, dumps
 from proleg.control import (
     Controller,
     GaussianPolicy,
@@ -39,11 +39,10 @@ from proleg.learning.checkpoint import (
 )
 from proleg.learning.run_folder import (
     MetricsLog,
+    RunFolder,
     RunLock,
-    read_json,
     read_metrics,
     versions,
-    write_json,
 )
 from proleg.world.episode import EpisodeRunner, flat_speed
 from proleg.world.reward import EpisodeResult
@@ -107,7 +106,7 @@ def resume_point(run_dir: Path, warn: Callable[[str], None] = print) -> Checkpoi
     resume keeps one row per episode (``MetricsLog``). Each checkpoint skipped is
     reported through ``warn``.
     """
-    metrics = Path(run_dir) / "metrics.csv"
+    metrics = RunFolder(run_dir).metrics
     try:
         rows = read_metrics(metrics) if metrics.is_file() else []
         episodes = [int(row["episode"]) for row in rows]
@@ -153,7 +152,7 @@ def _resume_note(run_dirs: Sequence[Path], start: int, total: int) -> str:
 def _logged_episodes(run_dir: Path) -> int:
     """The last episode metrics.csv holds (0 if it is missing or unreadable)."""
     try:
-        rows = read_metrics(Path(run_dir) / "metrics.csv")
+        rows = RunFolder(run_dir).read_metrics()
         return max((int(row["episode"]) for row in rows), default=0)
     except (OSError, ValueError, KeyError):
         return 0
@@ -256,19 +255,18 @@ class Trainer:
         metrics: list[MetricsLog] = []
         try:
             for run_dir in run_dirs:
-                if (run_dir / "run.json").exists():
+                if RunFolder(run_dir).is_run():
                     raise ValueError(
                         f"{run_dir}: already a run folder (use --resume to continue it)"
                     )
             for seed, run_dir in zip(seeds, run_dirs, strict=True):
                 seeded = config.replace(training=dataclasses.replace(config.training, seed=seed))
-                written.append(run_dir / "config.toml")
+                written.append(RunFolder(run_dir).config)
                 write_text_atomically(written[-1], dumps(seeded))
             trainer = cls(config, seeds, run_dirs, nthread)
             for seed, run_dir in zip(trainer.seeds, trainer.run_dirs, strict=True):
-                written.append(run_dir / "run.json")
-                write_json(
-                    run_dir / "run.json",
+                written.append(RunFolder(run_dir).run_json)
+                RunFolder(run_dir).write_run_json(
                     {
                         "seed": seed,
                         "status": "running",
@@ -279,8 +277,8 @@ class Trainer:
                     },
                 )
             for run_dir in trainer.run_dirs:
-                written.append(run_dir / "metrics.csv")
-                metrics.append(MetricsLog(run_dir / "metrics.csv", keep_episodes=0))
+                written.append(RunFolder(run_dir).metrics)
+                metrics.append(MetricsLog(written[-1], keep_episodes=0))
         except BaseException:  # Ctrl-C while v0 is measured included: leave no half folder
             for log in metrics:
                 log.close()
@@ -341,7 +339,7 @@ class Trainer:
         episodes: int | None,
         note: Callable[[str], None] | None,
     ) -> Trainer:
-        configs = [read_config(d / "config.toml") for d in run_dirs]
+        configs = [RunFolder(d).read_config() for d in run_dirs]
         if episodes is not None:
             if episodes < 1:
                 raise ValueError(f"training.episodes must be >= 1, got {episodes}")
@@ -356,7 +354,7 @@ class Trainer:
                 raise ValueError(f"{d}: its configuration differs from {run_dirs[0]}'s")
         checkpoints = []
         for d in run_dirs:
-            read_json(d / "run.json")
+            RunFolder(d).read_run_json()
             checkpoints.append(resume_point(d, warn))
         done = {c.episode if c else 0 for c in checkpoints}
         if len(done) != 1:
@@ -369,13 +367,13 @@ class Trainer:
             )
         if episodes is not None:
             for c, d in zip(configs, run_dirs, strict=True):
-                write_text_atomically(d / "config.toml", dumps(c))
+                RunFolder(d).write_config(dumps(c))
         trainer = cls(base, seeds, run_dirs, nthread)
         if start:
             trainer._restore(checkpoints)
         trainer.episode = start
         message = _resume_note(run_dirs, start, base.training.episodes)  # before the cut
-        trainer._metrics = [MetricsLog(d / "metrics.csv", keep_episodes=start) for d in run_dirs]
+        trainer._metrics = [MetricsLog(RunFolder(d).metrics, keep_episodes=start) for d in run_dirs]
         if note is not None:
             note(message)
         return trainer
@@ -412,13 +410,13 @@ class Trainer:
     def _status(self, status: str, episodes_done: int | None = None) -> None:
         done = self.episode if episodes_done is None else episodes_done
         for b, run_dir in enumerate(self.run_dirs):
-            document = read_json(run_dir / "run.json")
+            document = RunFolder(run_dir).read_run_json()
             document.update(status=status, episodes_done=done)
             if self.diverged[b]:
                 document["diverged_episodes"] = (
                     document.get("diverged_episodes", 0) + (self.diverged[b])
                 )
-            write_json(run_dir / "run.json", document)
+            RunFolder(run_dir).write_run_json(document)
         self.diverged = [0] * len(self.seeds)
 
     def final_weights(self) -> np.ndarray:
@@ -429,7 +427,7 @@ class Trainer:
         weights = self.final_weights()
         for b, (seed, run_dir) in enumerate(zip(self.seeds, self.run_dirs, strict=True)):
             save_policy(
-                run_dir / "policy.json",
+                RunFolder(run_dir).policy,
                 PolicyFile(
                     weights[b],
                     self.config.policy,

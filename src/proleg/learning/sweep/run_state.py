@@ -5,8 +5,8 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
-from proleg.config import ConfigError, read_config
-from proleg.learning.run_folder import read_json
+from proleg.config import ConfigError
+from proleg.learning.run_folder import RunFolder
 from proleg.learning.sweep.sweep_file import SweepError, Unit
 from proleg.learning.trainer import resume_point
 
@@ -17,17 +17,17 @@ def folder_state(run_dir: Path, episodes: int) -> str:
     A run is finished when its run.json says status "finished" with ``episodes_done`` equal
     to ``episodes`` and its policy.json exists; a folder without a readable run.json is new.
     """
-    info_path = Path(run_dir) / "run.json"
-    if not info_path.is_file():
+    folder = RunFolder(run_dir)
+    if not folder.run_json.is_file():
         return "new"
     try:
-        info = read_json(info_path)
+        info = folder.read_run_json()
     except ValueError:
         return "new"
     if (
         info.get("status") == "finished"
         and info.get("episodes_done") == episodes
-        and (Path(run_dir) / "policy.json").is_file()
+        and folder.has_policy()
     ):
         return "finished"
     return "resume"
@@ -46,10 +46,10 @@ def check_folder(unit: Unit, sweep_path: Path | None = None) -> str:
         SweepError: the folder holds a run of another configuration (the sweep file changed).
     """
     state = folder_state(unit.run_dir, unit.cell.config.training.episodes)
-    config_file = unit.run_dir / "config.toml"
-    if state != "new" and config_file.is_file():
+    folder = RunFolder(unit.run_dir)
+    if state != "new" and folder.has_config():
         try:
-            same = read_config(config_file) == unit.cell.seeded(unit.seed)
+            same = folder.read_config() == unit.cell.seeded(unit.seed)
         except ConfigError:
             same = False
         if not same:
@@ -64,6 +64,7 @@ def check_folder(unit: Unit, sweep_path: Path | None = None) -> str:
 
 def clear_folder(run_dir: Path) -> None:
     """Remove what an earlier, broken start left in a sweep's run folder."""
-    for name in ("run.json", "config.toml", "metrics.csv", "policy.json"):
-        (Path(run_dir) / name).unlink(missing_ok=True)
-    shutil.rmtree(Path(run_dir) / "checkpoints", ignore_errors=True)
+    folder = RunFolder(run_dir)
+    for name in RunFolder.FILES:
+        (folder.path / name).unlink(missing_ok=True)
+    shutil.rmtree(folder.checkpoints, ignore_errors=True)

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from proleg.formats.atomic_write import atomic_output, write_text_atomically
-from proleg.learning.run_folder import read_metrics
+from proleg.learning.run_folder import RunFolder, read_metrics
 from proleg.learning.sweep.status import SweepStatus
 from proleg.learning.sweep.sweep_file import Cell, Unit, toml_literal
 from proleg.learning.sweep.training import describe
@@ -174,7 +174,7 @@ def _csv_value(value: Any) -> str:
 
 def training_numbers(run_dir: Path) -> dict[str, Any]:
     """Episodes done, crossing, first crossing and final reward from a run's metrics.csv."""
-    metrics = Path(run_dir) / "metrics.csv"
+    metrics = RunFolder(run_dir).metrics
     rows = read_metrics(metrics) if metrics.is_file() else []
     if not rows:
         return {"episodes_done": 0}
@@ -204,7 +204,7 @@ def summarise_cell(
     if evaluate and done:
         try:
             results = evaluate_policy_files(
-                cell.config, [Path(u.run_dir) / "policy.json" for u in done]
+                cell.config, [RunFolder(u.run_dir).policy for u in done]
             )
             rewards = {u.seed: r.reward for u, r in zip(done, results, strict=True)}
             steps = {u.seed: r.steps_to_cross for u, r in zip(done, results, strict=True)}
