@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from proleg.learning.run_folder import RunFolder
 from proleg.shell import arguments
 from proleg.shell.arguments import UsageError
 
@@ -55,15 +56,7 @@ def check_train_options(args: argparse.Namespace) -> None:
 
 
 #: What a run folder (or a start that failed) holds: ``train --out`` takes a folder of these.
-RUN_FOLDER_FILES = (
-    ".lock",
-    "config.toml",
-    "run.json",
-    "metrics.csv",
-    "policy.json",
-    "checkpoints",
-    "figures",
-)
+RUN_FOLDER_FILES = RunFolder.NAMES
 
 
 # -- proleg train -------------------------------------------------------------------------------
@@ -101,11 +94,9 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 def _earlier(trainer: Trainer) -> list[float]:
     """The mean reward over seeds of each episode already in metrics.csv (kept on resume)."""
-    from proleg.learning.run_folder import read_metrics
-
     if not trainer.episode:
         return []
-    per_seed = [read_metrics(d / "metrics.csv")[: trainer.episode] for d in trainer.run_dirs]
+    per_seed = [RunFolder(d).read_metrics()[: trainer.episode] for d in trainer.run_dirs]
     return [
         sum(float(rows[i]["reward"]) for rows in per_seed) / len(per_seed)
         for i in range(min(len(rows) for rows in per_seed))
@@ -130,7 +121,7 @@ def _resumed_trainer(args: argparse.Namespace) -> Trainer:
             "give no other configuration options"
         )
     for run in args.resume:
-        if not (Path(run) / "config.toml").is_file():
+        if not RunFolder(run).has_config():
             raise UsageError(_no_run(Path(run)))
     episodes, rounded = _resumed_episodes(Path(args.resume[0]), args.episodes)
 
@@ -167,12 +158,12 @@ def _resumed_episodes(run_dir: Path, episodes: int | None) -> tuple[int | None, 
         that does not read, or a number past the limit once rounded, is left as it is, for
         ``Trainer.resume`` to refuse.
     """
-    from proleg.config import MAX_EPISODES, ConfigError, read_config, rounding_note, whole_updates
+    from proleg.config import MAX_EPISODES, ConfigError, rounding_note, whole_updates
 
     if episodes is None:
         return None, ""
     try:
-        learner = read_config(run_dir / "config.toml").learner
+        learner = RunFolder(run_dir).read_config().learner
     except (ConfigError, OSError):
         return episodes, ""
     rounded = whole_updates(episodes, learner)
@@ -183,10 +174,8 @@ def _resumed_episodes(run_dir: Path, episodes: int | None) -> tuple[int | None, 
 
 def _no_run(folder: Path) -> str:
     """Why ``--resume FOLDER`` has nothing to resume (no config.toml), and what to do."""
-    from proleg.learning.run_folder import LOCK_NAME
-
     names = {p.name for p in folder.iterdir()} if folder.is_dir() else None
-    if names is not None and names <= {LOCK_NAME}:  # empty, or a start stopped early
+    if names is not None and names <= {RunFolder.LOCK}:  # empty, or a start stopped early
         return (
             f"{folder}: no training was started in it (it is empty, or a start was stopped "
             f"before its first episode); start one with proleg train --out {folder} and the "
@@ -224,10 +213,10 @@ def _new_trainer(args: argparse.Namespace) -> Trainer:
     root = Path(args.out) if args.out else Path("runs")
     if args.out and len(seeds) == 1:
         run_dirs = [root]
-        if not (root / "run.json").exists():  # (a run folder: Trainer.create says)
+        if not RunFolder(root).is_run():  # (a run folder: Trainer.create says)
             arguments.refuse_other_files(root, RUN_FOLDER_FILES)
     else:
-        if (root / "run.json").exists():
+        if RunFolder(root).is_run():
             raise UsageError(
                 f"--out {root}: a run folder; the run folders of --seeds go into a parent folder"
             )
@@ -267,10 +256,11 @@ def resolve_policy(target: str) -> tuple[Path, Path | None]:
     """
     path = Path(target)
     if path.is_dir():
-        config = path / "config.toml"
+        folder = RunFolder(path)
+        config = folder.config
         if not config.is_file():  # its world unknown: not the default world, silently
             raise UsageError(_no_config(path))
-        policy = path / "policy.json"
+        policy = folder.policy
         if not policy.is_file():
             policy = _checkpoint_policy(path)
         return policy, config
@@ -286,10 +276,11 @@ def resolve_policy(target: str) -> tuple[Path, Path | None]:
 
 def _no_config(folder: Path) -> str:
     """Why a folder without config.toml is no run folder to take a policy from (one line)."""
-    if (folder / "policy.json").is_file():
+    policy = RunFolder(folder).policy
+    if policy.is_file():
         return (
             f"{folder}: no config.toml (the world the run was trained in); to run its policy "
-            f"on the default world (or --scenario), give the policy file: {folder / 'policy.json'}"
+            f"on the default world (or --scenario), give the policy file: {policy}"
         )
     return arguments.sweep_folder_message(folder) or (
         f"{folder}: not a proleg run folder (no config.toml)"
@@ -305,17 +296,16 @@ def _checkpoint_policy(run_dir: Path) -> Path:
     import shutil
     import tempfile
 
-    from proleg.config import read_config
     from proleg.formats.policy_file import PolicyFile, save_policy
     from proleg.learning.trainer import resume_point
 
     checkpoint = resume_point(run_dir, warn=lambda message: None)
-    if checkpoint is None or not (run_dir / "config.toml").is_file():
+    if checkpoint is None or not RunFolder(run_dir).has_config():
         raise UsageError(
             f"{run_dir}: no policy.json (is the run finished? continue it with proleg train "
             f"--resume {run_dir}) and no checkpoint to take its weights from yet"
         )
-    config = read_config(run_dir / "config.toml")
+    config = RunFolder(run_dir).read_config()
     metadata = {
         "scenario": config.scenario.name,
         "seed": config.training.seed,
@@ -324,7 +314,7 @@ def _checkpoint_policy(run_dir: Path) -> Path:
     }
     folder = Path(tempfile.mkdtemp(prefix="proleg-checkpoint-"))
     atexit.register(shutil.rmtree, folder, ignore_errors=True)
-    policy = folder / "policy.json"
+    policy = folder / RunFolder.POLICY
     save_policy(policy, PolicyFile(checkpoint.weights, config.policy, config.controller, metadata))
     print(
         f"proleg: note: {run_dir} is not finished (no policy.json): using the weights of "

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from proleg.learning.run_folder import RunFolder
 from proleg.shell import arguments
 from proleg.shell.arguments import UsageError
 
@@ -33,7 +34,7 @@ _NO_POLICY = (
 
 # -- resolving what to run ----------------------------------------------------------------------
 def _is_run_folder(path: Path) -> bool:
-    return path.is_dir() and (path / "metrics.csv").is_file() and (path / "config.toml").is_file()
+    return path.is_dir() and RunFolder(path).metrics.is_file() and RunFolder(path).has_config()
 
 
 def _check_run_folder(path: Path) -> Path:
@@ -56,11 +57,9 @@ def _check_run_folder(path: Path) -> Path:
 
 def run_config(args: argparse.Namespace, run_dir: Path) -> Config:
     """A run folder's own configuration with any --set on top, unless --scenario or --config."""
-    from proleg.config import read_config
-
     if args.scenario or args.config:
         return arguments.load_config_from(args)
-    return read_config(run_dir / "config.toml", args.overrides)
+    return RunFolder(run_dir).read_config(args.overrides)
 
 
 @dataclass(frozen=True)
@@ -96,7 +95,7 @@ def resolve_source(text: str, args: argparse.Namespace) -> Source:
     path = Path(text)
     if path.is_dir():
         _check_run_folder(path)
-        policy = path / "policy.json"
+        policy = RunFolder(path).policy
         if not policy.is_file():
             raise UsageError(_NO_POLICY.format(path=path))
         return Source(str(policy), run_config(args, path), path.name)
@@ -153,7 +152,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
     _steps(args.steps)
     runs = [_check_run_folder(Path(run)) for run in args.runs]
     first = runs[0]
-    policy = first / "policy.json"
+    policy = RunFolder(first).policy
     config = run_config(args, first)
     n_joints = config.robot.n_joints
     module = args.module
@@ -165,7 +164,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
         plots.LearningCurve.read(run)  # refuses an unreadable metrics.csv
     for message in _incomparable(runs):
         print(f"proleg plot: warning: {message}", file=sys.stderr)
-    out_dir = Path(args.output) if args.output else first / "figures"
+    out_dir = Path(args.output) if args.output else RunFolder(first).figures
     _make_folder(out_dir, "-o" if args.output else "figures folder")
     written = [plots.plot_learning_curves(runs, out_dir / "learning_curve.png")]
     sigma = plots.plot_exploration_std(runs, out_dir / "exploration_std.png")
@@ -219,12 +218,12 @@ def _incomparable(runs: list[Path]) -> list[str]:
     A folder given twice, a seed in several folders, or configurations that differ in more
     than their seed and number of episodes.
     """
-    from proleg.config import read_config, to_dict
+    from proleg.config import to_dict
 
     messages = []
     if len({run.resolve() for run in runs}) < len(runs):
         messages.append("a run folder is given twice: it counts as two seeds")
-    configs = [read_config(run / "config.toml") for run in runs]
+    configs = [RunFolder(run).read_config() for run in runs]
     seeds = [c.training.seed for c in configs]
     repeated = sorted({seed for seed in seeds if seeds.count(seed) > 1})
     if repeated and len({run.resolve() for run in runs}) == len(runs):

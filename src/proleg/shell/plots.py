@@ -30,7 +30,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
 from proleg.formats.atomic_write import atomic_output
-from proleg.learning.run_folder import read_metrics
+from proleg.learning.run_folder import RunFolder, read_metrics
 from proleg.world.episode import Recording
 from proleg.world.task import success_line_m
 from proleg.world.terrain import TerrainConfig, height_m, total_length_m
@@ -134,7 +134,8 @@ class LearningCurve:
             ValueError: the folder has no ``metrics.csv``, or no finished episode.
         """
         run_dir = Path(run_dir)
-        metrics = run_dir / "metrics.csv"
+        folder = RunFolder(run_dir)
+        metrics = folder.metrics
         if not metrics.is_file():
             raise ValueError(f"{run_dir}: no metrics.csv (is this a proleg run folder?)")
         try:
@@ -149,11 +150,11 @@ class LearningCurve:
             raise ValueError(f"{metrics}: no finished episode yet")
         label, scenario = run_dir.name, ""
         try:
-            label = f"seed {json.loads((run_dir / 'run.json').read_text())['seed']}"
+            label = f"seed {json.loads(folder.run_json.read_text())['seed']}"
         except (OSError, ValueError, KeyError, TypeError):
             pass
         try:
-            config = tomllib.loads((run_dir / "config.toml").read_text())
+            config = tomllib.loads(folder.config.read_text())
             scenario = str(config.get("scenario", {}).get("name", ""))
         except (OSError, tomllib.TOMLDecodeError):
             pass
@@ -372,7 +373,7 @@ def plot_cell_comparison(
 
 def _cumulative_wall_s(run_dir: PathLike) -> np.ndarray:
     """The wall time of training up to each episode of a run (s), from ``metrics.csv``."""
-    rows = read_metrics(Path(run_dir) / "metrics.csv")
+    rows = RunFolder(run_dir).read_metrics()
     return np.cumsum([float(row.get("wall_s") or 0.0) for row in rows])
 
 

@@ -23,6 +23,7 @@ from rich.progress import (
 )
 from rich.table import Table
 
+from proleg.learning.run_folder import LOCK_NAME, RunFolder
 from proleg.learning.sweep import (
     BACKENDS,
     FINAL_EPISODES,
@@ -195,7 +196,7 @@ def write_learning_curves(result: SweepResult, warn: SweepListener) -> list[Path
 
 #: What a sweep writes into its folder besides its cells' folders (``proleg.learning.sweep``).
 SWEEP_FOLDER_FILES = (
-    ".lock",
+    LOCK_NAME,
     "sweep.toml",
     "cells.json",
     "sweep.json",
@@ -216,7 +217,7 @@ def check_sweep_folder(sweep: Sweep, out: Path) -> None:
     Raises:
         UsageError: naming ``out`` and why.
     """
-    if (out / "run.json").exists():
+    if RunFolder(out).is_run():
         raise UsageError(
             f"--out {out}: a run folder; a sweep writes its run folders into a folder of "
             "its own (give a new or empty folder)"
