@@ -23,6 +23,7 @@ import statistics
 from pathlib import Path
 
 from proleg.formats.atomic_write import atomic_output
+from proleg.learning.run_folder import RunFolder
 from proleg.learning.studies import quartiles, summarize_training
 from proleg.shell.interrupts import run_script
 
@@ -51,7 +52,7 @@ def worlds_of(run: Path, worlds: dict[str, list[dict[str, str]]]) -> list[dict[s
 
 def seed_row(run: Path, worlds: list[dict[str, str]], crest_m: float) -> dict[str, object]:
     """One seed's line of the per-cell CSV."""
-    with open(run / "metrics.csv", newline="") as handle:
+    with open(RunFolder(run).metrics, newline="") as handle:
         metrics = list(csv.DictReader(handle))
     summary = summarize_training(metrics)
     stuck = sum(float(m["distance_m"]) < crest_m for m in metrics) / len(metrics)
@@ -93,7 +94,7 @@ def main() -> None:
     )
     print("| --- | ---: | --- | --- | --- | ---: | ---: | ---: | --- | ---: |")
     for cell in cells:
-        runs = sorted(p for p in (args.sweep / cell).iterdir() if (p / "metrics.csv").is_file())
+        runs = sorted(p for p in (args.sweep / cell).iterdir() if RunFolder(p).metrics.is_file())
         rows = [seed_row(r, worlds_of(r, worlds), args.crest_m) for r in runs]
         if args.csv_prefix:
             path = Path(f"{args.csv_prefix}_{cell}.csv")

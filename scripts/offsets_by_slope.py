@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from proleg.config import load_config, read_config
+from proleg.learning.run_folder import RunFolder
 from proleg.shell.interrupts import run_script
 from proleg.world.episode import EpisodeRunner, make_feedback
 from proleg.world.terrain import height_m
@@ -28,8 +29,8 @@ def main() -> None:
     parser.add_argument("--module", type=int, default=4, help="joint whose λ spans to list")
     args = parser.parse_args()
     target = Path(args.target)
-    policy = target / "policy.json" if target.is_dir() else target
-    run_config = target / "config.toml" if target.is_dir() else None
+    policy = RunFolder(target).policy if target.is_dir() else target
+    run_config = RunFolder(target).config if target.is_dir() else None
     if args.scenario or run_config is None:
         config = load_config(args.scenario)
     else:

@@ -28,10 +28,11 @@ from pathlib import Path
 
 import numpy as np
 
-from proleg.config import load_config, read_config
+from proleg.config import load_config
 from proleg.control import Controller, GaussianPolicy, NeuralFeedback
 from proleg.formats.atomic_write import atomic_output
 from proleg.formats.policy_file import load_policy
+from proleg.learning.run_folder import RunFolder
 from proleg.learning.studies import Entrants, evaluate_in_worlds, nominal_flat_speed
 from proleg.shell.interrupts import run_script
 from proleg.world.episode import EpisodeRunner, make_feedback
@@ -61,14 +62,14 @@ def main() -> None:
     parser.add_argument("--csv", help="write the per-world rows here")
     args = parser.parse_args()
     if args.runs:
-        config = read_config(args.runs[0] / "config.toml")
+        config = RunFolder(args.runs[0]).read_config()
         if args.scenario:
             config = load_config(args.scenario).replace(
                 robot=config.robot, controller=config.controller, policy=config.policy
             )
     else:
         config = load_config(args.scenario or "climb")
-    files = [load_policy(run / "policy.json") for run in args.runs]
+    files = [load_policy(RunFolder(run).policy) for run in args.runs]
     controller_config = files[0].controller if files else config.controller
     ranges = PerturbationRanges(
         args.jitter, args.friction_spread, args.mass_spread, args.armature_max

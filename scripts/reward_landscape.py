@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 
 from _csv_rows import write_rows
-from proleg.config import read_config
 from proleg.formats.atomic_write import atomic_output
 from proleg.formats.policy_file import load_policy
+from proleg.learning.run_folder import RunFolder
 from proleg.learning.studies import parse_scales, reward_landscape
 from proleg.shell.interrupts import run_script
 
@@ -38,10 +38,10 @@ def main() -> None:
         scales = parse_scales(args.scales)
     except ValueError as error:
         parser.error(str(error))
-    config = read_config(args.runs[0] / "config.toml")
-    if any(read_config(run / "config.toml").terrain != config.terrain for run in args.runs):
+    config = RunFolder(args.runs[0]).read_config()
+    if any(RunFolder(run).read_config().terrain != config.terrain for run in args.runs):
         parser.error("the runs were trained on different terrains: give one study's runs")
-    files = [load_policy(run / "policy.json") for run in args.runs]
+    files = [load_policy(RunFolder(run).policy) for run in args.runs]
     try:
         landscape = reward_landscape(config, files, scales)
     except ValueError as error:

@@ -13,9 +13,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from proleg.config import read_config
 from proleg.formats.atomic_write import atomic_output
-from proleg.learning.run_folder import read_metrics
+from proleg.learning.run_folder import RunFolder
 from proleg.learning.studies import quartiles, summarize_training
 from proleg.shell.interrupts import run_script
 from proleg.world.episode import evaluate_policy_files
@@ -29,7 +28,7 @@ def main() -> None:
     args = parser.parse_args()
     rows = []
     for run in args.runs:
-        summary = summarize_training(read_metrics(run / "metrics.csv"))
+        summary = summarize_training(RunFolder(run).read_metrics())
         rows.append(
             {
                 "run": run.name,
@@ -42,9 +41,9 @@ def main() -> None:
             }
         )
     evaluated = []
-    if not args.no_evaluate and all((r / "policy.json").is_file() for r in args.runs):
-        config = read_config(args.runs[0] / "config.toml")
-        evaluated = evaluate_policy_files(config, [r / "policy.json" for r in args.runs])
+    if not args.no_evaluate and all(RunFolder(r).has_policy() for r in args.runs):
+        config = RunFolder(args.runs[0]).read_config()
+        evaluated = evaluate_policy_files(config, [RunFolder(r).policy for r in args.runs])
     print(
         "| run | episodes | first crossing | crossing episodes | final reward (last 20) "
         "| best reward | policy crosses | policy steps | policy reward |"

@@ -29,10 +29,11 @@ import numpy as np
 
 from proleg.config import load_config
 from proleg.formats.atomic_write import atomic_output
+from proleg.learning.run_folder import RunFolder
 from proleg.shell.interrupts import run_script
 from proleg.world.episode import EpisodeRunner, flat_speed, make_feedback
 
-POLICY = Path(__file__).parents[1] / "tests" / "data" / "run_before_task_refactor" / "policy.json"
+POLICY = RunFolder(Path(__file__).parents[1] / "tests" / "data" / "run_before_task_refactor").policy
 
 
 def measure(timestep_s: float, extra_sets: list[str]) -> dict[str, float]:

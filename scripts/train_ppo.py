@@ -28,7 +28,7 @@ from pathlib import Path
 
 from proleg.config import dumps, load_config
 from proleg.envs.caterpillar_climb import make_env
-from proleg.formats.atomic_write import write_text_atomically
+from proleg.learning.run_folder import RunFolder
 
 
 def _require_sb3():
@@ -54,9 +54,9 @@ def main() -> None:
     )
     steps = config.episode.steps
     args.out.mkdir(parents=True, exist_ok=True)
-    write_text_atomically(args.out / "config.toml", dumps(config))
+    RunFolder(args.out).write_config(dumps(config))
     env = make_env(scenario=args.scenario, episode_steps=steps)
-    metrics = open(args.out / "metrics.csv", "w", newline="")
+    metrics = open(RunFolder(args.out).metrics, "w", newline="")
     writer = csv.DictWriter(
         metrics,
         ["episode", "reward", "distance_m", "crossed", "steps_to_cross", "wall_s"],
