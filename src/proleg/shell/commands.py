@@ -55,10 +55,6 @@ def check_train_options(args: argparse.Namespace) -> None:
                 raise UsageError(f"--resume {run}: no such folder")
 
 
-#: What a run folder (or a start that failed) holds: ``train --out`` takes a folder of these.
-RUN_FOLDER_FILES = RunFolder.NAMES
-
-
 # -- proleg train -------------------------------------------------------------------------------
 def cmd_train(args: argparse.Namespace) -> int:
     """Train the paper's policy (or continue a run with --resume)."""
@@ -214,7 +210,7 @@ def _new_trainer(args: argparse.Namespace) -> Trainer:
     if args.out and len(seeds) == 1:
         run_dirs = [root]
         if not RunFolder(root).is_run():  # (a run folder: Trainer.create says)
-            arguments.refuse_other_files(root, RUN_FOLDER_FILES)
+            arguments.refuse_other_files(root, RunFolder.NAMES)  # a failed start's too
     else:
         if RunFolder(root).is_run():
             raise UsageError(
