@@ -2,7 +2,7 @@
 
 Run:  python scripts/perturbed_study.py [RUN ...] --scenario climb --episodes 20 \
           [--friction-spread 0.1 --mass-spread 0.1 --armature-max 0.003 --jitter 0.1]
-          [--seed 0] [--references] [--csv OUT.csv]
+          [--seed 0] [--references] [--set SECTION.KEY=VALUE ...] [--csv OUT.csv]
 
 The worlds are ``proleg evaluate``'s (``proleg.world.perturbation.perturbed_worlds``,
 seed 0): the nominal world first, then N - 1 with the start shifted by up to ±jitter,
@@ -60,15 +60,24 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--references", action="store_true", help="open loop and reflex too")
     parser.add_argument("--csv", help="write the per-world rows here")
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="SECTION.KEY=VALUE",
+        help="override one value of the world (repeatable); with RUNs the robot section "
+        "is then the scenario's with these values, not the run's",
+    )
     args = parser.parse_args()
     if args.runs:
         config = RunFolder(args.runs[0]).read_config()
-        if args.scenario:
-            config = load_config(args.scenario).replace(
-                robot=config.robot, controller=config.controller, policy=config.policy
-            )
+        if args.scenario or args.overrides:
+            world = load_config(args.scenario or config.scenario.name, overrides=args.overrides)
+            robot = world.robot if args.overrides else config.robot
+            config = world.replace(robot=robot, controller=config.controller, policy=config.policy)
     else:
-        config = load_config(args.scenario or "climb")
+        config = load_config(args.scenario or "climb", overrides=args.overrides)
     files = [load_policy(RunFolder(run).policy) for run in args.runs]
     controller_config = files[0].controller if files else config.controller
     ranges = PerturbationRanges(
