@@ -376,3 +376,40 @@ def test_progress_hears_of_every_candidate_episode_as_metrics_csv_has_it(tmp_pat
 def test_population_options_are_refused_under_reinforce():
     with pytest.raises(ConfigError, match="learner.population = 4 is an option of the pop"):
         load_config("climb", overrides=["learner.kind='reinforce'", "learner.population=4"])
+
+
+def test_ars_nu_schedule_decays_to_its_floor_and_steps_along_unit_directions() -> None:
+    """ν_k = max(std_min, ν₀ d^k); the update divides ε by the ν it was drawn with."""
+    config = LearnerConfig(kind="ars", population=4, top_directions=1, std_decay=0.5, std_min=0.04)
+    learner = AugmentedRandomSearch(config, np.zeros((1, 3)), 0.3, [np.random.default_rng(1)])
+    twin = np.random.default_rng(1)
+    nus = []
+    for _ in range(4):
+        nus.append(learner.nu)
+        before = learner.mean.copy()
+        candidates = learner.ask()
+        normal = twin.standard_normal((2, 3))
+        assert np.allclose(candidates[0, :2] - before[0], normal * nus[-1])
+        learner.tell(np.array([[1.0, 0.0, 0.0, 0.0]]))  # direction 0 wins alone
+        step = (learner.mean - before)[0]
+        # α / (b σ_R) (r⁺ - r⁻) δ_0 with δ_0 = ε_0 / ν = the unit-variance draw itself
+        assert np.allclose(step, 0.05 / 0.5 * normal[0])
+    assert nus == pytest.approx([0.3, 0.15, 0.075, 0.04])
+    assert learner.exploration_std == pytest.approx([0.04])
+
+
+def test_ars_without_a_schedule_keeps_nu_even_below_std_min() -> None:
+    learner = AugmentedRandomSearch(
+        LearnerConfig(kind="ars", population=4), np.zeros((1, 2)), 0.01, [np.random.default_rng(0)]
+    )
+    learner.ask()
+    learner.tell(np.array([[1.0, 0.0, 0.5, 0.2]]))
+    assert learner.nu == 0.01
+
+
+def test_std_decay_is_for_ars_alone() -> None:
+    with pytest.raises(ConfigError, match="only ARS has a ν schedule"):
+        load_config("climb", overrides=["learner.kind='pgpe'", "learner.std_decay=0.9"])
+    with pytest.raises(ConfigError, match=r"learner.std_decay must be in \(0, 1\]"):
+        load_config("climb", overrides=["learner.std_decay=1.5"])
+    assert load_config("climb", overrides=["learner.std_decay=0.9"]).learner.std_decay == 0.9

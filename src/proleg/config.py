@@ -207,7 +207,14 @@ class Config:
                     f"(leave {key} at {default!r})"
                 )
         if kind == "ars" and self.learner.std_learning_rate > 0:
-            raise ValueError("learner.std_learning_rate: ARS keeps its noise ν fixed (set 0)")
+            raise ValueError(
+                "learner.std_learning_rate: ARS keeps its noise ν fixed by the reward "
+                "(set 0; learner.std_decay schedules it)"
+            )
+        if kind != "ars" and self.learner.std_decay != 1.0:
+            raise ValueError(
+                f"learner.std_decay: only ARS has a ν schedule, not learner.kind = '{kind}'"
+            )
         if self.training.episodes % self.learner.population:
             # (proleg train rounds a non-multiple up before it gets here: load_config's
             # ``round_episodes``; a run folder's config.toml always holds whole updates)

@@ -73,7 +73,12 @@ class LearnerConfig:
             (default 0; the adaptive learner's 0.5; the paper's has no σ to adapt). Needs
             ``policy.exploration = "parameter"`` and a moving-average baseline with
             "reinforce".
-        std_min: the least σ the update may leave.
+        std_min: the least σ the update may leave (PGPE, reinforce), and the floor of
+            ARS's ν under ``std_decay``.
+        std_decay: ARS's ν schedule: after update k the noise is
+            max(std_min, ν₀ · std_decay^k) (ν₀ = ``policy.exploration_std``); 1 keeps ν
+            fixed at ν₀ (the default, Mania et al.'s). Shrinking ν brings the candidates,
+            whose episodes are the training reward, toward the policy being learned.
         population: candidates per update of the population learners (PGPE's and ARS's
             must be even: ± pairs); unused by "reinforce".
         fitness_shaping: how PGPE shapes a population's rewards before its update:
@@ -92,6 +97,7 @@ class LearnerConfig:
     population: int = 8
     fitness_shaping: FitnessShaping = "std"
     top_directions: int = 2
+    std_decay: float = 1.0
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -125,6 +131,8 @@ class LearnerConfig:
                 f"learner.std_learning_rate must be >= 0, got {self.std_learning_rate}"
             )
         positive("learner.std_min", self.std_min)
+        if not 0.0 < self.std_decay <= 1.0:
+            raise ValueError(f"learner.std_decay must be in (0, 1], got {self.std_decay}")
         if (
             self.std_learning_rate > 0
             and not KINDS[self.kind].population

@@ -246,23 +246,36 @@ class SymmetricPGPE(_Symmetric):
 class AugmentedRandomSearch(_Symmetric):
     """ARS V1-t (Mania et al. 2018): see the module docstring.
 
-    Uses ``learning_rate`` (α), ``policy.exploration_std`` (ν) and ``top_directions``
-    (b; 0 uses every direction).
+    Uses ``learning_rate`` (α), ``policy.exploration_std`` (ν₀), ``top_directions``
+    (b; 0 uses every direction) and ``std_decay`` with ``std_min`` (ν's schedule).
     """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._asked_nu = self._std0
+
+    @property
+    def nu(self) -> float:
+        """ν of the next ``ask``: ν₀, or max(std_min, ν₀ · std_decay^updates)."""
+        decay = self.config.std_decay
+        if decay == 1.0:
+            return self._std0
+        return max(self.config.std_min, self._std0 * decay**self.updates)
 
     @property
     def exploration_std(self) -> np.ndarray:
-        """ν, per seed (fixed)."""
-        return np.full(self.seeds, self._std0)
+        """ν, per seed."""
+        return np.full(self.seeds, self.nu)
 
     def _scale(self) -> np.ndarray:
-        return np.full(self._mean.shape, self._std0)
+        self._asked_nu = self.nu
+        return np.full(self._mean.shape, self._asked_nu)
 
     def tell(self, reward: np.ndarray) -> None:
         """The b best directions' reward differences, over their rewards' std."""
         reward = self._check_reward(reward)
         epsilon, plus, minus = self._pairs(reward)
-        delta = epsilon / self._std0  # the unit directions δ_k
+        delta = epsilon / self._asked_nu  # the unit directions δ_k
         pairs = plus.shape[1]
         top = self.config.top_directions or pairs
         if top > pairs:
