@@ -413,3 +413,47 @@ def test_std_decay_is_for_ars_alone() -> None:
     with pytest.raises(ConfigError, match=r"learner.std_decay must be in \(0, 1\]"):
         load_config("climb", overrides=["learner.std_decay=1.5"])
     assert load_config("climb", overrides=["learner.std_decay=0.9"]).learner.std_decay == 0.9
+
+
+def test_a_warm_start_begins_every_seed_at_the_policy_files_weights(tmp_path) -> None:
+    """training.initial_policy: the learner's θ before its first update is the file's w."""
+    from proleg.formats.policy_file import PolicyFile, save_policy
+    from proleg.learning.trainer import Trainer
+
+    tiny = ["training.episodes=8", "episode.steps=40", "reward.flat_steps=40"]
+    config = load_config("climb", overrides=tiny)
+    rng = np.random.default_rng(5)
+    weights = rng.normal(size=(7, 6))
+    save_policy(tmp_path / "start.json", PolicyFile(weights, config.policy, config.controller))
+    warm = load_config(
+        "climb", overrides=[*tiny, f"training.initial_policy='{tmp_path / 'start.json'}'"]
+    )
+    cold = Trainer.create(config, [0, 1], [tmp_path / "c0", tmp_path / "c1"])
+    trainer = Trainer.create(warm, [0, 1], [tmp_path / "w0", tmp_path / "w1"])
+    assert np.array_equal(trainer.learner.weights, np.stack([weights, weights]))
+    assert not np.array_equal(cold.learner.weights[0], weights)
+    trainer.train()
+    cold.train()
+    # the exploration draws are the cold run's: the same seeds, another start
+    assert not np.array_equal(trainer.final_weights(), cold.final_weights())
+    (tmp_path / "start.json").unlink()  # a resume starts from its checkpoints, not the file
+    resumed = Trainer.resume([tmp_path / "w0", tmp_path / "w1"], episodes=16)
+    assert np.array_equal(resumed.learner.weights, trainer.final_weights())
+    resumed.train()
+
+
+def test_a_warm_start_of_another_shape_is_refused_in_one_line(tmp_path) -> None:
+    from proleg.formats.policy_file import PolicyFile, PolicyFileError, save_policy
+    from proleg.learning.trainer import Trainer
+
+    config = load_config("climb")
+    save_policy(tmp_path / "p.json", PolicyFile(np.zeros((7, 5)), config.policy, config.controller))
+    warm = load_config("climb", overrides=[f"training.initial_policy='{tmp_path / 'p.json'}'"])
+    with pytest.raises(
+        PolicyFileError, match=r"weights of shape \(7, 5\), this run's policy has \(7, 6\)"
+    ):
+        Trainer.create(warm, [0], [tmp_path / "run"])
+    assert not (tmp_path / "run" / "config.toml").exists()
+    missing = load_config("climb", overrides=["training.initial_policy='nowhere.json'"])
+    with pytest.raises(PolicyFileError, match="nowhere.json: no such policy file"):
+        Trainer.create(missing, [0], [tmp_path / "run2"])

@@ -87,12 +87,17 @@ class TrainingConfig:
         checkpoint_every: episodes between checkpoints, 1 to ``MAX_EPISODES``.
         episodes_per_update: episodes run under the same weights before one update
             (gradients averaged); the paper's update is 1. At most ``MAX_EPISODES``.
+        initial_policy: a policy file (or a run folder, for its ``policy.json``) whose
+            weights every seed starts from instead of the random initialisation (a warm
+            start, e.g. from a ``climb`` policy onto ``paper``); its policy inputs and
+            feedback targets must be this run's. "" (the default) starts at random.
     """
 
     episodes: int = 1000
     seed: int = 0
     checkpoint_every: int = 25
     episodes_per_update: int = 1
+    initial_policy: str = ""
 
     def __post_init__(self) -> None:
         in_range("training.episodes", self.episodes, 1, MAX_EPISODES)

@@ -28,7 +28,7 @@ from proleg.control import (
 )
 from proleg.control.imu import imu_generators
 from proleg.formats.atomic_write import write_text_atomically
-from proleg.formats.policy_file import PolicyFile, save_policy
+from proleg.formats.policy_file import PolicyFile, PolicyFileError, load_policy, save_policy
 from proleg.learners.interface import Learner, SeedState, make_learner
 from proleg.learning.checkpoint import (
     Checkpoint,
@@ -164,6 +164,29 @@ def seed_generators(seed: int) -> tuple[np.random.Generator, np.random.Generator
     return np.random.default_rng(init), np.random.default_rng(noise)
 
 
+def warm_start_weights(source: str, random_weights: np.ndarray) -> np.ndarray:
+    """``training.initial_policy``'s weights, one copy per seed, in place of the random ones.
+
+    Args:
+        source: a policy file, or a run folder (its ``policy.json``).
+        random_weights: the random initialisation, (B, I', J): its shape is checked.
+
+    Raises:
+        PolicyFileError: the file cannot be read, or its weights are not (I', J).
+    """
+    path = Path(source)
+    if path.is_dir():
+        path = RunFolder(path).policy
+    weights = load_policy(path).weights
+    if weights.shape != random_weights.shape[1:]:
+        raise PolicyFileError(
+            f"training.initial_policy {source}: weights of shape {weights.shape}, this run's "
+            f"policy has {random_weights.shape[1:]} (the same policy.inputs, "
+            "policy.use_bias, controller.feedback and robot.n_segments are needed)"
+        )
+    return np.broadcast_to(weights, random_weights.shape).copy()
+
+
 class Trainer:
     """Training on one scenario for the seeds of ``run_dirs``: eq. 9, or a population learner.
 
@@ -182,6 +205,8 @@ class Trainer:
         seeds: one learner per seed.
         run_dirs: one run folder per seed.
         nthread: threads of the batched simulation.
+        warm_start: start from ``training.initial_policy`` where it is set (False: a
+            resume, whose checkpoints hold the weights).
     """
 
     def __init__(
@@ -190,6 +215,7 @@ class Trainer:
         seeds: Sequence[int],
         run_dirs: Sequence[Path],
         nthread: int | None = None,
+        warm_start: bool = True,
     ) -> None:
         if len(seeds) != len(run_dirs) or not seeds:
             raise ValueError("one run folder per seed is needed")
@@ -204,6 +230,8 @@ class Trainer:
         n_inputs = config.policy.n_network_inputs(n_modules)  # I per input of policy.inputs
         n_outputs = n_joints * len(config.controller.feedback)  # J per feedback target
         init = GaussianPolicy.random(n_inputs, n_outputs, config.policy, [g for g, _ in generators])
+        if warm_start and config.training.initial_policy:  # (a resume has checkpoints)
+            init.weights = warm_start_weights(config.training.initial_policy, init.weights)
         self.learner: Learner = make_learner(
             config.learner,
             config.policy,
@@ -368,7 +396,7 @@ class Trainer:
         if episodes is not None:
             for c, d in zip(configs, run_dirs, strict=True):
                 RunFolder(d).write_config(dumps(c))
-        trainer = cls(base, seeds, run_dirs, nthread)
+        trainer = cls(base, seeds, run_dirs, nthread, warm_start=False)
         if start:
             trainer._restore(checkpoints)
         trainer.episode = start
