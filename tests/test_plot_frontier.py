@@ -50,7 +50,5 @@ def test_a_malformed_item_or_file_is_one_line_and_exit_2(tmp_path):
     for args in (["0.6=x.csv"], ["a:b=x.csv"], [str(tmp_path / "none.csv")], ["0.6:1=nowhere.csv"]):
         done = _run(*args, "--csv", str(tmp_path / "c.csv"), "-o", str(tmp_path / "f.png"))
         assert done.returncode == 2, args
-        assert (
-            "Traceback" not in done.stderr
-            and done.stderr.strip().splitlines()[-1].startswith("usage:") is False
-        )
+        assert "Traceback" not in done.stderr
+        assert "error:" in done.stderr.strip().splitlines()[-1]
