@@ -1,5 +1,8 @@
 """The controller as C99: one header and one source, weights as ``static const`` arrays.
 
+On AVR (``__AVR__``) the arrays are ``PROGMEM`` (they stay in flash, read with ``memcpy_P``);
+elsewhere the same text compiles to plain ``const`` arrays, read as they are.
+
 No dynamic allocation, no global state: the caller owns a ``proleg_state``, calls
 ``proleg_init`` once and ``proleg_step`` once per control step. ``proleg_real`` is
 ``double`` or ``float``, chosen at export time; in float every constant is a float
@@ -173,6 +176,24 @@ def source(model: ExportModel, precision: Precision) -> str:
 
 #include <math.h>
 
+#ifdef __AVR__
+/* On AVR (avr-gcc) a const array would be copied to RAM at start: the arrays stay in flash
+ * (PROGMEM) and are read with memcpy_P. Elsewhere they are plain const arrays. */
+#include <avr/pgmspace.h>
+#include <string.h>
+#define PROLEG_ROM PROGMEM
+static proleg_real proleg_rom_read(const proleg_real *address)
+{{
+    proleg_real value;
+    memcpy_P(&value, address, sizeof value);
+    return value;
+}}
+#define PROLEG_READ(constant) proleg_rom_read(&(constant))
+#else
+#define PROLEG_ROM
+#define PROLEG_READ(constant) (constant)
+#endif
+
 /* The network's input units I' (the pads, plus the bias unit when policy.use_bias). */
 #define PROLEG_N_INPUTS {model.n_inputs}
 /* T: control steps per gait period. */
@@ -187,13 +208,13 @@ static const proleg_real proleg_adapter_gain = {literal(model.adapter_gain, prec
 /* 2 pi / T of eq. 1, radians per control step. */
 static const proleg_real proleg_angular_rate_rad_per_step = {rate};
 /* A_j of eq. 1, radians. */
-static const proleg_real proleg_amplitude_rad[PROLEG_N_JOINTS] = {{
+static const proleg_real proleg_amplitude_rad[PROLEG_N_JOINTS] PROLEG_ROM = {{
     {_array(model.amplitude_rad, precision)}}};
 /* psi_j = (j theta) mod 2 pi of eq. 1, radians. */
-static const proleg_real proleg_joint_phase_rad[PROLEG_N_JOINTS] = {{
+static const proleg_real proleg_joint_phase_rad[PROLEG_N_JOINTS] PROLEG_ROM = {{
     {_array(model.joint_phase_rad, precision)}}};
 /* w_ij of eq. 5: row i is input unit i (pad i, then the bias unit), column j is joint j. */
-static const proleg_real proleg_weights[PROLEG_N_INPUTS][PROLEG_N_JOINTS] = \
+static const proleg_real proleg_weights[PROLEG_N_INPUTS][PROLEG_N_JOINTS] PROLEG_ROM = \
 {_matrix(model.weights, precision)};
 
 void proleg_init(proleg_state *state)
@@ -230,7 +251,7 @@ proleg_angular_rate_rad_per_step;
         /* eq. 5: y_j = tanh(sum_i x_i w_ij); eq. 7 without the Gaussian unit: lambda = y */
         proleg_real net = {zero};
         for (int i = 0; i < PROLEG_N_INPUTS; ++i) {{
-            net += x[i] * proleg_weights[i][j];
+            net += x[i] * PROLEG_READ(proleg_weights[i][j]);
         }}
         proleg_real lambda = tanh{f}(net);
         if (lambda > {one}) {{
@@ -239,11 +260,12 @@ proleg_angular_rate_rad_per_step;
             lambda = -{one};
         }}
         /* eq. 4: Omega_j += g (A_j lambda_j - Omega_j) */
-        const proleg_real target_rad = proleg_amplitude_rad[j] * lambda;
+        const proleg_real amplitude_rad = PROLEG_READ(proleg_amplitude_rad[j]);
+        const proleg_real target_rad = amplitude_rad * lambda;
         state->offset_rad[j] += proleg_adapter_gain * (target_rad - state->offset_rad[j]);
         /* eq. 1: phi_j = A_j sin(2 pi p / T + psi_j) + Omega_j */
-        joint_targets_rad[j] = proleg_amplitude_rad[j] *
-            sin{f}(angle_rad + proleg_joint_phase_rad[j]) + state->offset_rad[j];
+        joint_targets_rad[j] = amplitude_rad *
+            sin{f}(angle_rad + PROLEG_READ(proleg_joint_phase_rad[j])) + state->offset_rad[j];
     }}
     /* p = (t + 1) mod T: the phase is reduced, so the sine's argument stays below 4 pi */
     state->phase_step = state->phase_step + 1u == PROLEG_PERIOD_STEPS ? 0u : \
