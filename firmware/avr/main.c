@@ -57,21 +57,35 @@ static uint8_t servo_next_port;
 
 ISR(TIMER1_COMPA_vect)
 {
-    PORTD = servo_next_port; /* first: a fixed delay after the compare match, every edge */
-    const uint8_t slot = servo_slot;
-    uint8_t keep = (uint8_t)(servo_next_port & (uint8_t)~SERVO_PINS_MASK);
-    if (slot < CAL_N_JOINTS) { /* pulse `slot` has begun: it lasts frame_half_us[slot] */
-        OCR1A = (uint16_t)(frame_half_us[slot] - 1u);
-        servo_next_port = slot + 1u < CAL_N_JOINTS ? (uint8_t)(keep | (uint8_t)(0x04u << (slot + 1u)))
-                                                   : keep;
-        servo_slot = (uint8_t)(slot + 1u);
-    } else { /* every pin low: rest until the frame's end, then take the new pulses */
-        uint16_t used = 0u;
+    PORTD = servo_next_port; /* first: both edges of a pin as soon as can be */
+    /* how late this edge is beyond this interrupt's own delay (the least seen): another
+     * interrupt held it up. The next edge is that much later too, so that each pulse keeps
+     * its width to the tick (0.5 us) */
+    static uint16_t own_delay_ticks = 0xFFFFu;
+    uint16_t late_ticks = TCNT1;
+    if (late_ticks < own_delay_ticks) {
+        own_delay_ticks = late_ticks;
+    }
+    late_ticks = (uint16_t)(late_ticks - own_delay_ticks);
+    const uint8_t slot = servo_slot; /* the slot that begins now */
+    const uint8_t keep = (uint8_t)(servo_next_port & (uint8_t)~SERVO_PINS_MASK);
+    if (slot == 0u) { /* a frame begins: it takes the pulses commanded last */
         for (uint8_t j = 0; j < CAL_N_JOINTS; ++j) {
             frame_half_us[j] = servo_half_us[j];
+        }
+    }
+    if (slot < CAL_N_JOINTS) { /* pulse `slot` has begun: it lasts frame_half_us[slot] */
+        OCR1A = (uint16_t)(late_ticks + frame_half_us[slot] - 1u);
+        servo_next_port = slot + 1u < CAL_N_JOINTS
+                              ? (uint8_t)(keep | (uint8_t)(0x04u << (slot + 1u)))
+                              : keep;
+        servo_slot = (uint8_t)(slot + 1u);
+    } else { /* every pin low: rest until the frame's 20 ms are over */
+        uint16_t used = 0u;
+        for (uint8_t j = 0; j < CAL_N_JOINTS; ++j) {
             used = (uint16_t)(used + frame_half_us[j]);
         }
-        OCR1A = (uint16_t)(SERVO_FRAME_HALF_US - used - 1u);
+        OCR1A = (uint16_t)(late_ticks + SERVO_FRAME_HALF_US - used - 1u);
         servo_next_port = (uint8_t)(keep | 0x04u);
         servo_slot = 0u;
     }
@@ -79,9 +93,15 @@ ISR(TIMER1_COMPA_vect)
 
 static void servo_set_urad(const int32_t target_urad[])
 {
+    uint16_t half_us[CAL_N_JOINTS];
     for (uint8_t j = 0; j < CAL_N_JOINTS; ++j) {
-        const uint16_t half_us = cal_servo_pulse_half_us(j, target_urad[j]);
-        ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { servo_half_us[j] = half_us; }
+        half_us[j] = cal_servo_pulse_half_us(j, target_urad[j]);
+    }
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) /* all at once: no frame mixes two commands */
+    {
+        for (uint8_t j = 0; j < CAL_N_JOINTS; ++j) {
+            servo_half_us[j] = half_us[j];
+        }
     }
 }
 
@@ -152,8 +172,9 @@ static void board_init(void)
     TIMSK2 = _BV(OCIE2A);
     for (uint8_t j = 0; j < CAL_N_JOINTS; ++j) {
         servo_half_us[j] = cal_servo_pulse_half_us(j, 0);
+        frame_half_us[j] = servo_half_us[j];
     }
-    servo_slot = CAL_N_JOINTS; /* the first compare match starts a frame */
+    servo_slot = CAL_N_JOINTS; /* a rest first, then the first frame */
     servo_next_port = (uint8_t)(PORTD & (uint8_t)~SERVO_PINS_MASK);
     OCR1A = 1999u;
     TCCR1A = 0u;

@@ -263,7 +263,7 @@ int main(int argc, char **argv)
         while (next_row < n_schedule && avr->cycle >= schedule[next_row].ms * 16000.0) {
             set_adc(avr, schedule[next_row++].mv);
         }
-        for (int k = 0; k < 4 && !xoff; ++k) {
+        for (int k = 0; k < 4 && !xoff && avr->cycle > 16000u; ++k) { /* booted: 1 ms */
             unsigned char byte;
             if (read(master, &byte, 1u) != 1) {
                 break;
