@@ -28,6 +28,7 @@ COMMANDS = (
     "sweep_command",
     "export_command",
     "drive_command",
+    "bring_up_command",
 )
 
 
