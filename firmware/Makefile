@@ -4,8 +4,9 @@
 #   make                  PL1 firmware for proleg drive: build/proleg-pl1.hex
 #   make standalone       the exported controller on the board: build/proleg-standalone.hex
 #                         (exports POLICY with `proleg export`, float: AVR's double is 32-bit)
-#   make RAW_PADS=1       the pads' raw ADC counts in F frames (calibration; see calibration.h)
-#   make flash PORT=/dev/ttyUSB0 [HEX=build/proleg-standalone.hex]   avrdude, Arduino bootloader
+#   make RAW_PADS=1 BUILD=build-raw   F frames carry the pads' raw ADC counts (calibration.h)
+#   make flash PORT=/dev/ttyUSB0 [HEX=build/proleg-standalone.hex] [FLASH_BAUD=57600]
+#                         avrdude through the Arduino bootloader
 #   make size             avr-size of both
 #   make host-test        the protocol core's unit tests, built and run on this machine
 #   make sim              the simavr harness (build/proleg-simavr), for tests/test_firmware.py
@@ -16,6 +17,8 @@ POLICY ?= ../tests/data/run_before_task_refactor
 PROLEG ?= proleg
 CONTROLLER ?= $(BUILD)/controller
 PORT ?= /dev/ttyUSB0
+# the bootloader's speed: 115200 (Uno, Nano with the new bootloader), 57600 (older Nanos)
+FLASH_BAUD ?= 115200
 HEX ?= $(BUILD)/proleg-pl1.hex
 
 AVR_CC = avr-gcc
@@ -53,7 +56,7 @@ size: $(BUILD)/proleg-pl1.elf $(BUILD)/proleg-standalone.elf
 	avr-size $^
 
 flash: $(HEX)
-	avrdude -c arduino -p m328p -P $(PORT) -b 115200 -U flash:w:$(HEX):i
+	avrdude -c arduino -p m328p -P $(PORT) -b $(FLASH_BAUD) -U flash:w:$(HEX):i
 
 host-test: $(BUILD)/test_pl1
 	$(BUILD)/test_pl1
