@@ -505,6 +505,32 @@ def test_a_port_that_vanishes_is_reported_in_one_line_and_the_log_is_kept(
     )
     rows = _log(log)
     assert len(rows) == 5 + 2 and rows[-2]["event"].startswith("fault: port_lost")
+    # nothing was sent: the safe posture's row claims no targets (issue 28, item 6)
+    assert rows[-1]["event"] == "safe posture: not sent (the port is gone)"
+    assert [rows[-1][f"target_rad_{j + 1}"] for j in range(N_JOINTS)] == [""] * N_JOINTS
+
+
+def test_a_step_whose_t_frame_failed_keeps_its_row(config, policy, tmp_path, capsys):
+    """The T frame went out (the robot moved): its targets are in the log (issue 28, item 6)."""
+
+    def hook(count, reply):
+        return _corrupt_crc(reply) if count == FAULT_AT + 1 else reply  # step 5's A
+
+    log = tmp_path / "drive.csv"
+    with simulated_robot_on_a_pty(config, hook) as (port, robot, _):
+        status = main(
+            ["drive", str(policy), "--port", port, *PATIENT, "--steps", "40", "--log", str(log)]
+        )
+    line = _one_line(capsys)
+    assert status == 1 and "by a checksum fault (reply to T frame 12:" in line, line
+    rows = _log(log)
+    assert [r["step"] for r in rows] == ["0", "1", "2", "3", "4", "5", "5", "5"]
+    assert rows[5]["event"] == "targets sent, not acknowledged" and rows[5]["robot_time_ms"] == ""
+    logged = np.array([float(rows[5][f"target_rad_{j + 1}"]) for j in range(N_JOINTS)])
+    np.testing.assert_array_equal(wire.quantised_targets_rad(logged), robot.targets_rad[5])
+    assert rows[6]["event"].startswith("fault: checksum: ")
+    assert rows[7]["event"] == "safe posture: acknowledged"
+    assert [rows[7][f"target_rad_{j + 1}"] for j in range(N_JOINTS)] == ["0.0"] * N_JOINTS
 
 
 def test_ctrl_c_commands_the_safe_posture_and_exits_130(config, policy, tmp_path, capsys):

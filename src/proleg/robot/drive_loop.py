@@ -57,7 +57,10 @@ class DriveLog:
     T/A), ``missed`` (1: the step ended after its period), ``robot_time_ms`` (the robot's
     clock in its A frame), ``force_n_1..I`` (R_t), ``target_rad_1..J`` (φ_t as sent),
     ``event`` (empty for a step; ``fault: ...`` and ``safe posture: ...`` rows at the end).
-    Every row is flushed as it is written: a drive that dies keeps its log.
+    A step whose T frame failed still has its row, with the targets computed and ``targets
+    sent, not acknowledged`` (or ``targets not sent``, beyond ±90°) as its event, and no
+    ``robot_time_ms``. The safe posture's row has zero targets only when it was
+    acknowledged. Every row is flushed as it is written: a drive that dies keeps its log.
     """
 
     def __init__(self, path: Path, n_pads: int, n_joints: int) -> None:
@@ -83,14 +86,15 @@ class DriveLog:
         robot_time_ms: int | None,
         force_n: np.ndarray,
         target_rad: np.ndarray,
+        event: str = "",
     ) -> None:
-        """One control step's row."""
+        """One control step's row (``event``: what became of its T frame, if it failed)."""
         self._writer.writerow(
             [step, f"{time_s:.6f}", f"{1000 * late_s:.3f}", f"{1000 * exchange_s:.3f}"]
             + [int(missed), "" if robot_time_ms is None else robot_time_ms]
             + [repr(float(f)) for f in force_n.reshape(-1)]
             + [repr(float(a)) for a in target_rad.reshape(-1)]
-            + [""]
+            + [event]
         )
         self._file.flush()
 
@@ -208,7 +212,23 @@ def drive(
                 origin, deadline = start - t * period_s, start
             force = robot.read_forces_n()
             target = controller.step(force)
-            robot.write_targets_rad(target)
+            try:
+                robot.write_targets_rad(target)
+            except RobotFault as fault:  # the step's row all the same, then the fault's
+                end = clock.now_s()
+                sent = "not sent" if fault.kind == "out_of_range" else "sent, not acknowledged"
+                log.step(
+                    t,
+                    start - origin,
+                    start - deadline,
+                    end - start,
+                    end > deadline + period_s,
+                    None,
+                    force,
+                    target,
+                    f"targets {sent}",
+                )
+                raise
             end = clock.now_s()
             missed = end > deadline + period_s
             timing.late_s.append(start - deadline)
@@ -239,7 +259,8 @@ def drive(
         _safe_posture(robot, outcome)
         raise
     outcome.safe_posture = _safe_posture(robot, outcome)
-    log.event(t, clock.now_s() - origin, f"safe posture: {outcome.safe_posture}", True)
+    acknowledged = outcome.safe_posture == "acknowledged"  # zero targets only when they hold
+    log.event(t, clock.now_s() - origin, f"safe posture: {outcome.safe_posture}", acknowledged)
     return outcome
 
 
