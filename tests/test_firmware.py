@@ -542,3 +542,35 @@ def test_standalone_mode_runs_the_exported_controller_as_the_host_does(build, po
     control_rad = np.concatenate([controller_.step(f[None] / 1000) for f in force_mn])
     assert float(np.abs(board_rad - control_rad).max()) <= FLOAT_TOLERANCE_RAD
     assert np.ptp(board_rad) > 0.1 and math.isfinite(worst)
+
+
+def test_proleg_jog_and_pads_against_the_firmware(build, tmp_path, capsys):
+    sim = Simulated(build, "proleg-pl1.elf", tmp_path, "--adc", "2444,0,600")
+    line = ["--timeout-s", "3"]
+    try:
+        assert main(["jog", sim.port, "3", "30", "--hold-s", "0.3", *line]) == 0
+        assert main(["pads", sim.port, "--readings", "2", "--period-s", "0.05", *line]) == 0
+        time.sleep(0.2)  # a few servo frames of the safe posture
+    finally:
+        sim.finish(stop=True)
+    captured = capsys.readouterr()
+    assert captured.err.splitlines() == [
+        "proleg jog: joint 3 held at 30° (3 T frames, one every 0.1 s); safe posture acknowledged",
+        "proleg pads: 2 readings; safe posture acknowledged",
+    ]
+    expected_n = [pad_force_mn(c) / 1000 for c in mv_to_counts([2444, 0, 600, 0, 0, 0, 0])]
+    readings = [row.split()[1:] for row in captured.out.splitlines()[-2:]]
+    for cells in readings:
+        assert [float(c.rstrip("*")) for c in cells] == expected_n  # 4.684, 0, 0.512, 0 ...
+        assert [c.endswith("*") for c in cells] == [f > 0.5 for f in expected_n]
+    centre = np.array([CYCLES_PER_HALF_US * servo_half_us(j, 0) for j in range(N_JOINTS)])
+    jogged = centre.copy()
+    jogged[2] = CYCLES_PER_HALF_US * servo_half_us(2, round(math.radians(30) * 1e6))
+    widths = np.array([w for _, w in sim.frames()])
+    near = [
+        np.abs(widths - target).max(axis=1) <= PULSE_JITTER_CYCLES for target in (centre, jogged)
+    ]
+    assert (near[0] | near[1]).all()  # every frame: straight, or joint 3 at 30°
+    # held (simavr runs slower than real time here: 0.3 s of the host's, a few frames), then
+    # straight again
+    assert near[1].any() and near[0][-3:].all()

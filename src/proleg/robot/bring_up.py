@@ -79,15 +79,13 @@ def jog(robot: Robot, joint: int, angle_rad: float, hold_s: float) -> BringUpOut
     outcome = BringUpOutcome()
     clock = robot.clock
     start = clock.now_s()
+    frames = max(1, math.ceil(round(hold_s / JOG_RESEND_S, 9)))  # at 0, 0.1, ... < hold_s
     try:
-        while True:
+        for k in range(frames):
+            clock.sleep_until(start + k * JOG_RESEND_S)
             robot.write_targets_rad(target)
             outcome.exchanges += 1
-            next_s = start + outcome.exchanges * JOG_RESEND_S
-            if next_s > start + hold_s:
-                clock.sleep_until(start + hold_s)
-                break
-            clock.sleep_until(next_s)
+        clock.sleep_until(start + hold_s)
     except RobotFault as fault:
         outcome.fault = fault
     except KeyboardInterrupt as interrupt:
