@@ -98,8 +98,8 @@ def combine(items: list[str]) -> list[dict[str, str]]:
     return rows
 
 
-def plot(cells: dict[str, dict[tuple[float, float], Cell]], title: str) -> Figure:
-    """One heat map per controller: crossing share over (adhesion, friction)."""
+def plot(cells: dict[str, dict[tuple[float, float], Cell]], title: str, line_m: float) -> Figure:
+    """One heat map per controller: median distance over (adhesion, friction)."""
     names = list(cells)
     figure = Figure(figsize=(4.6 * len(names), 4.2), layout="constrained")
     axes = figure.subplots(1, len(names), squeeze=False)[0]
@@ -107,19 +107,22 @@ def plot(cells: dict[str, dict[tuple[float, float], Cell]], title: str) -> Figur
     for axis, name in zip(axes, names, strict=True):
         frictions = sorted({f for f, _ in cells[name]})
         adhesions = sorted({a for _, a in cells[name]})
-        share = np.full((len(frictions), len(adhesions)), np.nan)
+        reached = np.full((len(frictions), len(adhesions)), np.nan)
         for (friction, adhesion), cell in cells[name].items():
             i, j = frictions.index(friction), adhesions.index(adhesion)
-            share[i, j] = sum(cell.crossed) / len(cell.crossed)
-            axis.text(j, i, cell.summary(), ha="center", va="center", fontsize=7)
-        image = axis.imshow(share, origin="lower", vmin=0, vmax=1, cmap="Greens", aspect="auto")
+            reached[i, j] = statistics.median(cell.distance_m)
+            colour = "white" if reached[i, j] > 0.6 * line_m else "black"
+            axis.text(j, i, cell.summary(), ha="center", va="center", fontsize=7, color=colour)
+        image = axis.imshow(
+            reached, origin="lower", vmin=0, vmax=line_m, cmap="Greens", aspect="auto"
+        )
         axis.set_xticks(range(len(adhesions)), [f"{a:g}" for a in adhesions])
         axis.set_yticks(range(len(frictions)), [f"{f:g}" for f in frictions])
         axis.set_xlabel("pad adhesion per contact (N; x4 per pad)")
         axis.set_ylabel("friction μ")
         axis.set_title(name)
     if image is not None:
-        figure.colorbar(image, ax=list(axes), label="share of worlds crossed", shrink=0.8)
+        figure.colorbar(image, ax=list(axes), label="median distance reached (m)", shrink=0.8)
     figure.suptitle(title)
     return figure
 
@@ -130,6 +133,9 @@ def main() -> None:
     parser.add_argument("--csv", type=Path, help="write the items' rows as one CELLS.csv")
     parser.add_argument("-o", "--output", type=Path, required=True, help="the PNG to write")
     parser.add_argument("--title", default="the literal hills (paper): crossings per cell")
+    parser.add_argument(
+        "--line-m", type=float, default=4.0, help="the colour scale's top: the crossing line (m)"
+    )
     args = parser.parse_args()
     try:
         if "=" in args.cells[0]:
@@ -146,7 +152,7 @@ def main() -> None:
         for (friction, adhesion), cell in sorted(grid.items()):
             line = cell.summary().replace("\n", ", ")
             print(f"{name}: friction {friction:g}, adhesion {adhesion:g} N: {line}")
-    figure = plot(cells, args.title)
+    figure = plot(cells, args.title, args.line_m)
     with atomic_output(args.output) as temporary:
         FigureCanvasAgg(figure).print_png(str(temporary))
     print(f"wrote {args.output}")
