@@ -384,6 +384,8 @@ def cmd_view(args: argparse.Namespace) -> int:
     from proleg.world.rendering import has_display
 
     _steps(args.steps)
+    if args.episode is not None or args.source.endswith(".npz"):
+        return _view_replay(args)
     web = args.web or args.host is not None or not has_display()
     if args.port is not None and not web:
         raise UsageError("--port is for the web viewer; add --web")
@@ -457,6 +459,56 @@ def cmd_view(args: argparse.Namespace) -> int:
         while viewer.is_running():
             time.sleep(0.05)
     return 0
+
+
+def _view_replay(args: argparse.Namespace) -> int:
+    """``proleg view FILE.npz`` or ``proleg view RUN --episode N``: a replay in the browser.
+
+    A recording (``proleg run --record``) plays as it is; episode N of a run folder is run
+    again from the run's seed, configuration and checkpoints (``resimulate_episode``),
+    checked bit for bit against its row of metrics.csv, then played.
+    """
+    import tomllib
+
+    from proleg.config import MAX_EPISODES, from_dict
+    from proleg.formats.episode_recording import RecordingError, load_recording
+    from proleg.learning.episode_replay import ReplayError, resimulate_episode
+    from proleg.shell import web_view
+
+    if args.steps is not None:
+        raise UsageError("--steps is for a live episode; a replay plays the episode it holds")
+    if args.scenario or args.config or args.overrides:
+        raise UsageError(
+            "a replay plays on the world it was recorded in; give no --scenario, --config or --set"
+        )
+    path = Path(args.source)
+    port = web_view.DEFAULT_PORT if args.port is None else args.port
+    web_view.check_port("127.0.0.1" if args.host in (None, *web_view.LOOPBACK) else "0.0.0.0", port)
+    if args.episode is not None:
+        if path.suffix == ".npz" or not path.is_dir():
+            raise UsageError(f"--episode N is for a run folder; {path} is not one")
+        _check_run_folder(path)
+        arguments.check_range("--episode", args.episode, 1, MAX_EPISODES)
+        try:
+            result, recording = resimulate_episode(
+                path, args.episode, note=lambda m: print(f"proleg view: {m}", file=sys.stderr)
+            )
+        except ReplayError as error:
+            raise UsageError(str(error)) from None
+        arguments.note_version_drift("view", path)
+        title = f"proleg view {path.name} episode {args.episode}"
+        print(f"{title}: {_summary(result)} (as metrics.csv logged it)", file=sys.stderr)
+    else:
+        try:
+            recording = load_recording(path)
+        except RecordingError as error:
+            raise UsageError(str(error)) from None
+        title = f"proleg view {path.name}"
+    try:
+        config = from_dict(tomllib.loads(recording.config_toml), f"{path} (its configuration)")
+    except (tomllib.TOMLDecodeError, ValueError) as error:
+        raise UsageError(f"{path}: its configuration does not read: {error}") from None
+    return web_view.serve_replay(recording, config, host=args.host, port=port, title=title)
 
 
 # -- registration -------------------------------------------------------------------------------
@@ -536,7 +588,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         "on this machine only (127.0.0.1) unless --host. From another machine: "
         "ssh -L 8000:localhost:8000 HOST, then open http://localhost:8000/.",
     )
-    view.add_argument("source", metavar=SOURCE_METAVAR, help="what controls the robot")
+    view.add_argument(
+        "source",
+        metavar=SOURCE_METAVAR + "|FILE.npz",
+        help="what controls the robot, or a recording (proleg run --record FILE.npz) to replay",
+    )
     view.add_argument(
         "--web", action="store_true", help="serve the browser viewer even where a desktop exists"
     )
@@ -554,6 +610,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     view.add_argument(
         "--steps", type=int, metavar="N", help="control steps (default: the scenario's)"
+    )
+    view.add_argument(
+        "--episode",
+        type=int,
+        metavar="N",
+        help="replay episode N of the RUN (its metrics.csv's numbering), run again from the "
+        "run's seed, configuration and checkpoints and checked bit for bit against its row; "
+        "in the browser, with Studio's timeline to scrub and a panel of S, λ and eq. 10",
     )
     arguments.config_arguments(view)
     view.set_defaults(func=cmd_view)

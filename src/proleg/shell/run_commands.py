@@ -41,6 +41,11 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     check_range("--steps", args.steps, 1, MAX_STEPS)
     check_range("--seed", args.seed, 0, MAX_SEED)
+    if args.record is not None:
+        refuse_empty_path("--record", args.record)
+        if Path(args.record).suffix != ".npz":
+            raise UsageError(f"--record {args.record}: a recording is a .npz file; name it so")
+        check_output_file(Path(args.record), "--record")
     runner = EpisodeRunner(config, seeds=[args.seed])
     rngs = [np.random.default_rng(args.seed)] if args.stochastic else None
     feedback, trained_with = make_feedback(
@@ -52,7 +57,19 @@ def cmd_run(args: argparse.Namespace) -> int:
         if trained_with is None:
             raise
         raise ValueError(f"{controller}: {error}") from None
-    result = runner.run(built, steps=args.steps)[0][0]
+    if args.record is None:
+        result = runner.run(built, steps=args.steps)[0][0]
+    else:  # the same episode (recording reads, it changes no bit), kept frame by frame
+        from proleg.learning.episode_replay import record_episode
+
+        result, recording = record_episode(runner, built, args.controller, args.steps)
+        try:
+            recording.save(args.record)
+        except OSError as error:
+            raise UsageError(
+                f"--record {args.record}: cannot write it ({error.strerror})"
+            ) from None
+        print(f"recorded {recording.steps} steps in {args.record}", file=sys.stderr)
     # the notes once the episode ran (a refusal, e.g. of a world whose v0 is 0, is one line)
     note_policy_controller("run", args.overrides, trained_with is not None)
     if Path(args.controller).is_dir():
@@ -121,6 +138,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--stochastic", action="store_true", help="keep the policy's Gaussian units (exploration)"
     )
     run.add_argument("--json", action="store_true", help="print one JSON object")
+    run.add_argument(
+        "--record",
+        metavar="FILE",
+        help="also write the episode frame by frame (pose, S, λ, eq. 10's terms per step; "
+        "a .npz) for proleg view FILE to replay",
+    )
     run.set_defaults(func=cmd_run)
 
     export = sub.add_parser("export-xml", help="write the generated MJCF model")
