@@ -44,6 +44,7 @@ from proleg.learning.run_folder import (
     read_metrics,
     versions,
 )
+from proleg.learning.watch import WatchCallback, round_view
 from proleg.world.episode import EpisodeRunner, flat_speed
 from proleg.world.reward import EpisodeResult
 from proleg.world.simulation import SimulationDiverged
@@ -226,6 +227,8 @@ class Trainer:
         self.diverged = [0] * len(self.seeds)
         #: told about each diverged candidate (the shell prints it as a warning)
         self.warn: Callable[[str], None] = print
+        #: told each round's worlds as it starts (``proleg.learning.watch``; train --watch)
+        self.watch: WatchCallback | None = None
         self.v0 = flat_speed(
             config.robot, config.physics, config.controller, config.reward.flat_steps
         )
@@ -503,6 +506,8 @@ class Trainer:
         seeds, members = len(self.seeds), self.members
         tick = time.perf_counter()
         policy = self.learner.ask()
+        if self.watch is not None:  # a display reads the round's poses; it writes nothing
+            self.watch(round_view(self))
         numbers = [self.episode + k + 1 for _ in self.seeds for k in range(members)]
         results = self._run(policy, numbers)
         reward = np.array([r.reward for r in results]).reshape(seeds, members)

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from proleg.learning.run_folder import RunFolder
-from proleg.shell import arguments
+from proleg.shell import arguments, train_watch
 from proleg.shell.arguments import UsageError
 
 if TYPE_CHECKING:
@@ -61,6 +61,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     from proleg.shell.progress import TrainingProgress
 
     check_train_options(args)
+    train_watch.check_options(args)  # --watch: a port in use is refused before any work
     trainer = _resumed_trainer(args) if args.resume else _new_trainer(args)
     trainer.warn = lambda message: print(f"proleg train: warning: {message}", file=sys.stderr)
     total = trainer.config.training.episodes
@@ -79,8 +80,13 @@ def cmd_train(args: argparse.Namespace) -> int:
                 total, trainer.episode, earlier=_earlier(trainer), per_update=trainer.members
             )
         )
-        with progress if progress else contextlib.nullcontext():
-            trainer.train(progress.update if progress else None)
+        watch = train_watch.start(args, trainer)  # None without --watch
+        try:
+            with progress if progress else contextlib.nullcontext():
+                trainer.train(progress.update if progress else None)
+        finally:
+            if watch is not None:
+                watch.close()
     except KeyboardInterrupt as interrupt:
         return _stopped(trainer, interrupt)
     if not args.quiet:
@@ -540,6 +546,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     train.add_argument("--threads", type=int, help=arguments.THREADS_HELP)
     train.add_argument("--quiet", action="store_true", help="no progress display")
+    train_watch.add_arguments(train)
     train.set_defaults(func=cmd_train)
 
     evaluate = sub.add_parser(
