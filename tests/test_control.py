@@ -82,6 +82,18 @@ def test_the_generator_does_not_drift_over_any_length(period_steps):
     )
 
 
+@pytest.mark.parametrize("period_steps", [20, 37, 20.5])
+def test_the_generator_step_kept_per_residue_is_oscillation_to_the_bit(period_steps):
+    """``step`` keeps one row per t mod T (whole T): the bits of ``oscillation_rad(t)``."""
+    gen = SinusoidalGenerator.uniform(6, 20, period_steps, 120)
+    kept = float(period_steps).is_integer()
+    for t in [*range(3 * 41), 10**6 + 7]:
+        row = gen.step(t)
+        assert row.shape == (1, 6) and row.flags.writeable != kept
+        np.testing.assert_array_equal(row[0], gen.oscillation_rad(t))
+    assert len(gen._steps) == (int(period_steps) if kept else 0)
+
+
 def test_positive_phase_runs_wave_tail_to_head():
     gen = SinusoidalGenerator.uniform(6, 20, 20, 120)
     lag = 120 / 360 * 20  # steps by which joint i+1 leads joint i

@@ -18,13 +18,17 @@ import numpy as np
 
 from proleg.control._checks import batch_array, positive
 
+#: -1 and 1 as 0-d arrays: a ufunc takes one ~3x faster than a Python float at B = 1
+_MINUS_ONE = np.array(-1.0)
+_ONE = np.array(1.0)
+
 
 def _clip_unit(value: np.ndarray) -> np.ndarray:
     """``np.clip(value, -1, 1)`` in two ufunc calls.
 
     The same values; np.clip's Python wrapper costs more than its arithmetic at B = 1.
     """
-    return np.minimum(np.maximum(value, -1.0), 1.0)
+    return np.minimum(np.maximum(value, _MINUS_ONE), _ONE)
 
 
 class BehaviourAdapter:
@@ -42,6 +46,7 @@ class BehaviourAdapter:
         if int(batch_size) < 1:
             raise ValueError(f"batch_size must be >= 1, got {batch_size}")
         self.gain = float(-np.expm1(-1.0 / self.tau_steps))
+        self._gain = np.array(self.gain)  # ``gain`` as a 0-d array, for ``update``
         self.offset_rad = np.zeros((int(batch_size), self.amplitude_rad.shape[0]))
 
     @property
@@ -68,7 +73,7 @@ class BehaviourAdapter:
     def update(self, sensory_input: np.ndarray) -> np.ndarray:
         """``step`` without the input check, for callers that checked the shape already."""
         target = self.amplitude_rad * _clip_unit(sensory_input)
-        self.offset_rad += self.gain * (target - self.offset_rad)
+        self.offset_rad += self._gain * (target - self.offset_rad)
         return self.offset_rad.copy()
 
 

@@ -64,6 +64,11 @@ class SensorFilter:
         self.window_steps = int(k) * int(period_steps)
         self.batch_size = int(batch_size)
         self._steps_since_contact = np.zeros((self.batch_size, self.n_modules), dtype=np.int64)
+        # the constants of ``update`` as 0-d arrays: a ufunc takes one ~3x faster than a
+        # Python number on these (B, I) arrays (the same values, the same bits)
+        self._threshold = np.array(self.threshold_n)
+        self._window = np.array(self.window_steps, dtype=np.int64)
+        self._one = np.array(1, dtype=np.int64)
         self.reset()
 
     def reset(self) -> None:
@@ -84,8 +89,9 @@ class SensorFilter:
 
     def update(self, force_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``step`` without the input check, for callers that checked ``force_n`` already."""
-        contact = instantaneous_contact(force_n, self.threshold_n)  # Θ compared once, here
+        touching = np.greater(force_n, self._threshold)  # eq. 2: Θ compared once, here
         since = self._steps_since_contact
-        np.multiply(since + 1, contact == 0.0, out=since)  # 0 where touching
-        state = (since <= self.window_steps).astype(np.float64)
-        return contact, state
+        np.add(since, self._one, out=since)
+        since[touching] = 0  # 0 where touching
+        state = np.less_equal(since, self._window).astype(np.float64)
+        return touching.astype(np.float64), state

@@ -14,6 +14,10 @@ import numpy as np
 
 from proleg.control._checks import batch_array, positive
 
+#: The longest period (control steps) whose oscillation ``SinusoidalGenerator.step`` keeps
+#: per residue (T rows of n values); a longer one is computed every step.
+MAX_CACHED_PERIOD = 10_000
+
 
 @dataclass(frozen=True)
 class SinusoidalGenerator:
@@ -52,6 +56,12 @@ class SinusoidalGenerator:
         object.__setattr__(self, "_angular_rate", 2.0 * np.pi / period)
         joint_number = np.arange(1, amplitude.shape[0] + 1)
         object.__setattr__(self, "_joint_phase", joint_number * float(self.phase_difference_rad))
+        # ``step``'s oscillation per residue t mod T, filled as met (``_period``: T where
+        # every joint has the same whole period of at most ``MAX_CACHED_PERIOD`` steps)
+        same = bool(np.all(period == period[0])) and float(period[0]).is_integer()
+        cached = same and period[0] <= MAX_CACHED_PERIOD
+        object.__setattr__(self, "_period", int(period[0]) if cached else 0)
+        object.__setattr__(self, "_steps", {})
 
     @classmethod
     def uniform(
@@ -76,8 +86,22 @@ class SinusoidalGenerator:
         """The ``Generator`` interface: nothing to reset, eq. 1 is a function of t alone."""
 
     def step(self, t: int) -> np.ndarray:
-        """The ``Generator`` interface: ``oscillation_rad(t)`` as (1, n), for any batch."""
-        return self.oscillation_rad(t)[None, :]
+        """The ``Generator`` interface: ``oscillation_rad(t)`` as (1, n), for any batch.
+
+        Read-only. Where every joint has the same whole period T, the value at t is that
+        at t mod T to the last bit (the phase is ``np.fmod(t, T)``, exact), so it is
+        computed once per residue and kept: one dictionary look-up a step instead of five
+        ufunc calls.
+        """
+        if not self._period:
+            return self.oscillation_rad(t)[None, :]
+        residue = t % self._period
+        value = self._steps.get(residue)
+        if value is None:
+            value = self.oscillation_rad(residue)[None, :]
+            value.flags.writeable = False
+            self._steps[residue] = value
+        return value
 
     def _phase_rad(self, step: int) -> np.ndarray:
         """2π (t mod T_i)/T_i, shape (n,): eq. 1's phase with t reduced mod T_i.

@@ -78,6 +78,12 @@ class Simulation:
             if contiguous
             else None
         )
+        touch = self.index.touch_adr
+        self._touch = (
+            slice(int(touch[0]), int(touch[0]) + len(touch))
+            if np.array_equal(touch, np.arange(touch[0], touch[0] + len(touch)))
+            else touch
+        )  # a slice reads the pads ~3x faster than a gather at B = 1
         self._com_view = self._subtree_com[:, self.index.root_body_id]
         self._tail_x_view = self._xpos[:, self.index.segment_body_ids[-1], 0]
         self._warning_counts = self.batch.warning[:, :, 1]  # mjWarningStat: (lastinfo, number)
@@ -111,7 +117,10 @@ class Simulation:
 
     def pad_forces_n(self) -> np.ndarray:
         """Raw pad forces R, head first, (B, n_pads), newtons."""
-        return self._sensordata[:, self.index.touch_adr]
+        touch = self._touch
+        if isinstance(touch, slice):
+            return self._sensordata[:, touch].copy()
+        return self._sensordata[:, touch]
 
     def com_m(self) -> np.ndarray:
         """The robot's centre of mass, (B, 3)."""
@@ -173,7 +182,8 @@ class Simulation:
             self._servo_ctrl[...] = target_rad
         else:
             self._ctrl[:, self.index.actuator_ids] = target_rad
-        ids = None if active is None or active.all() else np.flatnonzero(active)
+        all_active = active is None or np.count_nonzero(active) == self.batch_size
+        ids = None if all_active else np.flatnonzero(active)
         try:
             self.batch.step(ids=ids, nstep=self.substeps)
         except SimulationError as error:
@@ -187,7 +197,7 @@ class Simulation:
 
     def _check(self) -> None:
         counts = self._warning_counts
-        if counts.any():
+        if np.count_nonzero(counts):
             world, warning = (int(v) for v in np.argwhere(counts)[0])
             raise SimulationDiverged(
                 f"MuJoCo warning {WARNING_NAMES[warning]} in world {world} "

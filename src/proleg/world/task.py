@@ -214,6 +214,10 @@ class Task:
             self.episode_steps * self.control_step_s * self.flat_speed_m_per_s
         )
         self._touch_scale = (1.0 - self.eta) / self.episode_steps
+        # ``after_step``'s constants as 0-d arrays: a ufunc takes one ~3x faster than a
+        # Python float on these (B,) arrays (the same values, the same bits)
+        self._success_x = np.array(self.success_x_m)
+        self._half_width = None if terrain.kind == "flat" else np.array(terrain.width_m / 2)
         self.reset(np.zeros((self.batch_size, 3)))
 
     @classmethod
@@ -248,11 +252,23 @@ class Task:
         b = self.batch_size
         self.start_x_m = np.array(com_m[:, 0], dtype=np.float64)
         self._com_x_m = self.start_x_m.copy()
-        self.state_sum = np.zeros(b)
+        #: Σ_t S_(i,t) per world and module while on the track, (B, I): ``state_sum``
+        self._state_counts = np.zeros((b, self.n_modules))
         self.crossed_at = np.full(b, -1, dtype=np.int64)
         self.fell_at = np.full(b, -1, dtype=np.int64)
         self.active = np.ones(b, dtype=bool)
+        self._uncrossed = np.ones(b, dtype=bool)  # crossed_at < 0, kept as it changes
+        self._fall_z = np.array(-FALL_DEPTH_M)  # read per episode, as off_track reads it
         self.steps = 0
+
+    @property
+    def state_sum(self) -> np.ndarray:
+        """Σ_t Σ_i S_(i,t) of each world over the steps it was on the track, (B,).
+
+        Kept per module and summed when read: the S are zeros and ones, so every order of
+        the sum gives the same (whole) number.
+        """
+        return self._state_counts.sum(axis=1)
 
     def after_step(
         self, sim: Simulation, module_state: np.ndarray, terms: bool = False
@@ -272,17 +288,26 @@ class Task:
             With ``terms``, this step's terms of eq. 10 and the crossings and falls it saw.
         """
         self.steps += 1
-        touching = module_state.sum(axis=1) * self.active
-        self.state_sum += touching
-        crossed_now = (sim.tail_x_view > self.success_x_m) & (self.crossed_at < 0) & self.active
-        self.crossed_at[crossed_now] = self.steps
+        active = self.active
+        touching = module_state.sum(axis=1) * active if terms else None
+        self._state_counts += module_state * active[:, None]
+        crossed_now = np.greater(sim.tail_x_view, self._success_x)
+        crossed_now &= self._uncrossed
+        crossed_now &= active
+        if np.count_nonzero(crossed_now):
+            self.crossed_at[crossed_now] = self.steps
+            self._uncrossed &= ~crossed_now
         com = sim.com_view
-        fell_now = off_track(self.terrain, com) & self.active
-        if fell_now.any():
+        fell_now = np.less(com[:, 2], self._fall_z)  # off_track's rule
+        if self._half_width is not None:
+            fell_now |= np.greater(np.abs(com[:, 1]), self._half_width)
+        fell_now &= active
+        if np.count_nonzero(fell_now):
             self.fell_at[fell_now] = self.steps
-            self.active &= ~fell_now
+            active &= ~fell_now
         if not terms:
             return None
+        assert touching is not None
         com_x = com[:, 0].copy()
         speed = self._speed_scale * (com_x - self._com_x_m)
         self._com_x_m = com_x
