@@ -414,6 +414,12 @@ class Controller:
                 f"sensory_input of shape {lam.shape} with non-finite values or the wrong "
                 f"shape (expected {expected}, finite)"
             )
+        return self._act(lam, generator_input)
+
+    def _act(
+        self, lam: np.ndarray, generator_input: GeneratorInput | None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``act`` on a λ of the right shape, unchecked (``step``'s own feedback's)."""
         if self.target_adapter is not None:
             return self._act_targets(lam, generator_input)
         offset = self.adapter.update(lam)
@@ -510,9 +516,11 @@ class Controller:
         if self._pad:  # a J-output high level drives the offset; the other targets rest
             full = np.zeros((self.batch_size, self.n_outputs))
             full[:, self._offset_columns] = lam
-            offset, target = self.act(full, drive)
-        else:
-            offset, target = self.act(lam, drive)
+            offset, target = self._act(full, drive)
+        elif lam.shape != (self.batch_size, self.n_outputs):
+            offset, target = self.act(lam, drive)  # raises, naming the shape
+        else:  # λ of the checked inputs through the feedback: not checked again
+            offset, target = self._act(lam, drive)
         self.last = ControlStep(
             t, force, contact, state, network_input, mean, lam, offset, target, inertial
         )

@@ -182,7 +182,7 @@ class Simulation:
             self._servo_ctrl[...] = target_rad
         else:
             self._ctrl[:, self.index.actuator_ids] = target_rad
-        all_active = active is None or np.count_nonzero(active) == self.batch_size
+        all_active = active is None or all(active.tolist())
         ids = None if all_active else np.flatnonzero(active)
         try:
             self.batch.step(ids=ids, nstep=self.substeps)

@@ -214,10 +214,7 @@ class Task:
             self.episode_steps * self.control_step_s * self.flat_speed_m_per_s
         )
         self._touch_scale = (1.0 - self.eta) / self.episode_steps
-        # ``after_step``'s constants as 0-d arrays: a ufunc takes one ~3x faster than a
-        # Python float on these (B,) arrays (the same values, the same bits)
-        self._success_x = np.array(self.success_x_m)
-        self._half_width = None if terrain.kind == "flat" else np.array(terrain.width_m / 2)
+        self._half_width_m = None if terrain.kind == "flat" else terrain.width_m / 2
         self.reset(np.zeros((self.batch_size, 3)))
 
     @classmethod
@@ -257,8 +254,8 @@ class Task:
         self.crossed_at = np.full(b, -1, dtype=np.int64)
         self.fell_at = np.full(b, -1, dtype=np.int64)
         self.active = np.ones(b, dtype=bool)
-        self._uncrossed = np.ones(b, dtype=bool)  # crossed_at < 0, kept as it changes
-        self._fall_z = np.array(-FALL_DEPTH_M)  # read per episode, as off_track reads it
+        self._uncrossed = [True] * b  # crossed_at < 0, kept as it changes
+        self._fall_z_m = -FALL_DEPTH_M  # read per episode, as off_track reads it
         self.steps = 0
 
     @property
@@ -288,27 +285,43 @@ class Task:
             With ``terms``, this step's terms of eq. 10 and the crossings and falls it saw.
         """
         self.steps += 1
+        steps = self.steps
         active = self.active
+        on = active.tolist()
         touching = module_state.sum(axis=1) * active if terms else None
-        self._state_counts += module_state * active[:, None]
-        crossed_now = np.greater(sim.tail_x_view, self._success_x)
-        crossed_now &= self._uncrossed
-        crossed_now &= active
-        if np.count_nonzero(crossed_now):
-            self.crossed_at[crossed_now] = self.steps
-            self._uncrossed &= ~crossed_now
-        com = sim.com_view
-        fell_now = np.less(com[:, 2], self._fall_z)  # off_track's rule
-        if self._half_width is not None:
-            fell_now |= np.greater(np.abs(com[:, 1]), self._half_width)
-        fell_now &= active
-        if np.count_nonzero(fell_now):
-            self.fell_at[fell_now] = self.steps
-            active &= ~fell_now
+        if all(on):
+            self._state_counts += module_state
+        else:
+            self._state_counts += module_state * active[:, None]
+        # the line and the track per world in Python floats: at the few worlds of a lane
+        # that is cheaper than a dozen ufunc calls, and compares the same float64 values
+        line, depth, half = self.success_x_m, self._fall_z_m, self._half_width_m
+        uncrossed = self._uncrossed
+        crossed: list[int] = []
+        fell: list[int] = []
+        for b, (here, tail_x, com) in enumerate(
+            zip(on, sim.tail_x_view.tolist(), sim.com_view.tolist(), strict=True)
+        ):
+            if not here:
+                continue
+            if tail_x > line and uncrossed[b]:
+                crossed.append(b)
+                uncrossed[b] = False
+            if com[2] < depth or (half is not None and abs(com[1]) > half):  # off_track
+                fell.append(b)
+        if crossed:
+            self.crossed_at[crossed] = steps
+        if fell:
+            self.fell_at[fell] = steps
+            active[fell] = False
         if not terms:
             return None
         assert touching is not None
-        com_x = com[:, 0].copy()
+        crossed_now = np.zeros(self.batch_size, dtype=bool)
+        crossed_now[crossed] = True
+        fell_now = np.zeros(self.batch_size, dtype=bool)
+        fell_now[fell] = True
+        com_x = sim.com_view[:, 0].copy()
         speed = self._speed_scale * (com_x - self._com_x_m)
         self._com_x_m = com_x
         touch = self._touch_scale * (touching / self.n_modules)
