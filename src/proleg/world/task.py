@@ -214,6 +214,10 @@ class Task:
             self.episode_steps * self.control_step_s * self.flat_speed_m_per_s
         )
         self._touch_scale = (1.0 - self.eta) / self.episode_steps
+        self._term_scales = tuple(
+            np.array(float(v)) for v in (self._speed_scale, self._touch_scale, self.n_modules)
+        )
+        self._observed: tuple[np.ndarray, np.ndarray] | None = None  # (A, its 1/A or 0)
         self._half_width_m = None if terrain.kind == "flat" else terrain.width_m / 2
         self.reset(np.zeros((self.batch_size, 3)))
 
@@ -318,13 +322,16 @@ class Task:
             return None
         assert touching is not None
         crossed_now = np.zeros(self.batch_size, dtype=bool)
-        crossed_now[crossed] = True
+        if crossed:
+            crossed_now[crossed] = True
         fell_now = np.zeros(self.batch_size, dtype=bool)
-        fell_now[fell] = True
+        if fell:
+            fell_now[fell] = True
         com_x = sim.com_view[:, 0].copy()
-        speed = self._speed_scale * (com_x - self._com_x_m)
+        scale = self._term_scales  # 0-d arrays: the ufuncs take them faster than floats
+        speed = scale[0] * (com_x - self._com_x_m)
         self._com_x_m = com_x
-        touch = self._touch_scale * (touching / self.n_modules)
+        touch = scale[1] * (touching / scale[2])
         return StepTerms(speed, touch, crossed_now, fell_now)
 
     def results(self, com_m: np.ndarray) -> list[EpisodeResult]:
@@ -374,10 +381,15 @@ class Task:
                 (``IMU_OBSERVATION``: then (B, 3I + J + 2)); None without IMU.
         """
         amplitude = controller.generator.amplitude_rad
-        moving = amplitude > 0  # a joint with A = 0 never moves: its Ω / A reads 0
-        inverse = np.where(moving, 1.0 / np.where(moving, amplitude, 1.0), 0.0)
+        if self._observed is None or self._observed[0] is not amplitude:
+            moving = amplitude > 0  # a joint with A = 0 never moves: its Ω / A reads 0
+            inverse = np.where(moving, 1.0 / np.where(moving, amplitude, 1.0), 0.0)
+            self._observed = (amplitude, inverse)  # kept: A is the generator's, fixed
+        inverse = self._observed[1]
         angle = 2.0 * np.pi * controller.t / float(controller.config.period_steps)
-        phase = np.broadcast_to([np.sin(angle), np.cos(angle)], (controller.batch_size, 2))
+        phase = np.empty((controller.batch_size, 2))
+        phase[:, 0] = np.sin(angle)
+        phase[:, 1] = np.cos(angle)
         offset = controller.adapter.offset_rad * inverse
         if pitch_input is None:
             return np.concatenate([module_state, contact, offset, phase], axis=1)
