@@ -44,6 +44,10 @@ DEFAULT_SCENARIO = "climb"
 
 #: The most episodes of a training run (the paper: 1000; 1e5 of 4000 steps are days).
 MAX_EPISODES = 100_000
+#: Where a population learner's candidates may run (``TrainingConfig.population_backend``).
+POPULATION_BACKENDS = ("lanes", "processes", "ray")
+#: The most worker processes or Ray actors of one run.
+MAX_WORKERS = 4096
 #: Seeds are 64-bit integers, as TOML (config.toml) stores them: 0 <= seed < 2**63.
 MAX_SEED = 2**63 - 1
 #: The most seeds of one ``--seeds`` (one world each in a lockstep batch).
@@ -87,18 +91,33 @@ class TrainingConfig:
         checkpoint_every: episodes between checkpoints, 1 to ``MAX_EPISODES``.
         episodes_per_update: episodes run under the same weights before one update
             (gradients averaged); the paper's update is 1. At most ``MAX_EPISODES``.
+        population_backend: where a population learner's (``pgpe``, ``ars``, ``cmaes``)
+            candidates run: "lanes" (threads of this process, the default), "processes"
+            (worker processes on this machine, past the GIL) or "ray" (Ray actors: this
+            machine's Ray, or the cluster of ``RAY_ADDRESS``); the same bits on each
+            (``proleg.learning.population_workers``, docs/performance.md).
+        population_workers: the worker processes or actors of "processes" and "ray", 0
+            to ``MAX_WORKERS`` (0: one per core of this machine).
     """
 
     episodes: int = 1000
     seed: int = 0
     checkpoint_every: int = 25
     episodes_per_update: int = 1
+    population_backend: Literal["lanes", "processes", "ray"] = "lanes"
+    population_workers: int = 0
 
     def __post_init__(self) -> None:
         in_range("training.episodes", self.episodes, 1, MAX_EPISODES)
         in_range("training.seed", self.seed, 0, MAX_SEED)
         in_range("training.checkpoint_every", self.checkpoint_every, 1, MAX_EPISODES)
         in_range("training.episodes_per_update", self.episodes_per_update, 1, MAX_EPISODES)
+        if self.population_backend not in POPULATION_BACKENDS:
+            raise ValueError(
+                f"training.population_backend must be one of "
+                f"{', '.join(map(repr, POPULATION_BACKENDS))}, got {self.population_backend!r}"
+            )
+        in_range("training.population_workers", self.population_workers, 0, MAX_WORKERS)
 
 
 def whole_updates(episodes: int, learner: LearnerConfig) -> int:

@@ -37,6 +37,7 @@ from proleg.learning.checkpoint import (
     load_checkpoint,
     save_checkpoint,
 )
+from proleg.learning.population_workers import PopulationPool
 from proleg.learning.run_folder import (
     MetricsLog,
     RunFolder,
@@ -229,6 +230,9 @@ class Trainer:
         self.v0 = flat_speed(
             config.robot, config.physics, config.controller, config.reward.flat_steps
         )
+        #: the worker processes or Ray actors of ``training.population_backend``, started
+        #: at the first update that needs them
+        self._pool: PopulationPool | None = None
 
     # -- creating and resuming -----------------------------------------------------------------
     @classmethod
@@ -531,6 +535,14 @@ class Trainer:
             )
             return results
 
+        backend = self.config.training.population_backend
+        if backend != "lanes":  # past the GIL: worker processes or Ray actors, same bits
+            if self._pool is None:
+                workers = self.config.training.population_workers
+                self._pool = PopulationPool(self.config, backend, workers)
+            pooled = self._pool.run(policy.weights, self.worlds, numbers, self.v0)
+            return self._one_by_one(policy.weights) if pooled is None else pooled
+
         def build(lane: EpisodeRunner, rows: slice) -> Controller:
             lane_policy = GaussianPolicy(
                 policy.weights[rows], self.config.policy, deterministic=True
@@ -609,6 +621,9 @@ class Trainer:
 
     def close(self) -> None:
         """Close metrics.csv and unlock the run folders (``train`` does it when it ends)."""
+        if self._pool is not None:
+            self._pool.close()
+            self._pool = None
         for log in self._metrics:
             log.close()
         for lock in self._locks:
