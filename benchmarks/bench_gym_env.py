@@ -32,11 +32,16 @@ import numpy as np
 
 from proleg.envs.caterpillar_climb import ENV_ID, register_envs
 
+#: The clock of ``_per_step_us`` (``--cpu-time``: the process's CPU clock, which on a
+#: shared machine counts this process's time only, not the other jobs' too).
+CLOCK = [time.perf_counter]
+
 
 def _per_step_us(run, steps: int) -> float:
-    start = time.perf_counter()
+    clock = CLOCK[0]
+    start = clock()
     run()
-    return (time.perf_counter() - start) / steps * 1e6
+    return (clock() - start) / steps * 1e6
 
 
 def _timers_caterpillar(steps: int):
@@ -109,7 +114,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--caterpillar-steps", type=int, default=400)
     parser.add_argument("--swimmer-steps", type=int, default=2000)
     parser.add_argument("--profile", action="store_true", help="cProfile the caterpillar's step")
+    parser.add_argument(
+        "--cpu-time", action="store_true", help="the process's CPU clock, not the wall clock"
+    )
     args = parser.parse_args(argv)
+    if args.cpu_time:
+        CLOCK[0] = time.process_time
 
     shown = sys.argv[1:] if argv is None else argv
     print("command: PYTHONPATH=src nice -n 10 python benchmarks/bench_gym_env.py", *shown)

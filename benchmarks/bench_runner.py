@@ -10,6 +10,10 @@ Side by side in one process, alternating, medians of the repeats:
   checks MuJoCo's warnings every control step.
 Both on the same compiled model of the default scenario ``climb`` (``--scenario``).
 Also: lockstep batches, episodes per second for B = 1, 2, 8 with 1 and 2 threads.
+
+``--cpu-time`` times both on the process's CPU clock instead of the wall clock: on a
+machine that other jobs share, the wall clock counts their time too (the ratio grows with
+the load), the CPU clock only this process's.
 """
 
 from __future__ import annotations
@@ -31,28 +35,39 @@ def open_loop_controls(steps: int, n_joints: int = 6) -> np.ndarray:
     return np.array([gait.oscillation_rad(t) for t in range(steps)])
 
 
+#: The clock of ``bare_seconds`` and ``episode_seconds`` (``--cpu-time``: the CPU clock).
+CLOCK = [time.perf_counter]
+
+
 def bare_seconds(model: mujoco.MjModel, controls: np.ndarray, substeps: int) -> float:
     """The same motion with nothing but ``mj_step``: precomputed controls, no sensing."""
     data = mujoco.MjData(model)
-    start = time.perf_counter()
+    clock = CLOCK[0]
+    start = clock()
     for ctrl in controls:
         data.ctrl[:] = ctrl
         mujoco.mj_step(model, data, substeps)
-    return time.perf_counter() - start
+    return clock() - start
 
 
 def episode_seconds(runner: EpisodeRunner, steps: int, v0: float) -> float:
     feedback, _ = make_feedback("open-loop", runner.config.robot.n_joints, runner.batch_size)
     controller = runner.controller(feedback)
-    start = time.perf_counter()
+    clock = CLOCK[0]
+    start = clock()
     runner.run(controller, steps=steps, flat_speed_m_per_s=v0)
-    return time.perf_counter() - start
+    return clock() - start
 
 
 def main() -> None:
     parser = harness.parser(__doc__, 3200, 5)
     parser.add_argument("--no-batches", action="store_true", help="skip the batch throughput")
+    parser.add_argument(
+        "--cpu-time", action="store_true", help="the process's CPU clock, not the wall clock"
+    )
     args = parser.parse_args()
+    if args.cpu_time:
+        CLOCK[0] = time.process_time
     config = harness.world(args)
     v0 = flat_speed(config.robot, config.physics, config.controller, config.reward.flat_steps)
     runner = EpisodeRunner(config, 1, 1)
@@ -65,7 +80,7 @@ def main() -> None:
     median = harness.medians(harness.interleaved(cases, args.repeats))
     b, e = median["bare"], median["episode"]
     print(harness.machine(load=False))
-    print(harness.command(args, "steps", "repeats"))
+    print(harness.command(args, "steps", "repeats") + (" --cpu-time" if args.cpu_time else ""))
     print(f"{args.steps}-step episode, median of {args.repeats}:")
     print(f"  bare mj_step  {b:.3f} s  ({args.steps * substeps / b / 1000:.1f} k physics steps/s)")
     print(f"  episode       {e:.3f} s")
