@@ -10,6 +10,7 @@ default (2 ms, 5 ms).
 
 from __future__ import annotations
 
+import argparse
 import time
 
 from proleg.config import load_config
@@ -23,6 +24,7 @@ SETTINGS = {
 
 
 def main() -> None:
+    argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0]).parse_args()
     print("command: python benchmarks/bench_physics_settings.py")
     for name, overrides in SETTINGS.items():
         cells = []
