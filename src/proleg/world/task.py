@@ -214,6 +214,11 @@ class Task:
             self.episode_steps * self.control_step_s * self.flat_speed_m_per_s
         )
         self._touch_scale = (1.0 - self.eta) / self.episode_steps
+        self._term_scales = tuple(
+            np.array(float(v)) for v in (self._speed_scale, self._touch_scale, self.n_modules)
+        )
+        self._observed: tuple[np.ndarray, np.ndarray] | None = None  # (A, its 1/A or 0)
+        self._half_width_m = None if terrain.kind == "flat" else terrain.width_m / 2
         self.reset(np.zeros((self.batch_size, 3)))
 
     @classmethod
@@ -248,11 +253,23 @@ class Task:
         b = self.batch_size
         self.start_x_m = np.array(com_m[:, 0], dtype=np.float64)
         self._com_x_m = self.start_x_m.copy()
-        self.state_sum = np.zeros(b)
+        #: Σ_t S_(i,t) per world and module while on the track, (B, I): ``state_sum``
+        self._state_counts = np.zeros((b, self.n_modules))
         self.crossed_at = np.full(b, -1, dtype=np.int64)
         self.fell_at = np.full(b, -1, dtype=np.int64)
         self.active = np.ones(b, dtype=bool)
+        self._uncrossed = [True] * b  # crossed_at < 0, kept as it changes
+        self._fall_z_m = -FALL_DEPTH_M  # read per episode, as off_track reads it
         self.steps = 0
+
+    @property
+    def state_sum(self) -> np.ndarray:
+        """Σ_t Σ_i S_(i,t) of each world over the steps it was on the track, (B,).
+
+        Kept per module and summed when read: the S are zeros and ones, so every order of
+        the sum gives the same (whole) number.
+        """
+        return self._state_counts.sum(axis=1)
 
     def after_step(
         self, sim: Simulation, module_state: np.ndarray, terms: bool = False
@@ -272,21 +289,49 @@ class Task:
             With ``terms``, this step's terms of eq. 10 and the crossings and falls it saw.
         """
         self.steps += 1
-        touching = module_state.sum(axis=1) * self.active
-        self.state_sum += touching
-        crossed_now = (sim.tail_x_view > self.success_x_m) & (self.crossed_at < 0) & self.active
-        self.crossed_at[crossed_now] = self.steps
-        com = sim.com_view
-        fell_now = off_track(self.terrain, com) & self.active
-        if fell_now.any():
-            self.fell_at[fell_now] = self.steps
-            self.active &= ~fell_now
+        steps = self.steps
+        active = self.active
+        on = active.tolist()
+        touching = module_state.sum(axis=1) * active if terms else None
+        if all(on):
+            self._state_counts += module_state
+        else:
+            self._state_counts += module_state * active[:, None]
+        # the line and the track per world in Python floats: at the few worlds of a lane
+        # that is cheaper than a dozen ufunc calls, and compares the same float64 values
+        line, depth, half = self.success_x_m, self._fall_z_m, self._half_width_m
+        uncrossed = self._uncrossed
+        crossed: list[int] = []
+        fell: list[int] = []
+        for b, (here, tail_x, com) in enumerate(
+            zip(on, sim.tail_x_view.tolist(), sim.com_view.tolist(), strict=True)
+        ):
+            if not here:
+                continue
+            if tail_x > line and uncrossed[b]:
+                crossed.append(b)
+                uncrossed[b] = False
+            if com[2] < depth or (half is not None and abs(com[1]) > half):  # off_track
+                fell.append(b)
+        if crossed:
+            self.crossed_at[crossed] = steps
+        if fell:
+            self.fell_at[fell] = steps
+            active[fell] = False
         if not terms:
             return None
-        com_x = com[:, 0].copy()
-        speed = self._speed_scale * (com_x - self._com_x_m)
+        assert touching is not None
+        crossed_now = np.zeros(self.batch_size, dtype=bool)
+        if crossed:
+            crossed_now[crossed] = True
+        fell_now = np.zeros(self.batch_size, dtype=bool)
+        if fell:
+            fell_now[fell] = True
+        com_x = sim.com_view[:, 0].copy()
+        scale = self._term_scales  # 0-d arrays: the ufuncs take them faster than floats
+        speed = scale[0] * (com_x - self._com_x_m)
         self._com_x_m = com_x
-        touch = self._touch_scale * (touching / self.n_modules)
+        touch = scale[1] * (touching / scale[2])
         return StepTerms(speed, touch, crossed_now, fell_now)
 
     def results(self, com_m: np.ndarray) -> list[EpisodeResult]:
@@ -336,10 +381,15 @@ class Task:
                 (``IMU_OBSERVATION``: then (B, 3I + J + 2)); None without IMU.
         """
         amplitude = controller.generator.amplitude_rad
-        moving = amplitude > 0  # a joint with A = 0 never moves: its Ω / A reads 0
-        inverse = np.where(moving, 1.0 / np.where(moving, amplitude, 1.0), 0.0)
+        if self._observed is None or self._observed[0] is not amplitude:
+            moving = amplitude > 0  # a joint with A = 0 never moves: its Ω / A reads 0
+            inverse = np.where(moving, 1.0 / np.where(moving, amplitude, 1.0), 0.0)
+            self._observed = (amplitude, inverse)  # kept: A is the generator's, fixed
+        inverse = self._observed[1]
         angle = 2.0 * np.pi * controller.t / float(controller.config.period_steps)
-        phase = np.broadcast_to([np.sin(angle), np.cos(angle)], (controller.batch_size, 2))
+        phase = np.empty((controller.batch_size, 2))
+        phase[:, 0] = np.sin(angle)
+        phase[:, 1] = np.cos(angle)
         offset = controller.adapter.offset_rad * inverse
         if pitch_input is None:
             return np.concatenate([module_state, contact, offset, phase], axis=1)
