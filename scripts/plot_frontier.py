@@ -134,7 +134,10 @@ def main() -> None:
     parser.add_argument("-o", "--output", type=Path, required=True, help="the PNG to write")
     parser.add_argument("--title", default="the literal hills (paper): crossings per cell")
     parser.add_argument(
-        "--line-m", type=float, default=4.0, help="the colour scale's top: the crossing line (m)"
+        "--line-m",
+        type=float,
+        default=4.0,
+        help="the colour scale's top (m; default 4.0, about the crossing)",
     )
     args = parser.parse_args()
     try:
