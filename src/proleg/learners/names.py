@@ -67,7 +67,7 @@ class Preset:
 PRESETS: dict[str, Preset] = {
     "ars": Preset("ars", "the default: ARS, 8 episodes an update"),
     "adaptive": Preset(
-        "reinforce", "eq. 9 with parameter exploration and an adapted σ (the default until ARS)"
+        "reinforce", "eq. 9 with parameter exploration and an adapted σ"
     ),
     "reinforce": Preset("reinforce", "the paper's learner exactly: eq. 9, σ = 0.1, α = 0.1, b = 0"),
     "pgpe": Preset("pgpe", "symmetric PGPE, 8 episodes an update, σ adapted"),

@@ -221,7 +221,7 @@ def learner_argument(parser: argparse.ArgumentParser) -> None:
         "--learner",
         choices=LEARNERS,
         help="a learner with its measured settings, applied over --config and under --set: "
-        "ars (the default), adaptive (the default until ars), reinforce (the paper's, "
+        "ars (the default), adaptive (eq. 9, adapted exploration), reinforce (the paper's, "
         "exactly), pgpe, cmaes (docs/learners.md)",
     )
 

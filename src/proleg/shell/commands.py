@@ -515,9 +515,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="With no arguments: the paper's experiment on the default scenario "
         "(Table II, eta 0.8, 1000 episodes) with the default learner, 'ars' "
         "(augmented random search: 8 episodes an update, on every core; docs/learners.md "
-        "compares the learners); --learner adaptive was the default until ars (one "
-        "episode an update), --learner reinforce the paper's own (sigma 0.1 on the "
-        "outputs, alpha 0.1, b 0).",
+        "compares the learners); --learner adaptive is eq. 9 with adapted parameter "
+        "exploration (one episode an update), --learner reinforce the paper's own "
+        "(sigma 0.1 on the outputs, alpha 0.1, b 0).",
     )
     arguments.config_arguments(train)
     train.add_argument("--seed", type=int, help="seed (default: training.seed, 0)")
