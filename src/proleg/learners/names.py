@@ -66,9 +66,7 @@ class Preset:
 #: The presets, in the order ``--learner`` offers them (ARS first: the default).
 PRESETS: dict[str, Preset] = {
     "ars": Preset("ars", "the default: ARS, 8 episodes an update"),
-    "adaptive": Preset(
-        "reinforce", "eq. 9 with parameter exploration and an adapted σ"
-    ),
+    "adaptive": Preset("reinforce", "eq. 9 with parameter exploration and an adapted σ"),
     "reinforce": Preset("reinforce", "the paper's learner exactly: eq. 9, σ = 0.1, α = 0.1, b = 0"),
     "pgpe": Preset("pgpe", "symmetric PGPE, 8 episodes an update, σ adapted"),
     "cmaes": Preset("cmaes", "CMA-ES, 10 episodes an update (needs the cma package)"),
