@@ -91,7 +91,8 @@ class Browser:
         self._id += 1
         self.socket.send(json.dumps({"id": self._id, "method": method, "params": params}))
         while True:
-            message = json.loads(self.socket.recv(timeout=60))
+            # software WebGL on a loaded 2-core machine took over 60 s for a first frame
+            message = json.loads(self.socket.recv(timeout=180))
             if message.get("id") == self._id:
                 if "error" in message:
                     raise RuntimeError(f"{method}: {message['error']}")
