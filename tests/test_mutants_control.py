@@ -1,0 +1,375 @@
+"""Tests written to kill the mutants of ``proleg.control`` that mutation testing left alive.
+
+Each pins a property that the older tests did not reach (docs/testing.md, "Mutation
+testing"): Matsuoka's exact flow through its kinks and its zero crossings, which
+``matsuoka_cycle``'s cache kept out of reach (the cycle of the defaults is computed once
+per process), the IMU's configuration bounds, the network's input lists and the local
+rules' constants. No simulation is stepped.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from proleg.control import (
+    GaussianPolicy,
+    MatsuokaOscillators,
+    NeuralFeedback,
+    PolicyConfig,
+)
+from proleg.control.behaviour_adapter import LeakyIntegrator
+from proleg.control.feedback import Tegotae, TouchAmplitude, joint_load
+from proleg.control.generators import (
+    MatsuokaFlow,
+    MatsuokaKinkFlow,
+    _bisect,
+    matsuoka_cycle,
+    matsuoka_derivative,
+)
+from proleg.control.imu import (
+    MAX_FILTER_TIME_CONSTANT_S,
+    ImuConfig,
+    ImuFilter,
+    accelerometer_pitch_rad,
+    imu_generators,
+)
+
+T = 20.0
+DEFAULTS = (3.0, 3.0, 1.0, 3.0)  # a, b, c, τ_a/τ_r
+
+
+def rk4(derivative, state: np.ndarray, duration: float, n: int) -> np.ndarray:
+    """n classical Runge-Kutta steps over ``duration``."""
+    h = duration / n
+    for _ in range(n):
+        k1 = derivative(state)
+        k2 = derivative(state + h / 2 * k1)
+        k3 = derivative(state + h / 2 * k2)
+        k4 = derivative(state + h * k3)
+        state = state + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return state
+
+
+def ode(constants):
+    """Matsuoka's ODE written out on the extended state (x1, x2, v1, v2, 1)."""
+    return lambda s: np.concatenate([matsuoka_derivative(s[:4], *constants), [0.0]])
+
+
+def output(state: np.ndarray) -> float:
+    """y1 - y2 written out."""
+    return max(state[0], 0.0) - max(state[1], 0.0)
+
+
+def default_cycle():
+    cycle = matsuoka_cycle(T, *DEFAULTS)
+    a, b, c, _ = DEFAULTS
+    return cycle, (cycle.tau_r, cycle.tau_a, a, b, c)
+
+
+def pieces(state: np.ndarray) -> int:
+    return int(state[0] > 0) + 2 * int(state[1] > 0)
+
+
+# -- Matsuoka's exact flow through the kinks ----------------------------------------------------
+def test_the_kink_flow_crosses_each_kink_as_the_ode_written_out():
+    cycle, constants = default_cycle()
+    states = cycle.states
+    kinks = [k for k in range(len(states) - 1) if pieces(states[k]) != pieces(states[k + 1])]
+    assert len(kinks) >= 2  # x1 and x2 each switch on and off once a period
+    h = 0.7
+    flow, plain = MatsuokaKinkFlow(*constants, h), MatsuokaFlow(*constants, h)
+    assert flow.h == h
+    for k in kinks:
+        start = states[k - 40]  # 0.2 control steps before the kink: inside the step of h
+        exact = rk4(ode(constants), start, h, 4000)
+        np.testing.assert_allclose(flow(start), exact, atol=1e-9)
+        assert np.abs(plain(start) - exact).max() > 1e-5  # the piece of the start alone
+        # a shorter duration, and the kink again
+        np.testing.assert_allclose(
+            flow(start, 0.45), rk4(ode(constants), start, 0.45, 4000), atol=1e-9
+        )
+    # a whole period of steps closes the cycle
+    state, steps = cycle.crossing, 160
+    period = MatsuokaKinkFlow(*constants, T / steps)
+    for _ in range(steps):
+        state = period(state)
+    np.testing.assert_allclose(state, cycle.crossing, atol=1e-9)
+
+
+def test_the_plain_flow_reads_a_state_on_a_kink_as_off_and_takes_a_batch():
+    _, constants = default_cycle()
+    flow = MatsuokaFlow(*constants, 0.05)
+    # x1 = 0 exactly, falling: y1 = max(0, x1) stays 0, the piece with x1 off is exact
+    start = np.array([0.0, 1.2, 0.4, 0.9, 1.0])
+    assert matsuoka_derivative(start[:4], *constants)[0] < 0
+    np.testing.assert_allclose(flow(start), rk4(ode(constants), start, 0.05, 64), atol=1e-13)
+    # the batch of states (..., 5), one row at a time
+    batch = np.stack([start, [2.0, -1.0, 0.3, 0.1, 1.0], [-0.5, -0.4, 0.2, 0.2, 1.0]])
+    np.testing.assert_array_equal(flow(batch), np.stack([flow(s) for s in batch]))
+    np.testing.assert_array_equal(flow(np.stack([batch, batch]))[1], flow(batch))
+
+
+def test_the_upward_crossing_is_the_cycles_and_none_is_an_error():
+    cycle, constants = default_cycle()
+    n = len(cycle.states) - 1
+    flow = MatsuokaKinkFlow(*constants, 0.25)
+    for k in (100, 2000, 4000):  # from a phase 2π k/n past the crossing: T (n - k)/n to go
+        state, time = flow.to_upward_crossing(cycle.states[k], 2 * T)
+        assert time == pytest.approx(T * (n - k) / n, abs=1e-7)
+        np.testing.assert_allclose(state, cycle.crossing, atol=1e-7)
+        assert 0.0 <= output(state) < 1e-12
+    # just past a crossing: the next one is a period away
+    assert flow.to_upward_crossing(cycle.states[1], 2 * T)[1] == pytest.approx(T * (n - 1) / n)
+    with pytest.raises(ValueError, match="does not oscillate"):
+        flow.to_upward_crossing(cycle.states[1], T / 2)
+
+
+def test_the_cycle_of_another_setting_has_the_period_t_in_the_ode_written_out():
+    """Computed here (a setting of its own, not in the cache): τ's, period, samples, peak."""
+    a, b, c, ratio, period = 2.5, 2.5, 1.0, 2.0, 16.0
+    cycle = matsuoka_cycle(period, a, b, c, ratio)
+    constants = (cycle.tau_r, cycle.tau_a, a, b, c)
+    assert cycle.tau_a / cycle.tau_r == pytest.approx(ratio)
+    # the formula's τ_a (ω_n = 2π/T), scaled by T over the period it gives
+    formula_tau_a = math.sqrt(((1 + ratio) * b - a) / a) / (2 * math.pi / period)
+    assert cycle.tau_a == pytest.approx(formula_tau_a * period / cycle.formula_period_steps)
+    assert cycle.formula_period_steps == pytest.approx(period, rel=0.01)
+    assert cycle.formula_period_steps != pytest.approx(period, rel=1e-3)
+    # from the crossing, the ODE comes back to it after T, through the samples
+    assert output(cycle.crossing) == pytest.approx(0.0, abs=1e-12)
+    n = len(cycle.states) - 1
+    np.testing.assert_array_equal(cycle.states[0], cycle.crossing)
+    quarter = rk4(ode(constants), cycle.crossing, period / 4, 2048)
+    np.testing.assert_allclose(cycle.states[n // 4], quarter, atol=1e-8)
+    np.testing.assert_allclose(
+        rk4(ode(constants), quarter, 3 * period / 4, 6144), cycle.crossing, atol=1e-7
+    )
+    assert output(cycle.states[1]) > 0  # upward
+    peak = max(abs(output(s)) for s in cycle.states)
+    assert cycle.peak == pytest.approx(peak, rel=1e-15)
+    # the generator of that setting: period T, peak A
+    generator = MatsuokaOscillators(np.array([0.3]), period, 0.0, a=a, b=b, c=c, time_ratio=ratio)
+    outputs = np.array([generator.step(t)[0, 0] for t in range(int(4 * period))])
+    assert generator.gain[0] == pytest.approx(0.3 / cycle.peak, rel=1e-15)
+    assert 0.29 < np.abs(outputs).max() <= 0.3 * (1 + 1e-6)
+    np.testing.assert_allclose(outputs[16:32], outputs[:16], atol=1e-12)
+
+
+def test_bisection_returns_the_first_point_outside_to_rounding():
+    for edge, longest in ((0.3, 1.0), (1e-9, 1.0), (2.5, 4.0), (0.999, 1.0)):
+        found = _bisect(lambda tau, e=edge: tau < e, longest)
+        assert not found < edge and found - edge <= 4 * longest * 2.0**-52
+    assert _bisect(lambda tau: False, 2.0) <= 2.0**-40  # outside right after 0
+    assert _bisect(lambda tau: tau < 2.0, 2.0) == 2.0  # inside up to the end
+
+
+# -- the generators' feedback interface -------------------------------------------------------
+def test_matsuoka_refuses_a_lag_shift_naming_itself_and_takes_a_frequency():
+    generator = MatsuokaOscillators(np.full(3, 0.3), T, 1.0)
+    with pytest.raises(ValueError, match="MatsuokaOscillators.*phase-difference"):
+        generator.modulate(lag_shift_rad=np.zeros((1, 2)))
+    generator.modulate(frequency_scale=np.full((1, 3), 2.0))
+    generator.step(0)
+    np.testing.assert_allclose(generator.phase_rad, [np.arange(1, 4) + 2 * 2 * np.pi / T])
+
+
+# -- the local rules --------------------------------------------------------------------------
+def test_touch_amplitude_smooths_the_share_of_pads_off_the_ground():
+    rule = TouchAmplitude(3, batch_size=2, gain=0.5, tau_steps=4.0)
+    assert rule.n_outputs == 3 and rule.gain == 0.5
+    assert rule.smoothing == pytest.approx(1 - math.exp(-1 / 4.0), rel=1e-15)
+    np.testing.assert_array_equal(rule.share, np.zeros((2, 3)))
+    contact = np.array([[1.0, 0.0, 0.0, 1.0], [1.0, 1.0, 1.0, 1.0]])
+    force = np.zeros((2, 4))
+    share = np.zeros((2, 3))
+    off = np.array([[0.5, 1.0, 0.5], [0.0, 0.0, 0.0]])
+    for _ in range(3):
+        scale = rule.modulate(force, contact, contact).amplitude_scale
+        share += (1 - math.exp(-1 / 4.0)) * (off - share)
+        np.testing.assert_allclose(scale, 1 + 0.5 * share, rtol=1e-14)
+    x, y, lam = rule.respond(contact, contact)
+    assert y.shape == lam.shape == (2, 3) and not lam.any() and x is contact
+    rule.reset()
+    np.testing.assert_array_equal(rule.share, 0.0)
+    assert TouchAmplitude(2, 1).gain == 1.0  # κ_T = 1 by default, τ = 5
+    assert TouchAmplitude(2, 1).smoothing == pytest.approx(1 - math.exp(-1 / 5.0))
+    assert TouchAmplitude(2, 1, gain=0.0).gain == 0.0
+    for gain, tau in ((-0.1, 5.0), (math.nan, 5.0), (1.0, 0.0), (1.0, math.inf), (1.0, -1.0)):
+        with pytest.raises(ValueError):
+            TouchAmplitude(2, 1, gain=gain, tau_steps=tau)
+
+
+def test_tegotae_loads_each_joint_with_sigma_times_its_pads_mean_force():
+    rule = Tegotae(3, rest_force_n=2.0)
+    assert rule.n_outputs == 3 and rule.gain == 0.1 and rule.needs_phase
+    force = np.array([[2.0, 4.0, 0.0, 1.0]])
+    load = rule.modulate(force, force, force).phase_load
+    np.testing.assert_allclose(load, 0.1 * np.array([[1.5, 1.0, 0.25]]))
+    np.testing.assert_allclose(joint_load(force, 2.0), [[1.5, 1.0, 0.25]])
+    x, y, lam = rule.respond(np.ones((2, 4)), np.ones((2, 4)))
+    assert y.shape == lam.shape == (2, 3) and not lam.any() and not y.any()
+    assert Tegotae(3, 2.0, gain_per_step=0.3).gain == 0.3
+    for rest in (0.0, -1.0, math.nan, math.inf):
+        with pytest.raises(ValueError, match="rest_force_n"):
+            Tegotae(3, rest)
+
+
+# -- the network's inputs ---------------------------------------------------------------------
+@pytest.mark.parametrize(
+    "inputs",
+    [
+        "contact",
+        "loss_of_touch",
+        "module_state",
+        ["contact", "loss_of_touch"],
+        ["loss_of_touch", "module_state", "contact"],
+        ["pitch", "module_state"],
+    ],
+)
+def test_the_network_reads_its_inputs_in_the_listed_order(inputs):
+    config = PolicyConfig(inputs=inputs)
+    names = config.input_names
+    rng = np.random.default_rng(1)
+    weights = rng.normal(size=(2, 4 * len(names), 3))
+    policy = GaussianPolicy(weights, config, None, True)
+    contact = rng.integers(0, 2, size=(2, 4)).astype(float)
+    state = rng.uniform(size=(2, 4))
+    pitch = rng.uniform(-1, 1, size=(2, 4))
+    parts = {"contact": contact, "module_state": state, "loss_of_touch": 1 - state, "pitch": pitch}
+    expected = np.concatenate([parts[name] for name in names], axis=1)
+    x, y, lam = NeuralFeedback(policy).respond(contact, state, pitch)
+    np.testing.assert_array_equal(x, expected)
+    np.testing.assert_allclose(y, np.tanh(np.einsum("bi,bij->bj", expected, weights)), rtol=1e-14)
+    np.testing.assert_array_equal(lam, y)
+    assert NeuralFeedback(policy).sensor_inputs == config.sensor_inputs
+
+
+# -- the IMU ----------------------------------------------------------------------------------
+SIGMAS = (
+    ("accel_noise_std_m_per_s2", "m/s²"),
+    ("accel_bias_std_m_per_s2", "m/s²"),
+    ("gyro_noise_std_rad_per_s", "rad/s"),
+    ("gyro_bias_std_rad_per_s", "rad/s"),
+)
+
+
+@pytest.mark.parametrize(("key", "unit"), SIGMAS)
+def test_each_imu_sigma_is_in_zero_to_its_bound_naming_key_and_unit(key, unit):
+    assert getattr(ImuConfig(**{key: 0.0}), key) == 0.0
+    assert getattr(ImuConfig(**{key: 1000.0}), key) == 1000.0
+    for bad in (-1e-9, math.nan, math.inf):
+        with pytest.raises(ValueError, match=rf"^imu\.{key} must be >= 0"):
+            ImuConfig(**{key: bad})
+    with pytest.raises(ValueError, match=rf"^imu\.{key} must be in \[0, 1000\] {unit}, got 1001$"):
+        ImuConfig(**{key: 1001.0})
+
+
+def test_the_imu_filter_gate_and_pitch_range_bounds():
+    key = "filter_time_constant_s"
+    assert ImuConfig(filter_time_constant_s=MAX_FILTER_TIME_CONSTANT_S)
+    assert ImuConfig(filter_time_constant_s=1e-12)
+    for bad in (0.0, -1.0, math.nan, math.inf):
+        with pytest.raises(ValueError, match=rf"^imu\.{key} must be > 0"):
+            ImuConfig(filter_time_constant_s=bad)
+    with pytest.raises(ValueError, match=rf"^imu\.{key} must be in \(0, 1e\+09\] s, got 2e\+09$"):
+        ImuConfig(filter_time_constant_s=2e9)
+    assert ImuConfig(accel_gate=math.inf) and ImuConfig(accel_gate=1e-9)
+    for bad in (0.0, -1.0, math.nan):
+        with pytest.raises(ValueError, match=r"^imu\.accel_gate must be > 0"):
+            ImuConfig(accel_gate=bad)
+    assert ImuConfig(pitch_range_deg=180.0) and ImuConfig(pitch_range_deg=0.5)
+    for bad in (0.0, -5.0, 180.5, math.nan, math.inf):
+        with pytest.raises(ValueError, match=r"^imu\.pitch_range_deg must be in \(0, 180\]"):
+            ImuConfig(pitch_range_deg=bad)
+
+
+def test_the_imu_filter_is_the_complementary_filter_written_out():
+    """Noiseless, gate open: θ_t = α (θ_(t-1) + q Δt) + (1 - α) θ_a, clipped input."""
+    config = ImuConfig(
+        0.0, 0.0, 0.0, 0.0, filter_time_constant_s=0.2, accel_gate=math.inf, pitch_range_deg=10.0
+    )
+    imu = ImuFilter(config, 2, 0.1, imu_generators([0, 1]))
+    assert imu.alpha == pytest.approx(0.2 / 0.3) and imu.batch_size == 2 and imu.n_modules == 2
+    imu.reset()
+    rng = np.random.default_rng(3)
+    pitch = None
+    for t in range(6):
+        accel = rng.normal(size=(2, 2, 3)) + [0.0, 0.0, 9.81]
+        gyro = rng.normal(scale=0.5, size=(2, 2, 3))
+        step = imu.update(accel, gyro)
+        measured = accelerometer_pitch_rad(accel)
+        if t == 0:
+            pitch = measured
+        else:
+            pitch = imu.alpha * (pitch - gyro[..., 1] * 0.1) + (1 - imu.alpha) * measured
+        np.testing.assert_allclose(step.pitch_rad, pitch, rtol=1e-12, atol=1e-15)
+        np.testing.assert_array_equal(step.accel_m_per_s2, accel)
+        np.testing.assert_array_equal(step.true_gyro_rad_per_s, gyro)
+        np.testing.assert_allclose(
+            step.pitch_input, np.clip(pitch / math.radians(10.0), -1, 1), rtol=1e-12
+        )
+    with pytest.raises(ValueError, match=r"shape \(2, 2, 3\)"):
+        imu.update(np.zeros((1, 2, 3)), np.zeros((2, 2, 3)))
+    with pytest.raises(ValueError, match="need 2 generators, got 1"):
+        imu.reseed(imu_generators([5]))
+
+
+def test_the_imu_bias_is_drawn_per_episode_and_the_filter_restarts():
+    config = ImuConfig(
+        accel_noise_std_m_per_s2=0.0,
+        gyro_noise_std_rad_per_s=0.0,
+        accel_bias_std_m_per_s2=0.3,
+        gyro_bias_std_rad_per_s=0.02,
+    )
+    imu = ImuFilter(config, 3, 0.05, imu_generators([4, 9], episode=2))
+    np.testing.assert_array_equal(imu.accel_bias_m_per_s2, np.zeros((2, 3, 3)))
+    imu.reset()
+    for b, seed in enumerate((4, 9)):
+        draw = imu_generators([seed], episode=2)[0].standard_normal((2, 3, 3))
+        np.testing.assert_array_equal(imu.accel_bias_m_per_s2[b], 0.3 * draw[0])
+        np.testing.assert_array_equal(imu.gyro_bias_rad_per_s[b], 0.02 * draw[1])
+    level = np.broadcast_to([0.0, 0.0, 9.81], (2, 3, 3)).copy()
+    first = imu.update(level, np.zeros((2, 3, 3)))
+    np.testing.assert_array_equal(first.accel_m_per_s2, level + imu.accel_bias_m_per_s2)
+    np.testing.assert_array_equal(first.pitch_rad, first.accel_pitch_rad)
+    imu.update(level, np.zeros((2, 3, 3)))
+    imu.reseed(imu_generators([4, 9], episode=2))
+    imu.reset()  # the same episode again: the same bias, θ from the first reading again
+    again = imu.update(level, np.zeros((2, 3, 3)))
+    np.testing.assert_array_equal(again.pitch_rad, first.pitch_rad)
+    for bad in (
+        {"n_modules": 0},
+        {"control_step_s": 0.0},
+        {"control_step_s": math.nan},
+        {"rngs": []},
+    ):
+        arguments = {
+            "config": config,
+            "n_modules": 3,
+            "control_step_s": 0.05,
+            "rngs": imu_generators([1]),
+        } | bad
+        with pytest.raises(ValueError):
+            ImuFilter(**arguments)
+
+
+# -- the targets' leaky integrator -------------------------------------------------------------
+def test_the_leaky_integrator_is_eq4_with_a_tau_per_column():
+    integrator = LeakyIntegrator(np.array([[1.0, 4.0, 10.0]]), batch_size=2)
+    np.testing.assert_allclose(integrator.gain, -np.expm1(-1 / np.array([1.0, 4.0, 10.0])))
+    np.testing.assert_array_equal(integrator.state, np.zeros((2, 3)))
+    held = np.array([[0.5, -2.0, 1.0], [3.0, 0.25, -0.5]])
+    for t in range(1, 6):
+        u = integrator.update(held)
+        expected = np.clip(held, -1, 1) * -np.expm1(-t / np.array([1.0, 4.0, 10.0]))
+        np.testing.assert_allclose(u, expected, rtol=1e-12)
+    u[...] = 7.0  # a copy
+    assert integrator.state.max() <= 1.0
+    integrator.reset()
+    np.testing.assert_array_equal(integrator.state, 0.0)
+    for bad in ([1.0, 0.0], [math.nan], [-2.0]):
+        with pytest.raises(ValueError, match="tau_steps"):
+            LeakyIntegrator(np.array(bad))
+    with pytest.raises(ValueError, match="batch_size must be >= 1, got 0"):
+        LeakyIntegrator(np.ones(2), 0)

@@ -1,0 +1,186 @@
+"""Tests written to kill the mutants of ``proleg.learners`` that mutation testing left alive.
+
+The registry's names and messages, the settings' bounds, the population learners' edge
+cases (docs/testing.md, "Mutation testing"). No episode is run.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from proleg.learners.learner import LearnerConfig
+from proleg.learners.names import KINDS, PRESETS, kind_choices, preset_listing, title
+from proleg.learners.population import (
+    AugmentedRandomSearch,
+    CovarianceMatrixAdaptation,
+    SymmetricPGPE,
+    make_population_learner,
+    shape_fitness,
+)
+
+
+def _rngs(*seeds):
+    return [np.random.default_rng(s) for s in seeds]
+
+
+# -- the registry -----------------------------------------------------------------------------
+def test_the_kinds_and_presets_as_messages_and_listings_name_them():
+    assert kind_choices() == "'reinforce', 'pgpe', 'ars' or 'cmaes'"
+    assert kind_choices(["a", "b"]) == "'a' or 'b'"
+    assert [title(kind) for kind in KINDS] == ["reinforce", "PGPE", "ARS", "CMA-ES"]
+    assert title("sgd") == "sgd"
+    assert [KINDS[k].population for k in KINDS] == [False, True, True, True]
+    lines = preset_listing().splitlines()
+    width = max(map(len, PRESETS))
+    assert len(lines) == len(PRESETS)
+    for line, (name, preset) in zip(lines, PRESETS.items(), strict=True):
+        assert line == f"{name:<{width}}  learner.kind = {preset.kind!r:<11}  {preset.summary}"
+    assert lines[1].startswith("adaptive   learner.kind = 'reinforce'  eq. 9")
+
+
+# -- the settings -----------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("settings", "message"),
+    [
+        ({"learning_rate": 0.0}, r"^learner\.learning_rate must be > 0"),
+        ({"population": 1}, r"^learner\.population must be >= 2, got 1$"),
+        ({"population": 4098}, r"^learner\.population must be <= 4096, got 4098$"),
+        ({"kind": "pgpe", "population": 5}, r"^learner\.population must be even .*'pgpe'.*got 5$"),
+        ({"fitness_shaping": "rank"}, r"^learner\.fitness_shaping must be 'none', 'std' or"),
+        ({"top_directions": 5}, r"^learner\.top_directions must be <= 4, got 5$"),
+        ({"top_directions": -1}, r"^learner\.top_directions must be >= 0, got -1$"),
+        ({"baseline": "mean"}, r"^learner\.baseline must be 'zero' or 'moving_average'"),
+        ({"baseline_decay": 1.0}, r"^learner\.baseline_decay must be in \[0, 1\), got 1.0$"),
+        ({"baseline_decay": -0.1}, r"^learner\.baseline_decay must be in \[0, 1\)"),
+        ({"eligibility": "max"}, r"^learner\.eligibility must be"),
+        ({"std_learning_rate": -0.1}, r"^learner\.std_learning_rate must be >= 0"),
+        ({"std_learning_rate": math.nan}, r"^learner\.std_learning_rate must be >= 0"),
+    ],
+)
+def test_each_bad_setting_is_refused_naming_its_key(settings, message):
+    with pytest.raises(ValueError, match=message):
+        LearnerConfig(**settings)
+
+
+def test_the_boundary_settings_are_accepted():
+    for settings in (
+        {"population": 2, "top_directions": 1},
+        {"population": 4096},
+        {"kind": "cmaes", "population": 3},
+        {"kind": "cmaes", "top_directions": 99},  # ARS's option, unused by CMA-ES
+        {"baseline_decay": 0.0},
+        {"std_learning_rate": 0.0},
+        {"top_directions": 0},
+        {"top_directions": 4},
+    ):
+        LearnerConfig(**settings)
+    defaults = LearnerConfig()
+    assert (defaults.kind, defaults.learning_rate, defaults.population) == ("ars", 0.05, 8)
+    assert (defaults.baseline, defaults.baseline_decay, defaults.eligibility) == (
+        "moving_average",
+        0.9,
+        "sum",
+    )
+    assert (defaults.std_learning_rate, defaults.std_min, defaults.top_directions) == (0, 0.05, 2)
+    assert defaults.fitness_shaping == "std"
+
+
+# -- the population learners ------------------------------------------------------------------
+def test_fitness_shaping_of_rows_ties_and_a_single_candidate():
+    reward = np.array([[1.0, 1.0, 0.0], [5.0, 5.0, 5.0]])
+    ranks = shape_fitness(reward, "centered_rank")  # ties by order
+    np.testing.assert_array_equal(ranks, [[0, 0.5, -0.5], [-0.5, 0, 0.5]])
+    std = shape_fitness(reward, "std")
+    np.testing.assert_allclose(std[0], reward[0] / reward[0].std())
+    np.testing.assert_array_equal(std[1], reward[1])  # equal rewards stay
+    np.testing.assert_array_equal(shape_fitness(np.array([[3.0]]), "centered_rank"), [[-0.5]])
+    assert shape_fitness([[1, 2]], "none").dtype == np.float64
+    with pytest.raises(ValueError, match="unknown fitness shaping 'rank'"):
+        shape_fitness(reward, "rank")
+
+
+def test_the_learners_check_their_mean_their_generators_and_their_states():
+    config = LearnerConfig(kind="pgpe", population=4)
+    with pytest.raises(ValueError, match="one generator per seed"):
+        SymmetricPGPE(config, np.zeros((2, 3)), 0.1, _rngs(0))
+    with pytest.raises(ValueError, match="one generator per seed"):
+        SymmetricPGPE(config, np.zeros(3), 0.1, _rngs(0))
+    learner = SymmetricPGPE(config, np.zeros((2, 3)), 0.1, _rngs(0, 1))
+    assert learner.seeds == 2 and learner.population == 4 and learner.updates == 0
+    np.testing.assert_allclose(learner.exploration_std, [0.1, 0.1], rtol=1e-15)
+    with pytest.raises(ValueError, match="1 states for 2 seeds"):
+        learner.load_seed_states([learner.seed_state(0)])
+    learner.ask()
+    with pytest.raises(ValueError, match=r"reward must be 2 x 4 finite values, got shape \(2, 3\)"):
+        learner.tell(np.zeros((2, 3)))
+    with pytest.raises(ValueError, match="must be even"):
+        AugmentedRandomSearch(LearnerConfig(kind="cmaes", population=3), np.zeros((1, 2)), 0.1,
+                              _rngs(0))  # fmt: skip
+    with pytest.raises(ValueError, match=r"^learner.kind 'reinforce' is not a population"):
+        make_population_learner(LearnerConfig(kind="reinforce"), np.zeros((1, 2)), 0.1, _rngs(0))
+
+
+def test_a_state_round_trip_restores_mean_sigma_baseline_and_update_count():
+    config = LearnerConfig(kind="pgpe", population=2, std_learning_rate=0.2, fitness_shaping="none")
+    learner = SymmetricPGPE(config, np.ones((2, 3)), 0.3, _rngs(4, 5))
+    for _ in range(2):
+        candidates = learner.ask()
+        learner.tell(-np.sum(candidates**2, axis=2))
+    states = [learner.seed_state(0), learner.seed_state(1)]
+    assert states[1]["updates"] == 2
+    np.testing.assert_array_equal(states[1]["std"], learner.std[1])
+    assert states[1]["baseline"] == learner.baseline[1]
+    restored = SymmetricPGPE(config, np.zeros((2, 3)), 0.3, _rngs(0, 0))
+    restored.load_seed_states(states)
+    np.testing.assert_array_equal(restored.mean, learner.mean)
+    np.testing.assert_array_equal(restored.std, learner.std)
+    np.testing.assert_array_equal(restored.baseline, learner.baseline)
+    assert restored.updates == 2
+    states[0]["mean"][:] = 7.0  # a copy
+    assert not (learner.mean == 7.0).any()
+
+
+def test_ars_uses_every_direction_at_zero_and_refuses_more_than_it_has():
+    config = LearnerConfig(kind="ars", population=4, learning_rate=0.1, top_directions=0)
+    learner = AugmentedRandomSearch(config, np.zeros((1, 2)), 0.5, _rngs(6))
+    np.testing.assert_array_equal(learner.exploration_std, [0.5])
+    candidates = learner.ask()
+    delta = candidates[0, :2] / 0.5
+    plus, minus = np.array([1.0, 3.0]), np.array([2.0, 0.0])
+    learner.tell(np.concatenate([plus, minus])[None])
+    spread = np.concatenate([plus, minus]).std()
+    step = (plus[0] - minus[0]) * delta[0] + (plus[1] - minus[1]) * delta[1]
+    np.testing.assert_allclose(learner.mean[0], 0.1 / (2 * spread) * step, rtol=1e-14)
+    assert learner.updates == 1
+    # equal rewards: a spread of 0 is read as 1, and the step is 0
+    learner.ask()
+    learner.tell(np.ones((1, 4)))
+    np.testing.assert_allclose(learner.mean[0], 0.1 / (2 * spread) * step, rtol=1e-14)
+    learner.config = LearnerConfig(kind="ars", population=8, top_directions=3)
+    learner.ask()
+    with pytest.raises(ValueError, match=r"top_directions \(3\) must be <= .* \(2\)"):
+        learner.tell(np.zeros((1, 4)))
+
+
+def test_cmaes_starts_at_sigma0_and_checks_its_population_and_order():
+    with pytest.raises(ValueError, match="population must be >= 2 for CMA-ES, got 1"):
+        _cmaes_with_population(1)
+    learner = CovarianceMatrixAdaptation(
+        LearnerConfig(kind="cmaes", population=6), np.full((2, 3), 0.5), 0.2, _rngs(1, 2)
+    )
+    np.testing.assert_allclose(learner.exploration_std, [0.2, 0.2], rtol=1e-4)  # cma: C ≈ I
+    np.testing.assert_array_equal(learner.mean, np.full((2, 3), 0.5))
+    with pytest.raises(ValueError, match="before ask"):
+        learner.tell(np.zeros((2, 6)))
+    assert learner.ask().shape == (2, 6, 3)
+    learner.tell(np.zeros((2, 6)))
+    assert learner.updates == 1
+    with pytest.raises(ValueError, match="1 states for 2 seeds"):
+        learner.load_seed_states([learner.seed_state(0)])
+
+
+def _cmaes_with_population(population: int) -> CovarianceMatrixAdaptation:
+    config = LearnerConfig(kind="cmaes", population=2)
+    object.__setattr__(config, "population", population)  # below the config's own check
+    return CovarianceMatrixAdaptation(config, np.zeros((1, 2)), 0.1, _rngs(0))
