@@ -10,14 +10,18 @@ module: mutants, killed, survived, no tests, timeout. The repository itself is n
 touched.
 
 A second run reuses the scratch folder's ``mutants/`` (mutmut 3 re-tests only what new or
-changed tests may have changed); ``--fresh`` starts over, as the timed runs of
-docs/testing.md do.
+changed tests may have changed, but reruns everything once the selection changed, and a
+new test file changes it); ``--fresh`` starts over, as the timed runs of docs/testing.md
+do; ``--rerun`` runs only the mutants that the last run left alive, in a fresh copy, and
+keeps the others' verdicts (sound while the selection only grows: a test added cannot let
+a killed mutant live). Every verdict goes to the scratch folder's ``results.txt``.
 
 Usage::
 
     python scripts/mutation.py                      # every package, one after the other
     python scripts/mutation.py control learners     # some of them
     python scripts/mutation.py --fresh --max-children 2 export
+    python scripts/mutation.py --rerun control      # the last run's survivors again
 """
 
 from __future__ import annotations
@@ -272,6 +276,13 @@ def main() -> None:
     parser.add_argument("--max-children", type=int, default=2, help="mutmut's workers (default: 2)")
     parser.add_argument("--fresh", action="store_true", help="start over: run every mutant again")
     parser.add_argument(
+        "--rerun",
+        action="store_true",
+        help="in a fresh copy, run again only the mutants that the last run left alive (no "
+        "test, survived, timeout, ...); the killed keep their verdict (the selection may "
+        "only have grown since)",
+    )
+    parser.add_argument(
         "--mutmut",
         default=str(Path(sys.executable).with_name("mutmut")),
         help="the mutmut command (default: next to this Python)",
@@ -282,10 +293,16 @@ def main() -> None:
         parser.error(f"unknown package {unknown[0]!r}: choose from {', '.join(PACKAGES)}")
     for name in args.packages or list(PACKAGES):
         work = args.work / name
-        prepare(PACKAGES[name], work, args.fresh)
+        earlier: dict[str, str] = {}
+        if args.rerun:
+            if not (work / "results.txt").is_file():
+                parser.error(f"--rerun: no earlier run in {work}")
+            earlier = statuses((work / "results.txt").read_text(encoding="utf-8"))
+        prepare(PACKAGES[name], work, args.fresh or args.rerun)
+        again = sorted(m for m, status in earlier.items() if status != "killed")
         started = time.monotonic()
         run = subprocess.run(
-            [args.mutmut, "run", "--max-children", str(args.max_children)], cwd=work
+            [args.mutmut, "run", "--max-children", str(args.max_children), *again], cwd=work
         )
         elapsed = time.monotonic() - started
         results = subprocess.run(
@@ -295,12 +312,26 @@ def main() -> None:
             text=True,
             check=True,
         ).stdout
+        if args.rerun:  # the earlier verdicts, with those of the mutants run again
+            (work / "results.earlier.txt").write_text(_lines(earlier), encoding="utf-8")
+            results = _lines(earlier | {m: s for m, s in statuses(results).items() if m in again})
         (work / "results.txt").write_text(results, encoding="utf-8")
         print(
-            f"\n{name}: mutmut run exit {run.returncode}, {elapsed:.0f} s; "
-            f"survivors: `mutmut results` in {work}"
+            f"\n{name}: mutmut run exit {run.returncode}, {elapsed:.0f} s"
+            + (f" ({len(again)} mutants run again)" if args.rerun else "")
+            + f"; survivors: `mutmut results` in {work}, all verdicts in its results.txt"
         )
         print_summary(summary(results))
+
+
+def statuses(results: str) -> dict[str, str]:
+    """Mutant name → status, from ``mutmut results --all true`` (or ``results.txt``)."""
+    found = (re.match(r"^\s+(\S+): (.+)$", line) for line in results.splitlines())
+    return {m.group(1): m.group(2) for m in found if m and "__mutmut_" in m.group(1)}
+
+
+def _lines(verdicts: dict[str, str]) -> str:
+    return "".join(f"    {name}: {status}\n" for name, status in sorted(verdicts.items()))
 
 
 if __name__ == "__main__":

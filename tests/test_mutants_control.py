@@ -373,3 +373,138 @@ def test_the_leaky_integrator_is_eq4_with_a_tau_per_column():
             LeakyIntegrator(np.array(bad))
     with pytest.raises(ValueError, match="batch_size must be >= 1, got 0"):
         LeakyIntegrator(np.ones(2), 0)
+
+
+# -- the controller's IMU path and its feedback targets ----------------------------------------
+class _Held:
+    """A high level whose λ is held at a given value (B, width), reading what it is given."""
+
+    def __init__(self, lam: np.ndarray, sensor_inputs: tuple[str, ...] = ()) -> None:
+        self.lam = lam
+        self.n_outputs = lam.shape[1]
+        self.drives_offset = False
+        self.needs_phase = False
+        self.sensor_inputs = sensor_inputs
+        self.pitch = []
+
+    def reset(self) -> None:
+        self.pitch.clear()
+
+    def respond(self, contact, module_state, pitch_input=None):
+        self.pitch.append(pitch_input)
+        return module_state, self.lam, self.lam.copy()
+
+    def modulate(self, force_n, contact, module_state):
+        return None
+
+
+def _imu(batch: int, modules: int) -> ImuFilter:
+    return ImuFilter(ImuConfig(0.0, 0.0, 0.0, 0.0), modules, 0.05, imu_generators(range(batch)))
+
+
+def _still(batch: int, modules: int, pitch: float) -> tuple[np.ndarray, np.ndarray]:
+    accel = np.zeros((batch, modules, 3))
+    accel[..., 0], accel[..., 2] = 9.81 * math.sin(pitch), 9.81 * math.cos(pitch)
+    return accel, np.zeros((batch, modules, 3))
+
+
+def test_the_controller_filters_the_imu_and_hands_the_pitch_to_its_high_level():
+    from proleg.control import Controller, ControllerConfig, OpenLoop
+
+    feedback = _Held(np.zeros((2, 3)), sensor_inputs=("pitch",))
+    controller = Controller(ControllerConfig(), 3, 4, feedback, 2, imu=_imu(2, 4))
+    force = np.ones((2, 4))
+    controller.step(force, _still(2, 4, 0.2))
+    step = controller.last
+    np.testing.assert_allclose(step.imu.pitch_rad, 0.2, rtol=1e-12)
+    np.testing.assert_array_equal(feedback.pitch[0], step.imu.pitch_input)
+    np.testing.assert_allclose(feedback.pitch[0], 0.2 / math.radians(45.0), rtol=1e-12)
+    assert step.targets is None and step.step == 0 and controller.t == 1
+    with pytest.raises(ValueError, match="needs its readings"):
+        controller.step(force)
+    with pytest.raises(ValueError, match=r"'pitch'.*robot\.imu = true"):
+        Controller(ControllerConfig(), 3, 4, feedback, 2)
+    with pytest.raises(ValueError, match="IMU filter is for 1 robots of 4 modules.*2 of 4"):
+        Controller(ControllerConfig(), 3, 4, feedback, 2, imu=_imu(1, 4))
+    # an IMU nobody reads is still filtered, and the controller without one reads none
+    plain = Controller(ControllerConfig(), 3, 4, OpenLoop(3), 2, imu=_imu(2, 4))
+    plain.step(force, _still(2, 4, -0.1))
+    np.testing.assert_allclose(plain.last.imu.pitch_rad, -0.1, rtol=1e-12)
+    assert plain.sense_imu(_still(2, 4, 0.0)) is not None
+    none = Controller(ControllerConfig(), 3, 4, OpenLoop(3), 2)
+    assert none.sense_imu(None) is None
+    none.step(force, _still(2, 4, 0.3))
+    assert none.last.imu is None
+
+
+def test_a_j_output_high_level_under_two_targets_drives_the_offset_and_rests_the_other():
+    from proleg.control import Controller, ControllerConfig, SinusoidalGenerator
+
+    config = ControllerConfig(feedback=["amplitude", "offset"], amplitude_gain=0.5)
+    lam = np.array([[0.5, -1.0, 0.25]])
+    controller = Controller(config, 3, 4, _Held(lam), 1)
+    assert controller.n_outputs == 6
+    sine = SinusoidalGenerator.uniform(3, 20.0, 20, 120.0)
+    gain = 1 - math.exp(-1 / 5.0)
+    offset = np.zeros((1, 3))
+    for t in range(4):
+        target = controller.step(np.ones((1, 4)))
+        offset += gain * (sine.amplitude_rad * lam - offset)
+        np.testing.assert_allclose(target, sine.step(t) + offset, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(controller.last.offset_rad, offset, rtol=1e-12)
+        np.testing.assert_array_equal(controller.last.targets["amplitude"], 0.0)
+        np.testing.assert_array_equal(controller.last.sensory_input, lam)
+
+
+def test_two_targets_of_a_full_width_high_level_each_take_their_block():
+    from proleg.control import Controller, ControllerConfig, SinusoidalGenerator
+
+    config = ControllerConfig(feedback=["amplitude", "offset"], amplitude_gain=0.5,
+                              amplitude_tau_steps=2.0)  # fmt: skip
+    lam = np.array([[1.0, 0.5, -0.5, 0.2, 0.0, -0.4], [0.0, 0.0, 0.0, 1.0, 1.0, 1.0]])
+    controller = Controller(config, 3, 4, _Held(lam), 2)
+    sine = SinusoidalGenerator.uniform(3, 20.0, 20, 120.0)
+    u, offset = np.zeros((2, 3)), np.zeros((2, 3))
+    for t in range(5):
+        target = controller.step(np.ones((2, 4)))
+        u += (1 - math.exp(-1 / 2.0)) * (lam[:, :3] - u)
+        offset += (1 - math.exp(-1 / 5.0)) * (sine.amplitude_rad * lam[:, 3:] - offset)
+        expected = sine.step(t) * (1 + 0.5 * u) + offset
+        np.testing.assert_allclose(target, expected, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(controller.last.targets["amplitude"], u, rtol=1e-12)
+        np.testing.assert_allclose(controller.last.targets["offset"], offset, rtol=1e-12)
+    with pytest.raises(ValueError, match=r"5 outputs for 3 joints and the 2 targets .*expected 6"):
+        Controller(config, 3, 4, _Held(np.zeros((1, 5))), 1)
+    with pytest.raises(ValueError, match=r"^feedback has 4 outputs for 3 joints$"):
+        Controller(ControllerConfig(), 3, 4, _Held(np.zeros((1, 4))), 1)
+
+
+def test_a_local_rule_under_targets_reaches_the_generator():
+    from proleg.control import Controller, ControllerConfig, PhaseOscillatorChain
+
+    config = ControllerConfig(generator="phase_oscillator", feedback=["offset", "phase"])
+    rule = Tegotae(3, rest_force_n=1.0, gain_per_step=0.2)
+    controller = Controller(config, 3, 4, rule, 1)
+    chain = PhaseOscillatorChain(np.full(3, np.deg2rad(20.0)), 20, np.deg2rad(120.0))
+    force = np.array([[1.0, 2.0, 0.0, 1.0]])
+    for t in range(4):
+        target = controller.step(force)
+        expected = chain.step(t, 0.2 * joint_load(force, 1.0))
+        np.testing.assert_allclose(target, expected, rtol=1e-12, atol=1e-15)
+    with pytest.raises(ValueError, match=r"^Tegotae feeds the oscillators' phases.*'hopf'"):
+        Controller(ControllerConfig(generator="hopf"), 3, 4, rule, 1)
+    amplitude = TouchAmplitude(3, 1, gain=1.0, tau_steps=1.0)
+    scaled = Controller(ControllerConfig(feedback=["offset", "amplitude"]), 3, 4, amplitude, 1)
+    plain = Controller(ControllerConfig(), 3, 4, TouchAmplitude(3, 1, 1.0, 1.0), 1)
+    off = np.zeros((1, 4))  # every pad in the air
+    np.testing.assert_array_equal(scaled.step(off), plain.step(off))
+    share = 1 - math.exp(-1.0)
+    np.testing.assert_allclose(scaled.step(off), plain.step(off))
+    sine = make_sine()
+    np.testing.assert_allclose(plain.step(off), sine.step(2) * (1 + (1 - (1 - share) ** 3)))
+
+
+def make_sine():
+    from proleg.control import SinusoidalGenerator
+
+    return SinusoidalGenerator.uniform(3, 20.0, 20, 120.0)
