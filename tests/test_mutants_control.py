@@ -508,3 +508,81 @@ def make_sine():
     from proleg.control import SinusoidalGenerator
 
     return SinusoidalGenerator.uniform(3, 20.0, 20, 120.0)
+
+
+# -- the ODE generators: their settings and their modulated ODEs --------------------------------
+def test_expm_of_zero_and_of_a_nilpotent_matrix():
+    from proleg.control.generators import expm
+
+    np.testing.assert_array_equal(expm(np.zeros((3, 3))), np.eye(3))
+    nilpotent = np.array([[0.0, 40.0, 3.0], [0.0, 0.0, -20.0], [0.0, 0.0, 0.0]])
+    exact = np.eye(3) + nilpotent + nilpotent @ nilpotent / 2  # M³ = 0
+    np.testing.assert_allclose(expm(nilpotent), exact, rtol=1e-13, atol=1e-12)
+
+
+@pytest.mark.parametrize("kind", ["sine", "phase_oscillator", "hopf", "matsuoka"])
+def test_make_generator_takes_one_joint_and_refuses_none(kind):
+    from proleg.control import make_generator
+
+    generator = make_generator(kind, 1, 20.0, 20, 120.0, batch_size=2)
+    assert generator.n_joints == 1
+    assert generator.step(0).shape[1] == 1
+    if kind != "sine":
+        with pytest.raises(ValueError, match=r"^n_joints must be >= 1, got 0$"):
+            make_generator(kind, 0, 20.0, 20, 120.0)
+
+
+def test_the_chains_coupling_and_substeps():
+    from proleg.control import PhaseOscillatorChain, make_generator
+
+    chain = make_generator("phase_oscillator", 3, 20.0, 20, 120.0, 1, 0.0)
+    assert chain.coupling == 0.0 and chain.substeps == 2 and chain.h == 0.5
+    assert make_generator("phase_oscillator", 3, 20.0, 20, 120.0).coupling == 0.5
+    for bad in (-0.1, math.nan, math.inf):
+        with pytest.raises(ValueError, match=r"^coupling_per_step must be >= 0"):
+            PhaseOscillatorChain(np.ones(3), 20, 1.0, coupling_per_step=bad)
+
+
+@pytest.mark.parametrize("kind", ["phase_oscillator", "hopf"])
+def test_settings_of_one_start_replay_their_own_free_run(kind):
+    """Chains that start alike but run at other periods each follow eq. 1 at their own T."""
+    from proleg.control import make_generator
+
+    for period in (20, 40, 13):
+        generator = make_generator(kind, 4, 20.0, period, 90.0)
+        t = np.arange(3 * period)[:, None]
+        eq1 = np.deg2rad(20.0) * np.sin(2 * np.pi * t / period + np.arange(1, 5) * np.pi / 2)
+        outputs = np.array([generator.step(k)[0] for k in range(3 * period)])
+        np.testing.assert_allclose(outputs, eq1, atol=1e-9)
+
+
+def _modulated_reference(generator, frequency, lag):
+    """The state after one step under held feedback, by RK4 on the ODE written out."""
+    generator.modulate(frequency, lag)
+    return rk4(generator.derivative, generator.state.copy(), 1.0, 256)
+
+
+@pytest.mark.parametrize("kind", ["phase_oscillator", "hopf"])
+def test_each_chain_under_feedback_follows_its_modulated_ode(kind):
+    """One step under held feedback, at 64 substeps: RK4 on the ODE written out."""
+    from proleg.control import HopfChain, PhaseOscillatorChain
+
+    rng = np.random.default_rng(2)
+    frequency = rng.uniform(0.6, 1.6, size=(2, 4))
+    lag = rng.uniform(-0.6, 0.6, size=(2, 3))
+    cls = PhaseOscillatorChain if kind == "phase_oscillator" else HopfChain
+    generator = cls(np.full(4, np.deg2rad(20.0)), 20, np.deg2rad(120.0), 2, substeps=64)
+    tolerance = 1e-3
+    generator.state = generator.state + rng.uniform(-0.1, 0.1, generator.state.shape)
+    start = generator.state.copy()
+    for f, d in ((frequency, None), (None, lag), (frequency, lag)):
+        generator.state = start.copy()
+        expected = _modulated_reference(generator, f, d)
+        generator.step(generator.t)
+        np.testing.assert_allclose(generator.state, expected, atol=tolerance)
+        # and the feedback mattered: unmodulated, the step lands elsewhere
+        generator.state = start.copy()
+        generator.modulate(None, None)
+        plain = rk4(generator.derivative, start.copy(), 1.0, 256)
+        assert np.abs(plain - expected).max() > 4 * tolerance
+        generator.step(generator.t)
