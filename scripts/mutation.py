@@ -128,6 +128,7 @@ PACKAGES: dict[str, Package] = {
         tests=(
             *(f"tests/test_population.py::{name}" for name in _POPULATION_TESTS),
             "tests/test_learner_interface.py",
+            "tests/test_control.py",  # eq. 9 against the log-likelihood's gradient
             "tests/test_mutants.py",
             "tests/test_mutants_learners.py",
         ),

@@ -184,3 +184,65 @@ def _cmaes_with_population(population: int) -> CovarianceMatrixAdaptation:
     config = LearnerConfig(kind="cmaes", population=2)
     object.__setattr__(config, "population", population)  # below the config's own check
     return CovarianceMatrixAdaptation(config, np.zeros((1, 2)), 0.1, _rngs(0))
+
+
+# -- eq. 9 through the learner interface ------------------------------------------------------
+def _reinforce(seeds: int = 1):
+    from proleg.control import GaussianPolicy, PolicyConfig
+    from proleg.learners.interface import ReinforceLearner
+
+    config = LearnerConfig(kind="reinforce", learning_rate=0.5, baseline="zero")
+    weights = np.random.default_rng(0).normal(size=(seeds, 3, 2))
+    policy = GaussianPolicy(weights, PolicyConfig(), _rngs(*range(seeds)))
+    return ReinforceLearner(config, policy, episodes_per_update=1)
+
+
+def test_reinforce_through_the_interface_is_eq9_of_the_observed_steps():
+    from proleg.control.controller import ControlStep
+
+    learner = _reinforce(seeds=2)
+    rng = np.random.default_rng(1)
+    weights = learner.weights.copy()
+    eligibility = np.zeros((2, 3, 2))
+    for t in range(3):
+        x, y, lam = (
+            rng.uniform(size=(2, 3)),
+            rng.uniform(-0.9, 0.9, (2, 2)),
+            rng.normal(size=(2, 2)),
+        )
+        step = ControlStep(t, x, x, x, x, y, lam, y, y)
+        active = np.array([True, t < 2])
+        learner.observe_step(step, active)
+        delta = (lam - y) * (1 - y**2)
+        eligibility += x[:, :, None] * delta[:, None, :] * active[:, None, None]
+    learner.tell(np.array([[2.0], [-1.0]]), final=False)
+    assert learner.between_updates
+    expected = weights + 0.5 * np.array([2.0, -1.0])[:, None, None] * eligibility
+    np.testing.assert_allclose(learner.weights, expected, rtol=1e-13)
+    np.testing.assert_allclose(learner.exploration_std, learner.policy.std.mean(axis=(1, 2)))
+
+
+def test_a_single_seeds_state_round_trips():
+    learner = _reinforce(seeds=1)
+    state = learner.seed_state(0)
+    assert state.weights.shape == (3, 2) and state.exploration_std.shape == (3, 2)
+    other = _reinforce(seeds=1)
+    other.policy.weights = np.zeros((1, 3, 2))
+    other.load_seed_states([state])
+    np.testing.assert_array_equal(other.weights, learner.weights)
+    np.testing.assert_array_equal(other.policy.std, learner.policy.std)
+
+
+def test_update_is_end_episode_then_apply():
+    from proleg.learners.learner import EpisodicReinforce
+
+    config = LearnerConfig(kind="reinforce", learning_rate=0.3, baseline="zero")
+    one, two = EpisodicReinforce(config, (1, 2, 2)), EpisodicReinforce(config, (1, 2, 2))
+    for learner in (one, two):
+        learner.accumulate(np.ones((1, 2)), np.full((1, 2), 0.5), np.ones((1, 2)))
+    weights = np.zeros((1, 2, 2))
+    two.end_episode(np.array([4.0]))
+    updated = one.update(weights, np.array([4.0]))
+    np.testing.assert_array_equal(updated, two.apply(weights))
+    np.testing.assert_allclose(updated, 0.3 * 4.0 * 0.5 * 0.75)  # α' r (λ - y)(1 - y²) x
+    assert one.pending_episodes == 0 and one.episodes == 1
