@@ -300,6 +300,8 @@ def main() -> None:
                 parser.error(f"--rerun: no earlier run in {work}")
             earlier = statuses((work / "results.txt").read_text(encoding="utf-8"))
         prepare(PACKAGES[name], work, args.fresh or args.rerun)
+        if args.rerun:  # kept at once: a run stopped half-way leaves them there
+            (work / "results.earlier.txt").write_text(_lines(earlier), encoding="utf-8")
         again = sorted(m for m, status in earlier.items() if status != "killed")
         started = time.monotonic()
         run = subprocess.run(
@@ -314,7 +316,6 @@ def main() -> None:
             check=True,
         ).stdout
         if args.rerun:  # the earlier verdicts, with those of the mutants run again
-            (work / "results.earlier.txt").write_text(_lines(earlier), encoding="utf-8")
             results = _lines(earlier | {m: s for m, s in statuses(results).items() if m in again})
         (work / "results.txt").write_text(results, encoding="utf-8")
         print(

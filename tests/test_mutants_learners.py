@@ -246,3 +246,34 @@ def test_update_is_end_episode_then_apply():
     np.testing.assert_array_equal(updated, two.apply(weights))
     np.testing.assert_allclose(updated, 0.3 * 4.0 * 0.5 * 0.75)  # α' r (λ - y)(1 - y²) x
     assert one.pending_episodes == 0 and one.episodes == 1
+
+
+def test_centered_ranks_of_two_and_of_many_ties_keep_the_order():
+    np.testing.assert_array_equal(shape_fitness(np.array([[0.0, 1.0]]), "centered_rank"),
+                                  [[-0.5, 0.5]])  # fmt: skip
+    ties = shape_fitness(np.zeros((1, 40)), "centered_rank")  # beyond insertion sort's 16
+    np.testing.assert_allclose(ties[0], np.arange(40) / 39 - 0.5, atol=1e-15)
+
+
+def test_symmetric_candidates_are_sigma_times_each_seeds_own_normals():
+    config = LearnerConfig(kind="pgpe", population=6)
+    mean = np.array([[1.0, -2.0], [0.5, 0.0]])
+    learner = SymmetricPGPE(config, mean, 0.25, _rngs(7, 8))
+    candidates = learner.ask()
+    for b, seed in enumerate((7, 8)):
+        epsilon = 0.25 * np.random.default_rng(seed).standard_normal((3, 2))
+        np.testing.assert_allclose(candidates[b, :3], mean[b] + epsilon, rtol=1e-15)
+        np.testing.assert_allclose(candidates[b, 3:], mean[b] - epsilon, rtol=1e-15)
+    with pytest.raises(ValueError, match="one generator per seed"):
+        SymmetricPGPE(config, np.zeros((1, 2, 3)), 0.1, _rngs(0))  # not (seeds, parameters)
+
+
+@pytest.mark.parametrize("kind", ["pgpe", "ars"])
+def test_a_single_seed_population_learner_round_trips(kind):
+    config = LearnerConfig(kind=kind, population=4)
+    learner = make_population_learner(config, np.ones((1, 3)), 0.2, _rngs(3))
+    learner.tell(-np.sum(learner.ask() ** 2, axis=2))
+    copy = make_population_learner(config, np.zeros((1, 3)), 0.2, _rngs(3))
+    copy.load_seed_states([learner.seed_state(0)])
+    assert copy.updates == 1
+    np.testing.assert_array_equal(copy.mean, learner.mean)
