@@ -46,9 +46,10 @@ N_PADS, N_JOINTS = 7, 6
 CYCLES_PER_MS = 16000
 CYCLES_PER_HALF_US = 8
 #: A pulse's edges are written by the servo interrupt; an edge is late by as long as the
-#: interrupt or critical section under way when it is due (the UART's is the longest, about
-#: 40 cycles). The next edge makes up for it: one pulse is off by at most this, 3 µs.
-PULSE_JITTER_CYCLES = 48
+#: interrupt or critical section under way when it is due (up to 58 cycles seen: the UART's
+#: interrupt and the byte that arrives with it). The next edge makes up for it: one pulse is
+#: off by at most this, 6 µs (a sign or centre error is hundreds of µs).
+PULSE_JITTER_CYCLES = 96
 #: The AVR's float (its double too) against gcc's float on this machine: the same
 #: arithmetic, but avr-libc's sinf and tanhf are not glibc's (measured: a few 1e-8 rad).
 STANDALONE_TOLERANCE_RAD = 1e-6
