@@ -16,8 +16,9 @@ around them.
 
 from __future__ import annotations
 
+import contextlib
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -80,20 +81,12 @@ def jog(robot: Robot, joint: int, angle_rad: float, hold_s: float) -> BringUpOut
     clock = robot.clock
     start = clock.now_s()
     frames = max(1, math.ceil(round(hold_s / JOG_RESEND_S, 9)))  # at 0, 0.1, ... < hold_s
-    try:
+    with _ending_in_safe_posture(robot, outcome):
         for k in range(frames):
             clock.sleep_until(start + k * JOG_RESEND_S)
             robot.write_targets_rad(target)
             outcome.exchanges += 1
         clock.sleep_until(start + hold_s)
-    except RobotFault as fault:
-        outcome.fault = fault
-    except KeyboardInterrupt as interrupt:
-        outcome.interrupt = interrupt
-    except Exception:
-        safe_posture(robot, None)
-        raise
-    outcome.safe_posture = safe_posture(robot, outcome.fault)
     return outcome
 
 
@@ -115,7 +108,7 @@ def read_pads(
     outcome = BringUpOutcome()
     clock = robot.clock
     start = clock.now_s()
-    try:
+    with _ending_in_safe_posture(robot, outcome):
         while readings is None or outcome.exchanges < readings:
             clock.sleep_until(start + outcome.exchanges * period_s)
             force = np.asarray(robot.read_forces_n(), dtype=np.float64).reshape(-1)
@@ -123,6 +116,19 @@ def read_pads(
             if on_reading is not None:
                 on_reading(outcome.exchanges, clock.now_s() - start, force)
             outcome.exchanges += 1
+    return outcome
+
+
+@contextlib.contextmanager
+def _ending_in_safe_posture(robot: Robot, outcome: BringUpOutcome) -> Iterator[None]:
+    """Run a bring-up's exchanges, then straighten the robot, whatever ended them.
+
+    A fault or Ctrl-C is kept in ``outcome`` (``fault``, ``interrupt``) and the safe posture
+    sent after it (``outcome.safe_posture`` says what became of it); any other error sends
+    it too and goes on up.
+    """
+    try:
+        yield
     except RobotFault as fault:
         outcome.fault = fault
     except KeyboardInterrupt as interrupt:
@@ -131,7 +137,6 @@ def read_pads(
         safe_posture(robot, None)
         raise
     outcome.safe_posture = safe_posture(robot, outcome.fault)
-    return outcome
 
 
 def safe_posture(robot: Robot, fault: RobotFault | None) -> str:
