@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from proleg.robot.drive_loop import SAFE_POSTURE_ATTEMPTS
+from proleg.robot.drive_loop import send_safe_posture
 from proleg.robot.interface import Robot, RobotFault
 
 #: How often ``jog`` resends its target: well inside the firmware's 0.5 s watchdog.
@@ -141,17 +141,4 @@ def _ending_in_safe_posture(robot: Robot, outcome: BringUpOutcome) -> Iterator[N
 
 def safe_posture(robot: Robot, fault: RobotFault | None) -> str:
     """Send the safe posture (up to ``SAFE_POSTURE_ATTEMPTS`` times); what became of it."""
-    if fault is not None and fault.kind == "port_lost":
-        return "not sent (the port is gone)"
-    last = ""
-    for _ in range(SAFE_POSTURE_ATTEMPTS):
-        try:
-            robot.command_safe_posture()
-            return "acknowledged"
-        except RobotFault as error:
-            last = f"{error.kind}: {error}"
-            if error.kind == "port_lost":
-                break
-        except KeyboardInterrupt:
-            return "interrupted (a second Ctrl-C)"
-    return f"not acknowledged ({last})"
+    return send_safe_posture(robot, fault)

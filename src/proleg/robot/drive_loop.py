@@ -264,20 +264,43 @@ def drive(
     return outcome
 
 
-def _safe_posture(robot: Robot, outcome: DriveOutcome) -> str:
-    """Send the safe posture until acknowledged; what became of it, in words."""
-    if outcome.fault is not None and outcome.fault.kind == "port_lost":
+def send_safe_posture(
+    robot: Robot,
+    fault: RobotFault | None,
+    on_fault: Callable[[RobotFault], None] | None = None,
+) -> str:
+    """Send the safe posture (up to ``SAFE_POSTURE_ATTEMPTS`` times); what became of it.
+
+    Args:
+        robot: the robot.
+        fault: the fault that ended the exchanges, if any (a lost port is not written to).
+        on_fault: called with each fault an attempt meets (the drive loop counts them).
+
+    Returns:
+        "acknowledged", or in words why not.
+    """
+    if fault is not None and fault.kind == "port_lost":
         return "not sent (the port is gone)"
     last = ""
     for _ in range(SAFE_POSTURE_ATTEMPTS):
         try:
             robot.command_safe_posture()
             return "acknowledged"
-        except RobotFault as fault:
-            outcome.faults[fault.kind] = outcome.faults.get(fault.kind, 0) + 1
-            last = f"{fault.kind}: {fault}"
-            if fault.kind == "port_lost":
+        except RobotFault as error:
+            if on_fault is not None:
+                on_fault(error)
+            last = f"{error.kind}: {error}"
+            if error.kind == "port_lost":
                 break
         except KeyboardInterrupt:
             return "interrupted (a second Ctrl-C)"
     return f"not acknowledged ({last})"
+
+
+def _safe_posture(robot: Robot, outcome: DriveOutcome) -> str:
+    """Send the safe posture until acknowledged, counting its faults in ``outcome``."""
+
+    def count(fault: RobotFault) -> None:
+        outcome.faults[fault.kind] = outcome.faults.get(fault.kind, 0) + 1
+
+    return send_safe_posture(robot, outcome.fault, count)

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 
 from proleg.shell import arguments
 from proleg.shell.arguments import EXIT_FAILURE, UsageError
+from proleg.shell.drive_command import check_line_options
 
 if TYPE_CHECKING:
     from proleg.robot.bring_up import BringUpOutcome
@@ -27,25 +28,12 @@ PERIOD_RANGE_S = (0.02, 10.0)
 MAX_READINGS = 1_000_000
 
 
-def _check_line_options(args: argparse.Namespace) -> None:
-    from proleg.shell.drive_command import BAUD_RANGE, MAX_TIMEOUT_S
-
-    arguments.check_range("--baud", args.baud, *BAUD_RANGE)
-    if not 0 < args.timeout_s <= MAX_TIMEOUT_S:  # (NaN fails this too)
-        raise UsageError(f"--timeout-s must be in (0, {MAX_TIMEOUT_S:g}] s, got {args.timeout_s}")
-
-
 def _open(args: argparse.Namespace) -> SerialRobot:
     """The robot on ``args.port``, its hello done; bad ports as one line (exit 2)."""
     from proleg.robot.interface import RobotFault
-    from proleg.robot.serial_robot import MissingPyserial, PortUnavailable, SerialRobot
+    from proleg.shell.drive_command import open_serial_robot
 
-    try:
-        robot = SerialRobot(args.port, args.baud, args.timeout_s)
-    except MissingPyserial as error:
-        raise UsageError(str(error)) from None
-    except PortUnavailable as error:
-        raise UsageError(str(error)) from None
+    robot = open_serial_robot(args, port_label="")
     try:
         robot.hello()
     except RobotFault as fault:
@@ -61,29 +49,18 @@ class _NoHello(Exception):
 
 def _report(command: str, outcome: BringUpOutcome, done: str) -> int:
     """The last line (standard error) and the exit status."""
-    from proleg.shell.interrupts import how_stopped
+    from proleg.shell.drive_command import report_ending
 
     tail = f"safe posture {outcome.safe_posture}"
-    if outcome.interrupt is not None:
-        how, status = how_stopped(outcome.interrupt)
-        print(f"proleg {command}: {how} after {done}; {tail}", file=sys.stderr)
-        return status
-    if outcome.fault is not None:
-        print(
-            f"proleg {command}: stopped after {done} by a {outcome.fault.kind} fault "
-            f"({outcome.fault}); {tail}",
-            file=sys.stderr,
-        )
-        return EXIT_FAILURE
-    print(f"proleg {command}: {done}; {tail}", file=sys.stderr)
-    return 0 if outcome.safe_posture == "acknowledged" else EXIT_FAILURE
+    acknowledged = outcome.safe_posture == "acknowledged"
+    return report_ending(command, outcome.interrupt, outcome.fault, done, tail, acknowledged)
 
 
 def cmd_jog(args: argparse.Namespace) -> int:
     """One joint to an angle for a while, then the safe posture."""
     from proleg.robot.bring_up import JOG_RESEND_S, jog, safe_posture
 
-    _check_line_options(args)
+    check_line_options(args)
     if args.joint < 1:
         raise UsageError(f"JOINT {args.joint}: joints are numbered from 1 (behind the head)")
     if not math.isfinite(args.degrees) or abs(args.degrees) > 90:
@@ -122,7 +99,7 @@ def cmd_pads(args: argparse.Namespace) -> int:
     from proleg.control import ControllerConfig
     from proleg.robot.bring_up import read_pads
 
-    _check_line_options(args)
+    check_line_options(args)
     arguments.check_range("--readings", args.readings, 1, MAX_READINGS)
     if not PERIOD_RANGE_S[0] <= args.period_s <= PERIOD_RANGE_S[1]:
         raise UsageError(

@@ -31,6 +31,7 @@ from proleg.shell.arguments import EXIT_FAILURE, UsageError
 if TYPE_CHECKING:
     from proleg.formats.policy_file import PolicyFile
     from proleg.robot.drive_loop import Timing
+    from proleg.robot.interface import RobotFault
     from proleg.robot.serial_robot import SerialRobot
 
 #: The most seconds ``--timeout-s`` accepts.
@@ -113,16 +114,71 @@ def check_drive_options(args: argparse.Namespace) -> None:
 
     arguments.refuse_empty_path("--log", args.log)
     arguments.check_range("--steps", args.steps, 1, MAX_STEPS)
+    check_line_options(args)
+
+
+def check_line_options(args: argparse.Namespace) -> None:
+    """Refuse a bad ``--baud`` or ``--timeout-s`` (one line, exit 2)."""
     arguments.check_range("--baud", args.baud, *BAUD_RANGE)
     if not 0 < args.timeout_s <= MAX_TIMEOUT_S:  # (NaN fails this too)
         raise UsageError(f"--timeout-s must be in (0, {MAX_TIMEOUT_S:g}] s, got {args.timeout_s}")
+
+
+def open_serial_robot(args: argparse.Namespace, port_label: str = "--port ") -> SerialRobot:
+    """The robot on ``args.port`` (not yet greeted); no pyserial or a bad port as one line.
+
+    Args:
+        args: ``port``, ``baud`` and ``timeout_s``.
+        port_label: put before the port's error in the message.
+    """
+    from proleg.robot.serial_robot import MissingPyserial, PortUnavailable, SerialRobot
+
+    try:
+        return SerialRobot(args.port, args.baud, args.timeout_s)
+    except MissingPyserial as error:
+        raise UsageError(str(error)) from None
+    except PortUnavailable as error:
+        raise UsageError(f"{port_label}{error}") from None
+
+
+def report_ending(
+    command: str,
+    interrupt: BaseException | None,
+    fault: RobotFault | None,
+    done: str,
+    tail: str,
+    acknowledged: bool,
+) -> int:
+    """The last line of a robot command (standard error) and its exit status.
+
+    Args:
+        command: the subcommand's name.
+        interrupt: the Ctrl-C or signal that ended it, if any.
+        fault: the robot fault that ended it, if any.
+        done: what was done, in words.
+        tail: the safe posture and the rest, in words.
+        acknowledged: whether the safe posture was acknowledged.
+    """
+    from proleg.shell.interrupts import how_stopped
+
+    if interrupt is not None:
+        how, status = how_stopped(interrupt)
+        print(f"proleg {command}: {how} after {done}; {tail}", file=sys.stderr)
+        return status
+    if fault is not None:
+        print(
+            f"proleg {command}: stopped after {done} by a {fault.kind} fault ({fault}); {tail}",
+            file=sys.stderr,
+        )
+        return EXIT_FAILURE
+    print(f"proleg {command}: {done}; {tail}", file=sys.stderr)
+    return 0 if acknowledged else EXIT_FAILURE
 
 
 def cmd_drive(args: argparse.Namespace) -> int:
     """Drive a robot on a serial port with a trained policy, in real time."""
     from proleg.formats.policy_file import load_policy
     from proleg.robot import wire_protocol as wire
-    from proleg.robot.serial_robot import MissingPyserial, PortUnavailable, SerialRobot
     from proleg.shell.commands import resolve_policy
 
     check_drive_options(args)
@@ -147,12 +203,7 @@ def cmd_drive(args: argparse.Namespace) -> int:
     period_s = _period_s(run_config)
     log_path = Path(args.log or time.strftime("drive-%Y%m%d-%H%M%S.csv"))
     arguments.check_output_file(log_path, "--log", make_folder=True)
-    try:
-        robot = SerialRobot(args.port, args.baud, args.timeout_s)
-    except MissingPyserial as error:
-        raise UsageError(str(error)) from None
-    except PortUnavailable as error:
-        raise UsageError(f"--port {error}") from None
+    robot = open_serial_robot(args)
     try:
         return _drive_robot(robot, policy_file, period_s, args.steps, log_path)
     finally:
@@ -164,8 +215,6 @@ def _drive_robot(
 ) -> int:
     """Hello, the loop, the report; the exit status."""
     from proleg.robot.drive_loop import DriveLog, deterministic_controller, drive
-    from proleg.robot.interface import RobotFault
-    from proleg.shell.interrupts import how_stopped
 
     try:
         n_joints, n_pads = robot.hello()
@@ -191,19 +240,9 @@ def _drive_robot(
     print_timing(outcome.timing)
     faults = ", ".join(f"{k} {v}" for k, v in outcome.faults.items()) or "none"
     tail = f"safe posture {outcome.safe_posture}; faults: {faults}; log {log_path}"
-    if outcome.interrupt is not None:
-        how, status = how_stopped(outcome.interrupt)
-        print(f"proleg drive: {how} after {outcome.steps} steps; {tail}", file=sys.stderr)
-        return status
-    if outcome.fault is not None:
-        print(
-            f"proleg drive: stopped after {outcome.steps} steps by a {outcome.fault.kind} fault "
-            f"({outcome.fault}); {tail}",
-            file=sys.stderr,
-        )
-        return EXIT_FAILURE
-    print(f"proleg drive: {outcome.steps} steps done; {tail}", file=sys.stderr)
-    return 0 if outcome.safe_posture == "acknowledged" else EXIT_FAILURE
+    done = f"{outcome.steps} steps" + ("" if outcome.interrupt or outcome.fault else " done")
+    acknowledged = outcome.safe_posture == "acknowledged"
+    return report_ending("drive", outcome.interrupt, outcome.fault, done, tail, acknowledged)
 
 
 def cmd_robot_sim(args: argparse.Namespace) -> int:
