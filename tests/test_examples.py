@@ -90,7 +90,8 @@ STRONG = ("", "_b", "_c")
 
 def test_the_paper_sweeps_are_the_grid_on_paper():
     grid = {cell.name: cell.config for cell in load_sweep(EXAMPLES / "sweep_feedback.toml").cells}
-    on_paper = load_config("paper")
+    # fb_ars_paper ran at 1 N per contact, the scenario's value then (6 N since)
+    on_paper = load_config("paper", overrides=["robot.pad_adhesion_per_contact_n=1"])
     world = ("scenario", "terrain", "robot", "episode")
     for cell in load_sweep(DOC_SWEEPS / "fb_ars_paper.toml").cells:
         assert (cell.config.terrain, cell.config.robot) == (on_paper.terrain, on_paper.robot)
