@@ -351,6 +351,14 @@ class Controller:
                 f"the controller for {batch_size} of {n_modules}"
             )
         self.imu = imu
+        # an optional member: a feedback written before the gait clock need not have it
+        self._clock_inputs = tuple(getattr(feedback, "clock_inputs", ()))
+        # the gait clock of ``gait_phase_input``: eq. 1's 2π/T and m θ for m = 1..I
+        self._clock_rate = 2.0 * np.pi / float(config.period_steps)
+        self._module_phase = np.arange(1, n_modules + 1) * float(
+            np.deg2rad(config.phase_difference_deg)
+        )
+        self._gait_phase: dict[int, np.ndarray] = {}
         self.t = 0
         self.last: ControlStep | None = None
         self._target_state: dict[str, np.ndarray] = {}
@@ -475,6 +483,23 @@ class Controller:
         self._target_state = state
         return offset, oscillation + offset
 
+    def gait_phase_input(self, t: int) -> np.ndarray:
+        """Where the gait is at step t: sin(2π (t mod T)/T + m θ), m = 1..I, as (B, I).
+
+        The network's "gait_phase" input (``policy.inputs``): eq. 1's phase of joint m for
+        the J joints and one more, from the controller's clock (T =
+        ``controller.period_steps``, θ = ``controller.phase_difference_deg``), so the
+        sinusoidal generator's own phase; the same for every robot of the batch. Read-only,
+        kept per residue t mod T.
+        """
+        residue = t % self.config.period_steps  # (an integer: checked in the config)
+        value = self._gait_phase.get(residue)
+        if value is None:
+            phase = float(residue) * self._clock_rate + self._module_phase
+            value = np.broadcast_to(np.sin(phase), (self.batch_size, self.n_modules))
+            self._gait_phase[residue] = value
+        return value
+
     def sense_imu(self, imu_reading: tuple[np.ndarray, np.ndarray] | None) -> ImuStep | None:
         """The IMU filter on step t's readings (accelerometers, gyros), each (B, I, 3).
 
@@ -510,7 +535,11 @@ class Controller:
         if self._sensor_inputs:
             assert inertial is not None  # checked in __init__
             pitch = inertial.pitch_input
-        network_input, mean, lam = self.feedback.respond(contact, state, pitch)
+        if self._clock_inputs:
+            gait = self.gait_phase_input(self.t)
+            network_input, mean, lam = self.feedback.respond(contact, state, pitch, gait)
+        else:
+            network_input, mean, lam = self.feedback.respond(contact, state, pitch)
         drive = self.feedback.modulate(force, contact, state)
         t = self.t
         if self._pad:  # a J-output high level drives the offset; the other targets rest

@@ -71,12 +71,17 @@ class SensoryFeedback(Protocol):
             ``controller.generator = "phase_oscillator"``.
         sensor_inputs: the inputs it reads from the inertial sensor (``"pitch"``): the
             controller then needs an IMU filter and passes ``respond`` the pitch.
+        clock_inputs: the inputs it reads from the controller's gait clock
+            (``"gait_phase"``): the controller then passes ``respond`` the gait's phase
+            as a fourth argument. Optional: an object without it reads none, and its
+            ``respond`` is called with three.
     """
 
     n_outputs: int
     drives_offset: bool = False
     needs_phase: bool = False
     sensor_inputs: tuple[str, ...] = ()
+    clock_inputs: tuple[str, ...] = ()
 
     def reset(self) -> None:
         """Start a new episode."""
@@ -87,6 +92,7 @@ class SensoryFeedback(Protocol):
         contact: np.ndarray,
         module_state: np.ndarray,
         pitch_input: np.ndarray | None = None,
+        gait_phase_input: np.ndarray | None = None,
     ) -> FeedbackOutput:
         """(x, y, λ) for one control step.
 
@@ -95,6 +101,8 @@ class SensoryFeedback(Protocol):
             module_state: S of eq. 3, (B, I).
             pitch_input: the IMU's scaled pitch, (B, I), when ``sensor_inputs`` lists
                 "pitch"; else None.
+            gait_phase_input: the gait's phase, (B, I) (``Controller.gait_phase_input``),
+                when ``clock_inputs`` lists "gait_phase"; else None.
         """
         ...
 
@@ -125,6 +133,7 @@ class OpenLoop(SensoryFeedback):
         contact: np.ndarray,
         module_state: np.ndarray,
         pitch_input: np.ndarray | None = None,
+        gait_phase_input: np.ndarray | None = None,
     ) -> FeedbackOutput:
         """λ = 0 for every joint."""
         zeros = np.zeros((module_state.shape[0], self.n_outputs))
@@ -155,6 +164,7 @@ class TouchReflex(SensoryFeedback):
         contact: np.ndarray,
         module_state: np.ndarray,
         pitch_input: np.ndarray | None = None,
+        gait_phase_input: np.ndarray | None = None,
     ) -> FeedbackOutput:
         """λ from the raw contacts s of this step."""
         touching = contact > 0
@@ -175,12 +185,15 @@ class NeuralFeedback(SensoryFeedback):
     Attributes:
         sensor_inputs: the inputs it reads from the inertial sensor (``policy.inputs``:
             "pitch"), which the controller passes to ``respond``; () for the paper's.
+        clock_inputs: the inputs it reads from the gait clock (``policy.inputs``:
+            "gait_phase"), which the controller passes to ``respond``; () for the paper's.
     """
 
     def __init__(self, policy: GaussianPolicy) -> None:
         self.policy = policy
         self.n_outputs = policy.n_outputs
         self.sensor_inputs = policy.config.sensor_inputs
+        self.clock_inputs = policy.config.clock_inputs
 
     def reset(self) -> None:
         """Start an episode (the held exploration noise is drawn anew)."""
@@ -191,6 +204,7 @@ class NeuralFeedback(SensoryFeedback):
         contact: np.ndarray,
         module_state: np.ndarray,
         pitch_input: np.ndarray | None = None,
+        gait_phase_input: np.ndarray | None = None,
     ) -> FeedbackOutput:
         """(x, y, λ) of the network for S (or s, or 1 - S, or a list: ``policy.inputs``).
 
@@ -199,6 +213,8 @@ class NeuralFeedback(SensoryFeedback):
             module_state: S of eq. 3, (B, I).
             pitch_input: the IMU's scaled pitch, (B, I) (``proleg.control.imu``); needed
                 when ``policy.inputs`` lists "pitch".
+            gait_phase_input: the gait's phase, (B, I) (``Controller.gait_phase_input``);
+                needed when ``policy.inputs`` lists "gait_phase".
         """
         kind = self.policy.config.inputs
         if kind == "contact":
@@ -215,10 +231,14 @@ class NeuralFeedback(SensoryFeedback):
                 parts.append(contact)
             elif name == "loss_of_touch":
                 parts.append(1.0 - module_state)
-            else:  # "pitch"
+            elif name == "pitch":
                 if pitch_input is None:
                     raise ValueError("policy.inputs lists 'pitch' but no IMU pitch was given")
                 parts.append(pitch_input)
+            else:  # "gait_phase"
+                if gait_phase_input is None:
+                    raise ValueError("policy.inputs lists 'gait_phase' but no phase was given")
+                parts.append(gait_phase_input)
         return FeedbackOutput(*self.policy.act(np.concatenate(parts, axis=1)))
 
 
@@ -280,6 +300,7 @@ class Tegotae(SensoryFeedback):
         contact: np.ndarray,
         module_state: np.ndarray,
         pitch_input: np.ndarray | None = None,
+        gait_phase_input: np.ndarray | None = None,
     ) -> FeedbackOutput:
         """λ = 0: the rule acts on the phase, not the offset."""
         zeros = np.zeros((contact.shape[0], self.n_outputs))
@@ -331,6 +352,7 @@ class TouchAmplitude(SensoryFeedback):
         contact: np.ndarray,
         module_state: np.ndarray,
         pitch_input: np.ndarray | None = None,
+        gait_phase_input: np.ndarray | None = None,
     ) -> FeedbackOutput:
         """λ = 0: the rule acts on the amplitude, not the offset."""
         zeros = np.zeros((contact.shape[0], self.n_outputs))

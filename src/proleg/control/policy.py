@@ -33,14 +33,16 @@ from proleg.control._checks import batch_array, positive
 
 ExplorationKind = Literal["output", "parameter"]
 InputKind = Literal["module_state", "contact", "loss_of_touch"]
-InputName = Literal["module_state", "contact", "loss_of_touch", "pitch"]
+InputName = Literal["module_state", "contact", "loss_of_touch", "gait_phase", "pitch"]
 
 #: The touch inputs (eqs. 2-3), one of which a plain-string ``policy.inputs`` names.
 TOUCH_INPUTS = ("module_state", "contact", "loss_of_touch")
 #: The inputs that read the inertial sensor (``robot.imu``, ``proleg.control.imu``).
 SENSOR_INPUTS = ("pitch",)
+#: The inputs that read the controller's gait clock (where in its period eq. 1 is).
+CLOCK_INPUTS = ("gait_phase",)
 #: Every name ``policy.inputs`` may list; each is I values (one per module).
-INPUT_NAMES = TOUCH_INPUTS + SENSOR_INPUTS
+INPUT_NAMES = TOUCH_INPUTS + CLOCK_INPUTS + SENSOR_INPUTS
 
 
 def with_bias(module_state: np.ndarray, use_bias: bool) -> np.ndarray:
@@ -100,8 +102,11 @@ class PolicyConfig:
             several inputs, concatenated in its order, each I values (one per module):
             the three above and "pitch", each module's body pitch from its inertial
             sensor (``proleg.control.imu``: clip(θ / θ_max, -1, 1); needs ``robot.imu =
-            true``), e.g. ``["module_state", "pitch"]`` (2I inputs). A list of one touch
-            input is that plain string (the same policy, policy file and export).
+            true``), e.g. ``["module_state", "pitch"]`` (2I inputs), and "gait_phase",
+            where the gait is in its period: sin(2π (t mod T)/T + m θ) for m = 1..I, eq.
+            1's phase of joint m (the J joints', and one more), which the controller's
+            clock gives (``Controller.gait_phase_input``). A list of one touch input is
+            that plain string (the same policy, policy file and export).
         antithetic: with "parameter" exploration, every second episode uses the mirrored
             perturbation -σε of the one before (symmetric sampling, Sehnke et al. 2010).
             With ``training.episodes_per_update = 2`` the update averages
@@ -158,6 +163,11 @@ class PolicyConfig:
     def sensor_inputs(self) -> tuple[str, ...]:
         """The inputs that read the inertial sensor (``robot.imu``), in order."""
         return tuple(n for n in self.input_names if n in SENSOR_INPUTS)
+
+    @property
+    def clock_inputs(self) -> tuple[str, ...]:
+        """The inputs that read the controller's gait clock ("gait_phase"), in order."""
+        return tuple(n for n in self.input_names if n in CLOCK_INPUTS)
 
     def n_network_inputs(self, n_modules: int) -> int:
         """The network's inputs for I = ``n_modules`` modules, the bias unit not counted."""

@@ -49,8 +49,13 @@ class PolicyFile:
 
     @property
     def n_inputs(self) -> int:
-        """Module-state inputs I (the bias unit not counted)."""
+        """The network's inputs (I per name of ``policy.inputs``; the bias unit not counted)."""
         return int(self.weights.shape[0]) - int(self.policy.use_bias)
+
+    @property
+    def n_modules(self) -> int:
+        """Touch pads I: the network's inputs over the number of ``policy.inputs``."""
+        return self.n_inputs // len(self.policy.input_names)
 
     @property
     def n_outputs(self) -> int:
@@ -131,6 +136,11 @@ def load_policy(path: str | os.PathLike[str]) -> PolicyFile:
         i, j = np.argwhere(~np.isfinite(weights))[0]
         raise PolicyFileError(
             f"{path}: weights contain NaN or infinite values (weights[{i}][{j}] = {weights[i, j]})"
+        )
+    names = policy.input_names
+    if n_inputs % len(names):
+        raise PolicyFileError(
+            f"{path}: {n_inputs} inputs are not I per name of policy.inputs {list(names)}"
         )
     targets = controller.feedback  # a file without the key: ["offset"], the paper's
     if n_outputs % len(targets):

@@ -34,7 +34,7 @@ SAFE_POSTURE_ATTEMPTS = 3
 def deterministic_controller(policy_file: PolicyFile) -> Controller:
     """Fig. 1 with the policy's weights and controller settings, without the Gaussian units.
 
-    One robot (B = 1), I = the policy's inputs, J = its outputs: what ``make_feedback``
+    One robot (B = 1), I = the policy's touch pads, J = its outputs: what ``make_feedback``
     builds for ``proleg run --controller POLICY``, without the simulator.
     """
     weights = np.asarray(policy_file.weights, dtype=np.float64)[None]
@@ -42,7 +42,7 @@ def deterministic_controller(policy_file: PolicyFile) -> Controller:
     return Controller(
         policy_file.controller,
         policy_file.n_outputs,
-        policy_file.n_inputs,
+        policy_file.n_modules,
         NeuralFeedback(policy),
         1,
     )

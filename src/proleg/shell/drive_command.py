@@ -225,10 +225,10 @@ def _drive_robot(
             file=sys.stderr,
         )
         return EXIT_FAILURE
-    if (n_joints, n_pads) != (policy_file.n_outputs, policy_file.n_inputs):
+    if (n_joints, n_pads) != (policy_file.n_outputs, policy_file.n_modules):
         raise UsageError(
             f"the robot on {robot.port_name} has {n_joints} joints and {n_pads} pads, the "
-            f"policy {policy_file.n_outputs} joints and {policy_file.n_inputs} pads"
+            f"policy {policy_file.n_outputs} joints and {policy_file.n_modules} pads"
         )
     controller = deterministic_controller(policy_file)
     log = DriveLog(log_path, n_pads, n_joints)
