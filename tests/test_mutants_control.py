@@ -385,6 +385,7 @@ class _Held:
         self.drives_offset = False
         self.needs_phase = False
         self.sensor_inputs = sensor_inputs
+        self.clock_inputs = ()
         self.pitch = []
 
     def reset(self) -> None:

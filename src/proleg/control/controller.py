@@ -351,8 +351,7 @@ class Controller:
                 f"the controller for {batch_size} of {n_modules}"
             )
         self.imu = imu
-        # an optional member: a feedback written before the gait clock need not have it
-        self._clock_inputs = tuple(getattr(feedback, "clock_inputs", ()))
+        self._clock_inputs = tuple(feedback.clock_inputs)
         # the gait clock of ``gait_phase_input``: eq. 1's 2π/T and m θ for m = 1..I
         self._clock_rate = 2.0 * np.pi / float(config.period_steps)
         self._module_phase = np.arange(1, n_modules + 1) * float(

@@ -73,8 +73,7 @@ class SensoryFeedback(Protocol):
             controller then needs an IMU filter and passes ``respond`` the pitch.
         clock_inputs: the inputs it reads from the controller's gait clock
             (``"gait_phase"``): the controller then passes ``respond`` the gait's phase
-            as a fourth argument. Optional: an object without it reads none, and its
-            ``respond`` is called with three.
+            as a fourth argument (else it calls ``respond`` with three).
     """
 
     n_outputs: int
