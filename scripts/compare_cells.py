@@ -2,6 +2,7 @@
 
 Run:  python scripts/compare_cells.py SWEEP_DIR --perturbed WORLDS.csv [...]
           [--csv-prefix docs/data/learners_climb/learners_climb] [--crest-m 1.0]
+          [--reward-at 200 ...]
 
 For each cell of a sweep folder (``OUT/<cell>/<scenario>__<seed>``) and each of its seeds:
 the first training episode that crossed, how many crossed, the final reward (mean of the
@@ -10,7 +11,9 @@ first hill's crest (``distance_m < --crest-m``; on ``climb`` the first crest is 
 ahead of the head's start), the training's wall time, and the deterministic policy over
 the perturbed worlds of ``scripts/perturbed_study.py`` (its per-world CSVs, whose
 ``controller`` column names the run folder; world 0 is the nominal world, whose reward
-is the policy's own: a population learner's training reward is its candidates'). Writes one
+is the policy's own: a population learner's training reward is its candidates'), and with
+``--reward-at N`` the training reward at episode N (the mean of episodes N - 19 to N, as the
+paper's Fig. 6 reads it; empty if the run is shorter) in a column ``reward_at_N``. Writes one
 per-seed CSV per cell (``PREFIX_<cell>.csv``) and prints the table in Markdown, medians
 [IQR] over the seeds.
 """
@@ -24,7 +27,7 @@ from pathlib import Path
 
 from proleg.formats.atomic_write import atomic_output
 from proleg.learning.run_folder import RunFolder
-from proleg.learning.studies import quartiles, summarize_training
+from proleg.learning.studies import FINAL_EPISODES, quartiles, summarize_training
 from proleg.shell.interrupts import run_script
 
 
@@ -50,7 +53,17 @@ def worlds_of(run: Path, worlds: dict[str, list[dict[str, str]]]) -> list[dict[s
     return worlds.get("/".join(run.resolve().parts[-2:]), [])
 
 
-def seed_row(run: Path, worlds: list[dict[str, str]], crest_m: float) -> dict[str, object]:
+def reward_at(metrics: list[dict[str, str]], episode: int) -> float | str:
+    """The mean training reward of the 20 episodes ending at ``episode`` ('' if not reached)."""
+    if episode > len(metrics):
+        return ""
+    last = [float(m["reward"]) for m in metrics[max(0, episode - FINAL_EPISODES) : episode]]
+    return round(statistics.fmean(last), 4)
+
+
+def seed_row(
+    run: Path, worlds: list[dict[str, str]], crest_m: float, at: tuple[int, ...] = ()
+) -> dict[str, object]:
     """One seed's line of the per-cell CSV."""
     with open(RunFolder(run).metrics, newline="") as handle:
         metrics = list(csv.DictReader(handle))
@@ -73,7 +86,7 @@ def seed_row(run: Path, worlds: list[dict[str, str]], crest_m: float) -> dict[st
         "perturbed_crossed": len(steps),
         "perturbed_median_steps": statistics.median(steps) if steps else "",
         "perturbed_within_3200": sum(s <= 3200 for s in steps),
-    }
+    } | {f"reward_at_{n}": reward_at(metrics, n) for n in at}
 
 
 def main() -> None:
@@ -83,7 +96,17 @@ def main() -> None:
     parser.add_argument("--csv-prefix", help="write PREFIX_<cell>.csv per cell")
     parser.add_argument("--crest-m", type=float, default=1.0)
     parser.add_argument("--cells", nargs="*", help="these cells, in this order")
+    parser.add_argument(
+        "--reward-at",
+        type=int,
+        action="append",
+        default=[],
+        metavar="N",
+        help="a CSV column: the training reward at episode N (mean of the 20 up to N)",
+    )
     args = parser.parse_args()
+    if any(n < 1 for n in args.reward_at):
+        parser.error("--reward-at N: N is an episode number, 1 or more")
     worlds = perturbed_worlds(args.perturbed)
     cells = args.cells or sorted(p.name for p in args.sweep.iterdir() if p.is_dir())
     print(
@@ -95,7 +118,9 @@ def main() -> None:
     print("| --- | ---: | --- | --- | --- | ---: | ---: | ---: | --- | ---: |")
     for cell in cells:
         runs = sorted(p for p in (args.sweep / cell).iterdir() if RunFolder(p).metrics.is_file())
-        rows = [seed_row(r, worlds_of(r, worlds), args.crest_m) for r in runs]
+        rows = [
+            seed_row(r, worlds_of(r, worlds), args.crest_m, tuple(args.reward_at)) for r in runs
+        ]
         if args.csv_prefix:
             path = Path(f"{args.csv_prefix}_{cell}.csv")
             with atomic_output(path) as temporary, open(temporary, "w", newline="") as handle:

@@ -59,3 +59,23 @@ def test_a_cell_of_links_finds_the_worlds_of_the_runs_they_link_to(tmp_path):
     command = [sys.executable, str(SCRIPT), str(tmp_path / "cmp"), "--perturbed", str(perturbed)]
     done = subprocess.run(command, capture_output=True, text=True, timeout=60, check=True)
     assert "| 1 / 1 | 1 / 1 | 3000 | 0.7 [0.7, 0.7] |" in done.stdout.strip().splitlines()[-1]
+
+
+def test_reward_at_is_the_mean_of_the_twenty_episodes_up_to_it(tmp_path):
+    rewards = [(float(k), 0.5, False) for k in range(1, 31)]  # episode k has reward k
+    _run(tmp_path / "sweep" / "a" / "climb__0", rewards)
+    prefix = tmp_path / "out"
+    command = [sys.executable, str(SCRIPT), str(tmp_path / "sweep"), "--csv-prefix", str(prefix),
+               "--reward-at", "25", "--reward-at", "10", "--reward-at", "31"]  # fmt: skip
+    subprocess.run(command, capture_output=True, text=True, timeout=60, check=True)
+    (seed,) = csv.DictReader(open(f"{prefix}_a.csv"))
+    assert seed["reward_at_25"] == "15.5"  # episodes 6..25
+    assert seed["reward_at_10"] == "5.5"  # the 10 there are
+    assert seed["reward_at_31"] == ""  # not reached
+    assert seed["final_reward"] == "20.5"  # episodes 11..30
+
+
+def test_reward_at_refuses_an_episode_below_one(tmp_path):
+    command = [sys.executable, str(SCRIPT), str(tmp_path), "--reward-at", "0"]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and "--reward-at N" in done.stderr
