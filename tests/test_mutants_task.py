@@ -22,6 +22,7 @@ from proleg.world.task import (
     StepKernel,
     StepTerms,
     Task,
+    off_track,
 )
 from proleg.world.terrain import TerrainConfig, obstacle_end_x_m
 
@@ -197,3 +198,87 @@ def test_the_kernel_reads_the_imu_once_a_step_and_the_agent_path_senses_it():
 
 def _task1() -> Task:
     return Task(TerrainConfig(), 0.8, 0.1, 100.0, 10, 7, 0.05, 1)
+
+
+def _on_track_after_one_step(terrain: TerrainConfig, y_m: float, z_m: float = 0.1) -> bool:
+    task = Task(terrain, 0.8, 0.1, 100.0, 10, 7, 0.05, batch_size=1)
+    sim = _Sim(1)
+    task.reset(sim.com_view)
+    sim.com_view[0, 1:] = [y_m, z_m]
+    task.after_step(sim, np.ones((1, 7)))
+    return bool(task.active[0])
+
+
+def test_the_track_s_edges_are_off_track_s_on_every_terrain():
+    """after_step's per-world test agrees with ``off_track`` at its boundaries."""
+    sine, flat = TerrainConfig(), TerrainConfig(kind="flat")
+    half = sine.width_m / 2
+    assert _on_track_after_one_step(sine, half)  # on the edge: still on (strict >)
+    assert _on_track_after_one_step(sine, -0.9 * half)  # past a third of the width
+    assert not _on_track_after_one_step(sine, half + 1e-9)
+    assert _on_track_after_one_step(flat, 10 * half)  # a flat plane has no sides
+    assert not _on_track_after_one_step(flat, 0.0, z_m=-0.2 - 1e-9)
+    assert _on_track_after_one_step(sine, 0.0, z_m=-0.2)  # at the fall depth: still on
+    for y, z in ((half, 0.1), (half + 1e-9, 0.1), (0.0, -0.2), (0.0, -0.2 - 1e-9)):
+        for terrain in (sine, flat):
+            expected = not off_track(terrain, np.array([[0.0, y, z]]))[0]
+            assert _on_track_after_one_step(terrain, y, z) == expected
+
+
+def test_the_task_s_records_keep_their_types():
+    task = Task(TerrainConfig(), 0.8, 0.1, 100.0, 10, 7, 0.05, batch_size=2)
+    task.reset(np.zeros((2, 3), dtype=np.int64))  # whole-metre positions are fine
+    assert task.start_x_m.dtype == np.float64 and task.active.dtype == bool
+    assert task.crossed_at.dtype == task.fell_at.dtype == np.int64
+    terms = task.after_step(_Sim(2), np.ones((2, 7)), terms=True)
+    assert terms.crossed_now.dtype == terms.fell_now.dtype == bool
+
+
+def test_a_world_that_fell_adds_no_touch_and_the_others_still_cross():
+    task = Task(TerrainConfig(), 0.8, 0.1, 1.0, 10, 7, 0.05, batch_size=3)
+    sim = _Sim(3)
+    task.reset(sim.com_view)
+    sim.com_view[0, 1] = 5.0  # world 0 leaves the track in step 1
+    task.after_step(sim, np.ones((3, 7)), terms=True)
+    sim.tail_x_view[:] = [2.0, 2.0, 0.0]  # step 2: worlds 0 (off) and 1 past the line
+    with np.errstate(all="raise"):
+        terms = task.after_step(sim, np.ones((3, 7)), terms=True)
+    assert terms.touch.tolist() == [0.0, pytest.approx(0.2 / 10), pytest.approx(0.2 / 10)]
+    assert terms.crossed_now.tolist() == [False, True, False]
+    assert task.crossed_at.tolist() == [-1, 2, -1] and task.fell_at.tolist() == [1, -1, -1]
+
+
+def _stand_in_controller(amplitude_rad, offset_rad):
+    return SimpleNamespace(
+        generator=SimpleNamespace(amplitude_rad=np.asarray(amplitude_rad, dtype=float)),
+        adapter=SimpleNamespace(offset_rad=np.asarray(offset_rad, dtype=float)),
+        t=0,
+        config=SimpleNamespace(period_steps=20),
+        batch_size=1,
+    )
+
+
+def test_the_observed_offset_is_omega_over_a_of_the_controller_it_is_given():
+    task = Task(TerrainConfig(), 0.8, 0.1, 1.0, 10, 2, 0.05, batch_size=1)
+    zeros = np.zeros((1, 2))
+    first = _stand_in_controller([0.5, 0.0], [[0.25, 0.3]])  # joint 2 never moves: reads 0
+    np.testing.assert_array_equal(task.observation(first, zeros, zeros)[0, 4:6], [0.5, 0.0])
+    second = _stand_in_controller([0.25, 1.0], [[0.25, 0.3]])  # another generator, another A
+    np.testing.assert_array_equal(task.observation(second, zeros, zeros)[0, 4:6], [1.0, 0.3])
+
+
+def test_the_kernel_s_agent_step_sends_the_controller_s_target():
+    class _Recording(_Sim):
+        def step(self, target, active):
+            self.sent = target
+            super().step(target, active)
+
+    controller = Controller(ControllerConfig(), 6, 7, OpenLoop(6), 1)
+    kernel = StepKernel(_Recording(1), controller, _task1())
+    kernel.reset()
+    _, state = kernel.sense()
+    kernel.act(np.full((1, 6), 0.5), state)
+    twin = Controller(ControllerConfig(), 6, 7, OpenLoop(6), 1)
+    twin.reset()
+    _, target = twin.act(np.full((1, 6), 0.5))  # the same λ from the same start
+    np.testing.assert_array_equal(kernel.simulation.sent, target)
