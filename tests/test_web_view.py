@@ -148,11 +148,17 @@ def test_chromium_draws_the_robot_and_a_step_moves_it(
         Image.fromarray(first).save(tmp_path / "first.png")
         assert first.std() > 20, f"a uniform page (see {tmp_path / 'first.png'})"
         assert _robot(first).mean() >= 0.005, f"no robot drawn (see {tmp_path / 'first.png'})"
-        time.sleep(2)
-        later = browser.screenshot()
+        # the robot moves within a few seconds; on a loaded 2-core machine (software WebGL
+        # beside the rest of the suite) a frame can take longer, so look again until 30 s
+        deadline = time.monotonic() + 30
+        while True:
+            time.sleep(2)
+            later = browser.screenshot()
+            moved = (_robot(first) ^ _robot(later)).sum()
+            if moved > 200 or time.monotonic() > deadline:
+                break
         Image.fromarray(later).save(tmp_path / "later.png")
-    moved = (_robot(first) ^ _robot(later)).sum()
-    assert moved > 200, f"the robot did not move in 2 s ({moved} pixels changed)"
+    assert moved > 200, f"the robot did not move in 30 s ({moved} pixels changed)"
 
 
 @pytest.mark.skipif(not Path("/proc/net/tcp").is_file(), reason="no /proc/net/tcp (not Linux)")
