@@ -11,11 +11,10 @@ import re
 import numpy as np
 import pytest
 
-from helpers import ADAPTIVE
+from helpers import ADAPTIVE, metrics_without_wall_time
 from proleg.config import ConfigError, load_config
 from proleg.control import Controller, GaussianPolicy, NeuralFeedback, PolicyConfig
 from proleg.formats.policy_file import PolicyFile, PolicyFileError, load_policy, save_policy
-from proleg.learning.run_folder import read_metrics
 from proleg.robot.drive_loop import DriveLog, deterministic_controller, drive
 from proleg.shell.cli import main
 from proleg.world.episode import EpisodeRunner, make_feedback
@@ -125,21 +124,14 @@ def test_a_policy_file_whose_inputs_are_not_i_per_name_is_refused(tmp_path):
 SHORT = ["--set", "episode.steps=50", "--set", "reward.flat_steps=40", *PHASE]
 
 
-def _rows(run):
-    rows = read_metrics(run / "metrics.csv")
-    for row in rows:
-        row.pop("wall_s")
-    return rows
-
-
 def test_training_on_the_phase_resumes_bit_for_bit(tmp_path):
     full, cut = tmp_path / "full", tmp_path / "cut"
     args = ["train", *ADAPTIVE, "--quiet", "--seed", "1", "--set", "training.checkpoint_every=2"]
     assert main([*args, *SHORT, "--episodes", "4", "--out", str(full)]) == 0
-    rows = _rows(full)
+    rows = metrics_without_wall_time(full)
     assert len(rows) == 4 and len({r["reward"] for r in rows}) == 4
     assert main([*args, *SHORT, "--episodes", "2", "--out", str(cut)]) == 0
     assert main(["train", "--quiet", "--resume", str(cut), "--episodes", "4"]) == 0
-    assert _rows(cut) == rows
+    assert metrics_without_wall_time(cut) == rows
     assert (cut / "policy.json").read_text() == (full / "policy.json").read_text()
     assert '"gait_phase"' in (full / "policy.json").read_text()

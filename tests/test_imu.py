@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from helpers import ADAPTIVE
+from helpers import ADAPTIVE, metrics_without_wall_time
 from proleg.config import ConfigError, load_config
 from proleg.control import GaussianPolicy, NeuralFeedback, PolicyConfig
 from proleg.control.imu import (
@@ -19,7 +19,6 @@ from proleg.control.imu import (
     pitch_rate_rad_per_s,
 )
 from proleg.formats.policy_file import PolicyFile, save_policy
-from proleg.learning.run_folder import read_metrics
 from proleg.shell.cli import main
 from proleg.world.episode import EpisodeRunner, make_feedback
 from proleg.world.model import RobotIndex, build_spec, to_xml
@@ -250,13 +249,6 @@ def test_a_sensor_input_the_robot_lacks_is_one_line_exit_2(tmp_path, capsys):
 SHORT = ["--set", "episode.steps=50", "--set", "reward.flat_steps=40", *PITCH]
 
 
-def _rows(run):
-    rows = read_metrics(run / "metrics.csv")
-    for row in rows:
-        row.pop("wall_s")
-    return rows
-
-
 def test_training_on_the_pitch_checkpoints_and_resumes_bit_for_bit(tmp_path):
     full, cut = tmp_path / "full", tmp_path / "cut"
     args = [
@@ -270,7 +262,7 @@ def test_training_on_the_pitch_checkpoints_and_resumes_bit_for_bit(tmp_path):
         *SHORT,
     ]
     assert main([*args, "--episodes", "4", "--out", str(full)]) == 0
-    rows = _rows(full)
+    rows = metrics_without_wall_time(full)
     assert len(rows) == 4 and len({r["reward"] for r in rows}) == 4
     assert sorted(p.name for p in (full / "checkpoints").iterdir()) == [
         "episode_000002.npz",
@@ -278,7 +270,7 @@ def test_training_on_the_pitch_checkpoints_and_resumes_bit_for_bit(tmp_path):
     ]
     assert main([*args, "--episodes", "2", "--out", str(cut)]) == 0
     assert main(["train", "--quiet", "--resume", str(cut), "--episodes", "4"]) == 0
-    assert _rows(cut) == rows
+    assert metrics_without_wall_time(cut) == rows
     assert (cut / "policy.json").read_text() == (full / "policy.json").read_text()
     assert '"pitch"' in (full / "policy.json").read_text()
 
