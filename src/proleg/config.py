@@ -48,6 +48,9 @@ MAX_EPISODES = 100_000
 POPULATION_BACKENDS = ("lanes", "processes", "ray")
 #: The most worker processes or Ray actors of one run.
 MAX_WORKERS = 4096
+#: The widest start spread of training over perturbed starts (``training.start_spread_m``):
+#: 0.25 m keeps the start on the flat lead-in of every shipped scenario.
+MAX_START_SPREAD_M = 0.25
 #: Seeds are 64-bit integers, as TOML (config.toml) stores them: 0 <= seed < 2**63.
 MAX_SEED = 2**63 - 1
 #: The most seeds of one ``--seeds`` (one world each in a lockstep batch).
@@ -102,6 +105,12 @@ class TrainingConfig:
             (``proleg.learning.population_workers``, docs/performance.md).
         population_workers: the worker processes or actors of "processes" and "ray", 0
             to ``MAX_WORKERS`` (0: one per core of this machine).
+        start_spread_m: training over perturbed starts (a deviation from the paper, which
+            trains from one start): each update's episodes start shifted along x by a
+            draw in ± this, in metres, one draw per seed and update, the same for the
+            update's candidates (``proleg.learning.trainer.start_shifts_m``). 0 (the
+            default) trains from the nominal start, bit for bit as before. At most
+            ``MAX_START_SPREAD_M``; the start must stay on the flat lead-in.
     """
 
     episodes: int = 1000
@@ -111,6 +120,7 @@ class TrainingConfig:
     initial_policy: str = ""
     population_backend: Literal["lanes", "processes", "ray"] = "lanes"
     population_workers: int = 0
+    start_spread_m: float = 0.0
 
     def __post_init__(self) -> None:
         in_range("training.episodes", self.episodes, 1, MAX_EPISODES)
@@ -123,6 +133,11 @@ class TrainingConfig:
                 f"{', '.join(map(repr, POPULATION_BACKENDS))}, got {self.population_backend!r}"
             )
         in_range("training.population_workers", self.population_workers, 0, MAX_WORKERS)
+        if not 0.0 <= self.start_spread_m <= MAX_START_SPREAD_M:  # False for NaN too
+            raise ValueError(
+                f"training.start_spread_m must be in 0..{MAX_START_SPREAD_M}, "
+                f"got {self.start_spread_m}"
+            )
 
 
 def whole_updates(episodes: int, learner: LearnerConfig) -> int:

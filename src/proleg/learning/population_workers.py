@@ -53,6 +53,7 @@ class PopulationWorker:
         seeds: Sequence[int],
         numbers: Sequence[int],
         flat_speed_m_per_s: float,
+        start_shift_m: np.ndarray | None = None,
     ) -> list[EpisodeResult] | None:
         """One deterministic episode of each candidate, on a one-thread batch of them.
 
@@ -61,6 +62,7 @@ class PopulationWorker:
             seeds: each candidate's seed (its IMU noise and error messages), (n,).
             numbers: each candidate's episode number of its run (its IMU noise), (n,).
             flat_speed_m_per_s: v0 of eq. 10.
+            start_shift_m: each candidate's start shift along x, (n,), or None.
 
         Returns:
             One result per candidate, or None where a world diverged (the trainer then
@@ -74,7 +76,9 @@ class PopulationWorker:
         controller = runner.controller(NeuralFeedback(policy))
         reseed_imu(controller, key, numbers)
         try:
-            return runner.run(controller, flat_speed_m_per_s=flat_speed_m_per_s)[0]
+            return runner.run(
+                controller, flat_speed_m_per_s=flat_speed_m_per_s, start_shift_m=start_shift_m
+            )[0]
         except SimulationDiverged:
             return None
 
@@ -101,10 +105,14 @@ def _start_process(config: Config) -> None:
 
 
 def _process_episodes(
-    weights: np.ndarray, seeds: list[int], numbers: list[int], flat_speed_m_per_s: float
+    weights: np.ndarray,
+    seeds: list[int],
+    numbers: list[int],
+    flat_speed_m_per_s: float,
+    start_shift_m: np.ndarray | None,
 ) -> list[EpisodeResult] | None:
     assert _WORKER is not None, "a PopulationPool process starts with _start_process"
-    return _WORKER.episodes(weights, seeds, numbers, flat_speed_m_per_s)
+    return _WORKER.episodes(weights, seeds, numbers, flat_speed_m_per_s, start_shift_m)
 
 
 class PopulationPool:
@@ -149,6 +157,7 @@ class PopulationPool:
         seeds: Sequence[int],
         numbers: Sequence[int],
         flat_speed_m_per_s: float,
+        start_shift_m: np.ndarray | None = None,
     ) -> list[EpisodeResult] | None:
         """Each candidate's episode, in the order given; None if a world diverged.
 
@@ -157,16 +166,22 @@ class PopulationPool:
             seeds: each candidate's seed, (B,).
             numbers: each candidate's episode number of its run, (B,).
             flat_speed_m_per_s: v0 of eq. 10.
+            start_shift_m: each candidate's start shift along x, (B,), or None.
         """
         chunks = lane_slices(len(weights), self.workers)
         work = [
-            (np.ascontiguousarray(weights[rows]), list(seeds[rows]), list(numbers[rows]))
+            (
+                np.ascontiguousarray(weights[rows]),
+                list(seeds[rows]),
+                list(numbers[rows]),
+                None if start_shift_m is None else np.asarray(start_shift_m)[rows],
+            )
             for rows in chunks
         ]
         if self._executor is not None:
             futures = [
-                self._executor.submit(_process_episodes, w, s, n, flat_speed_m_per_s)
-                for w, s, n in work
+                self._executor.submit(_process_episodes, w, s, n, flat_speed_m_per_s, x)
+                for w, s, n, x in work
             ]
             try:
                 parts = [future.result() for future in futures]
@@ -178,8 +193,8 @@ class PopulationPool:
             import ray
 
             refs = [
-                actor.episodes.remote(w, s, n, flat_speed_m_per_s)
-                for actor, (w, s, n) in zip(self._actors, work, strict=False)
+                actor.episodes.remote(w, s, n, flat_speed_m_per_s, x)
+                for actor, (w, s, n, x) in zip(self._actors, work, strict=False)
             ]
             parts = ray.get(refs)
         if any(part is None for part in parts):

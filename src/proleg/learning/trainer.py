@@ -166,6 +166,31 @@ def seed_generators(seed: int) -> tuple[np.random.Generator, np.random.Generator
     return np.random.default_rng(init), np.random.default_rng(noise)
 
 
+#: The stream of ``start_shifts_m``, apart from a seed's weight and noise generators.
+START_STREAM = 0x5354
+
+
+def start_shifts_m(spread_m: float, seeds: Sequence[int], first_episode: int) -> np.ndarray:
+    """Training over perturbed starts (``training.start_spread_m``): one shift per seed.
+
+    Seed s's shift for the update whose first episode is ``first_episode`` is a uniform
+    draw in ± ``spread_m`` from a generator of (s, ``first_episode``) alone, so that a
+    resumed run, a lockstep batch and a seed alone draw the same starts, and the weight
+    and exploration generators (``seed_generators``) draw what they draw without it.
+
+    Returns:
+        The shifts along x, metres, (len(seeds),).
+    """
+    return np.array(
+        [
+            np.random.default_rng([int(seed), int(first_episode), START_STREAM]).uniform(
+                -spread_m, spread_m
+            )
+            for seed in seeds
+        ]
+    )
+
+
 def warm_start_weights(source: str, random_weights: np.ndarray) -> np.ndarray:
     """``training.initial_policy``'s weights, one copy per seed, in place of the random ones.
 
@@ -541,7 +566,11 @@ class Trainer:
         if self.watch is not None:  # a display reads the round's poses; it writes nothing
             self.watch(round_view(self))
         numbers = [self.episode + k + 1 for _ in self.seeds for k in range(members)]
-        results = self._run(policy, numbers)
+        spread_m = self.config.training.start_spread_m
+        shifts = None
+        if spread_m:  # training over perturbed starts: one world per seed and update
+            shifts = np.repeat(start_shifts_m(spread_m, self.seeds, self.episode + 1), members)
+        results = self._run(policy, numbers, shifts)
         reward = np.array([r.reward for r in results]).reshape(seeds, members)
         std_used = self.learner.exploration_std
         final = self.episode + members >= self.config.training.episodes
@@ -553,8 +582,15 @@ class Trainer:
         self.episode += members
         return [[results[b * members + k] for b in range(seeds)] for k in range(members)]
 
-    def _run(self, policy: GaussianPolicy, numbers: Sequence[int]) -> list[EpisodeResult]:
+    def _run(
+        self,
+        policy: GaussianPolicy,
+        numbers: Sequence[int],
+        start_shift_m: np.ndarray | None = None,
+    ) -> list[EpisodeResult]:
         """The round's episodes, world b's the run's episode ``numbers[b]``.
+
+        World b starts shifted along x by ``start_shift_m[b]`` (None: the nominal start).
 
         A learner that observes the steps (eq. 9's eligibility) runs on the one batched
         controller of its stochastic policy, and a diverged world fails the run. The
@@ -564,7 +600,10 @@ class Trainer:
         if self.learner.observes_steps:
             self._reseed_imu(self.controller, self.worlds, numbers)
             results, _ = self.runner.run(
-                self.controller, flat_speed_m_per_s=self.v0, on_step=self.learner.observe_step
+                self.controller,
+                flat_speed_m_per_s=self.v0,
+                on_step=self.learner.observe_step,
+                start_shift_m=start_shift_m,
             )
             return results
 
@@ -573,8 +612,8 @@ class Trainer:
             if self._pool is None:
                 workers = self.config.training.population_workers
                 self._pool = PopulationPool(self.config, backend, workers)
-            pooled = self._pool.run(policy.weights, self.worlds, numbers, self.v0)
-            return self._one_by_one(policy.weights) if pooled is None else pooled
+            pooled = self._pool.run(policy.weights, self.worlds, numbers, self.v0, start_shift_m)
+            return self._one_by_one(policy.weights, start_shift_m) if pooled is None else pooled
 
         def build(lane: EpisodeRunner, rows: slice) -> Controller:
             lane_policy = GaussianPolicy(
@@ -585,11 +624,15 @@ class Trainer:
             return controller
 
         try:  # the lanes of the batch step concurrently, one per thread
-            return self.runner.run_lanes(build, flat_speed_m_per_s=self.v0)
+            return self.runner.run_lanes(
+                build, flat_speed_m_per_s=self.v0, start_shift_m=start_shift_m
+            )
         except SimulationDiverged:
-            return self._one_by_one(policy.weights)
+            return self._one_by_one(policy.weights, start_shift_m)
 
-    def _one_by_one(self, weights: np.ndarray) -> list[EpisodeResult]:
+    def _one_by_one(
+        self, weights: np.ndarray, start_shift_m: np.ndarray | None = None
+    ) -> list[EpisodeResult]:
         """The population's episodes one world at a time, after the batch diverged.
 
         A world alone gives the bits it gives in a batch (``tests/test_episode.py``), so
@@ -606,7 +649,10 @@ class Trainer:
             controller = runner.controller(NeuralFeedback(policy))
             self._reseed_imu(controller, [seed], [self.episode + index % members + 1])
             try:
-                results.extend(runner.run(controller, flat_speed_m_per_s=self.v0)[0])
+                shift = None if start_shift_m is None else start_shift_m[index : index + 1]
+                results.extend(
+                    runner.run(controller, flat_speed_m_per_s=self.v0, start_shift_m=shift)[0]
+                )
             except SimulationDiverged as error:
                 self.diverged[index // members] += 1
                 self.warn(
