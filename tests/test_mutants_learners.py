@@ -277,3 +277,178 @@ def test_a_single_seed_population_learner_round_trips(kind):
     copy.load_seed_states([learner.seed_state(0)])
     assert copy.updates == 1
     np.testing.assert_array_equal(copy.mean, learner.mean)
+
+
+# -- the survivors of the 2026-12-25 run ------------------------------------------------------
+def _stable_ranks(row):
+    order = sorted(range(len(row)), key=lambda k: row[k])  # Python's sort is stable
+    ranks = [0] * len(row)
+    for rank, k in enumerate(order):
+        ranks[k] = rank
+    return ranks
+
+
+def test_centered_ranks_break_ties_by_order_in_a_large_population():
+    reward = np.random.default_rng(0).integers(0, 3, size=(2, 64)).astype(float)
+    shaped = shape_fitness(reward, "centered_rank")
+    for row, out in zip(reward, shaped, strict=True):
+        np.testing.assert_allclose(out, np.array(_stable_ranks(row)) / 63 - 0.5, atol=1e-15)
+
+
+def test_ars_picks_tied_directions_in_their_order():
+    pairs, top = 32, 4  # with these ties numpy's default sort picks another top 4
+    config = LearnerConfig(kind="ars", population=2 * pairs, top_directions=top)
+    mean = np.zeros((1, 3))
+    learner = AugmentedRandomSearch(config, mean, 0.5, _rngs(5))
+    candidates = learner.ask()
+    epsilon = candidates[0, :pairs] - mean[0]
+    rng = np.random.default_rng(0)
+    plus, minus = rng.integers(0, 3, pairs).astype(float), rng.integers(0, 3, pairs).astype(float)
+    learner.tell(np.concatenate([plus, minus])[None])
+    best = sorted(range(pairs), key=lambda k: -max(plus[k], minus[k]))[:top]
+    spread = np.concatenate([plus[best], minus[best]]).std() or 1.0
+    step = sum((plus[k] - minus[k]) * epsilon[k] / 0.5 for k in best)
+    np.testing.assert_allclose(learner.mean[0], config.learning_rate / (top * spread) * step)
+
+
+@pytest.mark.parametrize("cls", [SymmetricPGPE, AugmentedRandomSearch, CovarianceMatrixAdaptation])
+def test_the_learners_take_their_arguments_by_keyword(cls):
+    kind = {SymmetricPGPE: "pgpe", AugmentedRandomSearch: "ars"}.get(cls, "cmaes")
+    config = LearnerConfig(kind=kind, population=4)
+    learner = cls(config=config, mean=np.zeros((1, 2)), std=0.1, rngs=_rngs(0))
+    assert learner.population == 4 and learner.seeds == 1
+
+
+@pytest.mark.parametrize("kind", ["pgpe", "ars", "cmaes"])
+def test_tell_before_ask_and_a_second_tell_are_refused_and_updates_count(kind):
+    config = LearnerConfig(kind=kind, population=4)
+    learner = make_population_learner(config, np.zeros((1, 2)), 0.1, _rngs(0))
+    with pytest.raises(ValueError, match=r"^tell\(\) before ask\(\)$"):
+        learner.tell(np.zeros((1, 4)))
+    for update in (1, 2, 3):
+        learner.ask()
+        learner.tell(np.arange(4.0)[None])
+        assert learner.updates == update
+    with pytest.raises(ValueError, match=r"^tell\(\) before ask\(\)$"):
+        learner.tell(np.zeros((1, 4)))
+
+
+@pytest.mark.parametrize("kind", ["pgpe", "ars", "cmaes"])
+def test_integer_weights_become_float64_means_and_states(kind):
+    config = LearnerConfig(kind=kind, population=4)
+    learner = make_population_learner(config, np.array([[1, 2]]), 0.1, _rngs(0))
+    assert learner.mean.dtype == np.float64
+    state = {**learner.seed_state(0), "mean": np.array([3, 4])}
+    if kind == "pgpe":
+        state["std"] = np.array([1, 1])
+    learner.load_seed_states([state])
+    if kind != "cmaes":  # CMA-ES restores its strategy, whose mean it reads
+        assert learner.mean.dtype == np.float64
+        np.testing.assert_array_equal(learner.mean, [[3.0, 4.0]])
+    if kind == "pgpe":
+        assert learner.std.dtype == np.float64
+
+
+def test_the_mean_and_generators_must_match_naming_both():
+    with pytest.raises(
+        ValueError, match=r"^mean must be \(seeds, parameters\) with one generator per seed$"
+    ):
+        SymmetricPGPE(LearnerConfig(kind="pgpe", population=4), np.zeros((2, 2)), 0.1, _rngs(0))
+
+
+def test_pgpe_with_a_fixed_sigma_keeps_sigma_and_baseline_even_below_std_min():
+    config = LearnerConfig(kind="pgpe", population=4, std_learning_rate=0.0, std_min=0.05)
+    learner = SymmetricPGPE(config, np.zeros((1, 2)), 0.01, _rngs(0))
+    learner.ask()
+    learner.tell(np.array([[1.0, 2.0, 3.0, 5.0]]))
+    np.testing.assert_array_equal(learner.std, np.full((1, 2), 0.01))
+    np.testing.assert_array_equal(learner.baseline, [0.0])
+
+
+def test_cmaes_is_silent_leaves_numpys_global_generator_alone_and_takes_two(capsys):
+    before = np.random.get_state()[1].copy()
+    learner = CovarianceMatrixAdaptation(
+        LearnerConfig(kind="cmaes", population=2), np.zeros((1, 3)), 0.1, _rngs(0)
+    )
+    learner.ask()
+    learner.tell(np.array([[1.0, 2.0]]))
+    assert capsys.readouterr() == ("", "")
+    np.testing.assert_array_equal(np.random.get_state()[1], before)
+    with pytest.raises(ValueError, match=r"^learner\.population must be >= 2 for CMA-ES, got 1$"):
+        _cmaes_of_population(1)
+
+
+def _cmaes_of_population(population):
+    config = LearnerConfig(kind="cmaes", population=2)
+    object.__setattr__(config, "population", population)  # past LearnerConfig's own check
+    return CovarianceMatrixAdaptation(config, np.zeros((1, 3)), 0.1, _rngs(0))
+
+
+def test_a_cmaes_state_names_its_mean_and_restores_its_update_count():
+    config = LearnerConfig(kind="cmaes", population=4)
+    learner = make_population_learner(config, np.ones((1, 3)), 0.2, _rngs(3))
+    for _ in range(2):
+        learner.ask()
+        learner.tell(np.arange(4.0)[None])
+    state = learner.seed_state(0)
+    np.testing.assert_array_equal(state["mean"], learner.mean[0])
+    copy = make_population_learner(config, np.zeros((1, 3)), 0.2, _rngs(3))
+    copy.load_seed_states([state])
+    assert copy.updates == 2
+    np.testing.assert_array_equal(copy.mean, learner.mean)
+
+
+def test_cmas_normals_unpickled_without_a_generator_say_so():
+    import pickle
+
+    from proleg.learners.population import _GeneratorNormals
+
+    normals = pickle.loads(pickle.dumps(_GeneratorNormals(np.random.default_rng(0))))
+    with pytest.raises(RuntimeError, match=r"^no generator attached$"):
+        normals(2)
+
+
+def test_without_cma_the_message_says_how_to_install_it(monkeypatch):
+    import sys
+
+    from proleg.control._checks import MissingOptionalPackage
+    from proleg.learners.population import import_cma
+
+    monkeypatch.setitem(sys.modules, "cma", None)  # import cma raises ImportError
+    expected = (
+        "learner.kind = 'cmaes' needs the cma package: pip install \"proleg[cma]\" "
+        "(or pip install cma)"
+    )
+    with pytest.raises(MissingOptionalPackage) as error:
+        import_cma()
+    assert str(error.value) == expected
+
+
+def test_the_interface_gives_a_seeds_weights_in_their_shape_and_reinforce_one_round():
+    from proleg.control.policy import PolicyConfig
+    from proleg.learners.interface import make_learner
+
+    weights = np.arange(24.0).reshape(2, 4, 3)
+    config = LearnerConfig(kind="ars", population=4)
+    search = make_learner(config, PolicyConfig(), weights, _rngs(0, 1))
+    state = search.seed_state(1)
+    np.testing.assert_array_equal(state.weights, weights[1])
+    reinforce = make_learner(LearnerConfig(kind="reinforce"), PolicyConfig(), weights, _rngs(0, 1))
+    assert reinforce.episodes_per_update == 1
+
+
+@pytest.mark.parametrize(
+    ("settings", "message"),
+    [
+        ({"kind": "ars", "population": 7}, r"^learner\.population must be even .*'ars'.*got 7$"),
+        ({"std_decay": 0.0}, r"^learner\.std_decay must be in \(0, 1\], got 0.0$"),
+        ({"std_decay": 1.5}, r"^learner\.std_decay must be in \(0, 1\], got 1.5$"),
+    ],
+)
+def test_more_bad_settings_are_refused_naming_their_key(settings, message):
+    with pytest.raises(ValueError, match=message):
+        LearnerConfig(**settings)
+
+
+def test_centered_rank_shaping_is_accepted():
+    assert LearnerConfig(fitness_shaping="centered_rank").fitness_shaping == "centered_rank"

@@ -328,17 +328,13 @@ class CovarianceMatrixAdaptation(PopulationLearner):
 
     def _new(self, mean: np.ndarray, rng: np.random.Generator) -> Any:
         cma = import_cma()
+        # only what ask and tell read: the trainer never calls ``stop``, ``disp`` or the
+        # logger, so cma's termination tolerances and log options change nothing here
         options = {
             "popsize": self.population,
             "randn": _GeneratorNormals(rng),
             "seed": math.nan,  # no seeding of numpy's global generator
-            "verbose": -9,
-            "verb_log": 0,
-            "verb_disp": 0,
-            "tolfun": 0,
-            "tolflatfitness": 10**9,
-            "tolfunhist": 0,
-            "tolstagnation": 10**9,
+            "verbose": -9,  # no banner at construction
         }
         return cma.CMAEvolutionStrategy(mean.tolist(), self._std0, options)
 
