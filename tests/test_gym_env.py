@@ -207,3 +207,40 @@ def test_v0_is_cached_on_disk_for_new_processes(monkeypatch, tmp_path):
     assert flat_speed_cache.cached_flat_speed(*args) == measured  # bit for bit
     with pytest.raises(AssertionError, match="measured again"):  # another configuration
         flat_speed_cache.cached_flat_speed(config.robot, config.physics, config.controller, 99)
+
+
+def test_a_start_shift_option_starts_the_episode_where_the_runner_would():
+    config = load_config("climb", None, SHORT)
+    runner = EpisodeRunner(config)
+    feedback, _ = make_feedback("reflex", config.robot.n_joints, 1)
+    expected = runner.run(runner.controller(feedback), start_shift_m=np.array([0.07]))[0][0]
+    env = CaterpillarClimbEnv(overrides=SHORT)
+    nominal_x = float(env.simulation.com_view[0, 0])
+    observation, _ = env.reset(options={"start_shift_m": 0.07})
+    assert float(env.simulation.com_view[0, 0]) == pytest.approx(nominal_x + 0.07, abs=1e-12)
+    reflex = TouchReflex(config.robot.n_joints)
+    total = 0.0
+    for _ in range(env.episode_steps):
+        contact = observation[None, env.observation_slices["contact"]]
+        state = observation[None, env.observation_slices["module_state"]]
+        _, _, lam = reflex.respond(contact, state)
+        action = lam[0]
+        observation, reward, _, _, info = env.step(action)
+        total += reward
+    assert total == pytest.approx(expected.reward, abs=1e-12)
+    assert info["distance_m"] == pytest.approx(expected.distance_m, abs=1e-12)
+    env.reset()  # no option: the nominal start again
+    assert float(env.simulation.com_view[0, 0]) == pytest.approx(nominal_x, abs=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        ({"shift": 0.1}, r"only 'start_shift_m' is known, got \['shift'\]"),
+        ({"start_shift_m": float("nan")}, "must be a finite number, got nan"),
+        ({"start_shift_m": "0.1"}, "must be a finite number, got '0.1'"),
+    ],
+)
+def test_bad_reset_options_are_refused_naming_them(env, options, message):
+    with pytest.raises(ValueError, match=message):
+        env.reset(options=options)

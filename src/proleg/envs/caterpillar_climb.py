@@ -86,6 +86,7 @@ A ``SimulationDiverged`` error of the simulation propagates out of ``step``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -300,7 +301,13 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
 
         Args:
             seed: seeds ``self.np_random`` only; the world is deterministic.
-            options: not used.
+            options: ``{"start_shift_m": x}`` starts the robot shifted along x by x metres
+                on the flat lead-in (a perturbed world's start, as ``proleg evaluate``'s);
+                None or {} is the nominal start.
+
+        Raises:
+            ValueError: an option other than ``start_shift_m``, or a shift that is not a
+                finite number.
 
         Returns:
             The observation (S_0 first) and the info of the module docstring (zeros).
@@ -308,7 +315,7 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         super().reset(seed=seed)
         if seed is not None:
             self._imu_seed = int(seed)
-        self._reset_world()
+        self._reset_world(_start_shift(options))
         return self._observation(), self._info(0.0, 0.0)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -351,11 +358,11 @@ class CaterpillarClimbEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             self._renderer = None
 
     # -- internals ---------------------------------------------------------------------------
-    def _reset_world(self) -> None:
+    def _reset_world(self, start_shift_m: float = 0.0) -> None:
         imu = self._controller.imu
         if imu is not None:
             imu.reseed(imu_generators([self._imu_seed]))
-        self._kernel.reset()
+        self._kernel.reset(np.array([start_shift_m]) if start_shift_m else None)
         self._contact, self._module_state = self._kernel.sense()
         self._pitch = self._kernel.sense_imu()
 
@@ -382,6 +389,18 @@ def register_envs() -> None:
         gymnasium.register(
             id=ENV_ID, entry_point="proleg.envs.caterpillar_climb:CaterpillarClimbEnv"
         )
+
+
+def _start_shift(options: dict[str, Any] | None) -> float:
+    """``reset``'s ``options``: the start shift along x (m), 0.0 without one."""
+    options = dict(options or {})
+    unknown = sorted(set(options) - {"start_shift_m"})
+    if unknown:
+        raise ValueError(f"reset options: only 'start_shift_m' is known, got {unknown}")
+    shift = options.get("start_shift_m", 0.0)
+    if isinstance(shift, bool) or not isinstance(shift, int | float) or not math.isfinite(shift):
+        raise ValueError(f"reset option start_shift_m must be a finite number, got {shift!r}")
+    return float(shift)
 
 
 def make_env(
