@@ -587,3 +587,166 @@ def test_each_chain_under_feedback_follows_its_modulated_ode(kind):
         plain = rk4(generator.derivative, start.copy(), 1.0, 256)
         assert np.abs(plain - expected).max() > 4 * tolerance
         generator.step(generator.t)
+
+
+# -- the controller's settings: every message whole, every bound on both sides ----------------
+TARGETS = "offset, amplitude, phase_difference, phase"
+
+
+@pytest.mark.parametrize(
+    ("settings", "message"),
+    [
+        (
+            {"touch_threshold_n": 2e5},
+            "controller.touch_threshold_n must be in [0, 100000] N, got 200000",
+        ),
+        (
+            {"filter_k": 2000},
+            "controller.filter_k must be in [1, 1000] periods, got 2000",
+        ),
+        (
+            {"phase_difference_deg": 400.0},
+            "controller.phase_difference_deg must be in [-360, 360] °, got 400",
+        ),
+        (
+            {"period_steps": 2_000_000},
+            "controller.period_steps must be in (0, 1000000] steps, got 2000000",
+        ),
+        (
+            {"tau_steps": 2e6},
+            "controller.tau_steps must be in (0, 1000000] steps, got 2000000",
+        ),
+        (
+            {"amplitude_tau_steps": 2e6},
+            "controller.amplitude_tau_steps must be in (0, 1000000] steps, got 2000000",
+        ),
+        (
+            {"phase_difference_tau_steps": 2e6},
+            "controller.phase_difference_tau_steps must be in (0, 1000000] steps, got 2000000",
+        ),
+        (
+            {"phase_tau_steps": 2e6},
+            "controller.phase_tau_steps must be in (0, 1000000] steps, got 2000000",
+        ),
+        (
+            {"phase_gain": 1.0},
+            "controller.phase_gain must be in [0, 1), got 1.0",
+        ),
+        (
+            {"phase_gain": -0.1},
+            "controller.phase_gain must be in [0, 1), got -0.1",
+        ),
+        (
+            {"phase_gain": math.nan},
+            "controller.phase_gain must be in [0, 1), got nan",
+        ),
+        (
+            {"amplitude_gain": 1.5},
+            "controller.amplitude_gain must be in [0, 1], got 1.5",
+        ),
+        (
+            {"amplitude_gain": math.inf},
+            "controller.amplitude_gain must be in [0, 1], got inf",
+        ),
+        (
+            {"phase_difference_gain_deg": 200.0},
+            "controller.phase_difference_gain_deg must be in [0, 180], got 200.0",
+        ),
+        (
+            {"feedback": "offset"},
+            f"controller.feedback must be a list of {TARGETS}, got 'offset'",
+        ),
+        (
+            {"feedback": 3},
+            f"controller.feedback must be a list of {TARGETS}, got 3",
+        ),
+        (
+            {"feedback": ["offset", "offset"]},
+            f"controller.feedback must list distinct targets of {TARGETS} (at least "
+            f"one), got ['offset', 'offset']",
+        ),
+        (
+            {"feedback": []},
+            f"controller.feedback must list distinct targets of {TARGETS} (at least one), got []",
+        ),
+        (
+            {"feedback": ["speed"]},
+            f"controller.feedback must list distinct targets of {TARGETS} (at least "
+            f"one), got ['speed']",
+        ),
+        (
+            {"feedback": ["phase"]},
+            "controller.feedback lists 'phase' (each oscillator's frequency), but "
+            "controller.generator = 'sine' has no phase of its own (eq. 1's is "
+            "2πt/T): use 'phase_oscillator', 'hopf', 'matsuoka'",
+        ),
+        (
+            {"feedback": ["phase_difference"], "generator": "matsuoka"},
+            "controller.feedback lists 'phase_difference', but "
+            "controller.generator = 'matsuoka' has no coupling between joints to "
+            "shift: use 'sine', 'phase_oscillator', 'hopf'",
+        ),
+        (
+            {
+                "feedback": ["phase_difference"],
+                "generator": "phase_oscillator",
+                "phase_oscillator_coupling_per_step": 0.0,
+            },
+            "controller.feedback lists 'phase_difference', but the phase "
+            "oscillators are uncoupled "
+            "(controller.phase_oscillator_coupling_per_step = 0): no coupling "
+            "between joints to shift",
+        ),
+    ],
+)
+def test_each_controller_setting_out_of_range_is_refused_with_its_whole_message(settings, message):
+    from proleg.control.controller import ControllerConfig
+
+    with pytest.raises(ValueError) as error:
+        ControllerConfig(**settings)
+    assert str(error.value) == message
+
+
+@pytest.mark.parametrize(
+    "settings",
+    [
+        {"touch_threshold_n": 1e5},
+        {"touch_threshold_n": 0.0},
+        {"filter_k": 1000},
+        {"phase_difference_deg": 360.0},
+        {"phase_difference_deg": -360.0},
+        {"period_steps": 1_000_000},
+        {"tau_steps": 1e6},
+        {"phase_gain": 0.0},
+        {"amplitude_gain": 1.0},
+        {"amplitude_gain": 0.0},
+        {"phase_difference_gain_deg": 180.0},
+        {"feedback": ["phase"], "generator": "hopf"},
+        {"feedback": ["phase"], "generator": "matsuoka"},
+        {"feedback": ["phase"], "generator": "phase_oscillator"},
+        {"feedback": ["phase_difference"], "generator": "sine"},
+        {"feedback": ["phase_difference"], "generator": "hopf"},
+        {"feedback": ("offset", "amplitude", "phase_difference")},
+    ],
+)
+def test_the_controller_settings_on_their_bounds_are_accepted(settings):
+    from proleg.control.controller import ControllerConfig
+
+    config = ControllerConfig(**settings)
+    assert isinstance(config.feedback, tuple)
+
+
+def test_the_gait_phase_input_is_eq1s_phase_of_each_module_for_every_robot():
+    from proleg.control import Controller, ControllerConfig, OpenLoop
+
+    config = ControllerConfig(period_steps=20, phase_difference_deg=120.0)
+    controller = Controller(config, 6, 7, OpenLoop(6), batch_size=3)
+    theta = math.radians(120.0)
+    for t in (0, 1, 7, 19, 20, 27, 413):
+        value = controller.gait_phase_input(t)
+        residue = t % 20
+        expected = [math.sin(2 * math.pi * residue / 20 + m * theta) for m in range(1, 8)]
+        assert value.shape == (3, 7)
+        np.testing.assert_allclose(value, np.tile(expected, (3, 1)), rtol=0, atol=1e-12)
+    assert controller.gait_phase_input(27) is controller.gait_phase_input(7)  # kept per residue
+    assert controller.gait_phase_input(7) is not controller.gait_phase_input(8)
