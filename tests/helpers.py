@@ -5,10 +5,13 @@ from pathlib import Path
 
 import numpy as np
 
+from proleg.config import Config
 from proleg.control import PolicyConfig
 from proleg.control.feedback import FeedbackOutput, SensoryFeedback
+from proleg.formats.policy_file import load_policy
 from proleg.learners import LearnerConfig
 from proleg.learning.run_folder import read_metrics
+from proleg.learning.trainer import Trainer
 
 
 def folder_digest(folder: Path) -> str:
@@ -27,6 +30,17 @@ def metrics_without_wall_time(run: Path) -> list[dict]:
     for row in rows:
         row.pop("wall_s")
     return rows
+
+
+def trained_seeds(config: Config, seeds: list[int], root: Path) -> dict[int, tuple[list, list]]:
+    """Train ``seeds`` in one lockstep batch under ``root/seedS``; per seed, its metrics
+    (``metrics_without_wall_time``) and its final policy's weights as nested lists."""
+    dirs = [Path(root) / f"seed{seed}" for seed in seeds]
+    Trainer.create(config, seeds, dirs).train()
+    return {
+        seed: (metrics_without_wall_time(run), load_policy(run / "policy.json").weights.tolist())
+        for seed, run in zip(seeds, dirs, strict=True)
+    }
 
 
 #: The paper's Gaussian units (eqs. 6-7): σ = 0.1 on the network's outputs. The defaults

@@ -12,10 +12,8 @@ from pathlib import Path
 
 import pytest
 
+from helpers import trained_seeds
 from proleg.config import load_config
-from proleg.formats.policy_file import load_policy
-from proleg.learning.run_folder import read_metrics
-from proleg.learning.trainer import Trainer
 
 #: a few seconds: two updates of ARS's 8 candidates, two seeds (16 worlds an update)
 TINY = ["training.episodes=16", "episode.steps=60", "reward.flat_steps=40"]
@@ -23,16 +21,7 @@ SEEDS = [0, 1]
 
 
 def _train(tmp: Path, name: str, overrides: list[str]) -> dict[int, tuple[list, list]]:
-    config = load_config("climb", None, [*TINY, *overrides])
-    dirs = [tmp / name / f"seed{seed}" for seed in SEEDS]
-    Trainer.create(config, SEEDS, dirs).train()
-    out = {}
-    for seed, run_dir in zip(SEEDS, dirs, strict=True):
-        rows = read_metrics(run_dir / "metrics.csv")
-        for row in rows:
-            row.pop("wall_s")
-        out[seed] = (rows, load_policy(run_dir / "policy.json").weights.tolist())
-    return out
+    return trained_seeds(load_config("climb", None, [*TINY, *overrides]), SEEDS, tmp / name)
 
 
 @pytest.mark.parametrize("learner", ["ars", "pgpe"])

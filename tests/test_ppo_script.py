@@ -10,16 +10,31 @@ import pytest
 SCRIPT = Path(__file__).parents[1] / "scripts" / "train_ppo.py"
 
 
-def test_ppo_trains_logs_every_episode_and_saves_its_model(tmp_path):
-    pytest.importorskip("stable_baselines3", reason='the sb3 extra: pip install "proleg[sb3]"')
-    out = tmp_path / "ppo"
+def _train_ppo(out: Path, episodes: int) -> subprocess.CompletedProcess:
+    """``train_ppo.py`` for ``episodes`` episodes of 100 steps into ``out``; it must succeed."""
     done = subprocess.run(
-        [sys.executable, str(SCRIPT), "--episodes", "2", "--steps", "100", "--out", str(out)],
+        [
+            sys.executable,
+            str(SCRIPT),
+            "--episodes",
+            str(episodes),
+            "--steps",
+            "100",
+            "--out",
+            str(out),
+        ],
         capture_output=True,
         text=True,
         timeout=300,
     )
     assert done.returncode == 0, done.stderr
+    return done
+
+
+def test_ppo_trains_logs_every_episode_and_saves_its_model(tmp_path):
+    pytest.importorskip("stable_baselines3", reason='the sb3 extra: pip install "proleg[sb3]"')
+    out = tmp_path / "ppo"
+    done = _train_ppo(out, episodes=2)
     with open(out / "metrics.csv") as handle:
         rows = list(csv.DictReader(handle))
     assert [row["episode"] for row in rows] == ["1", "2"]
@@ -31,13 +46,7 @@ def test_ppo_trains_logs_every_episode_and_saves_its_model(tmp_path):
 def test_a_ppo_model_runs_over_perturbed_worlds_the_nominal_first(tmp_path):
     pytest.importorskip("stable_baselines3", reason='the sb3 extra: pip install "proleg[sb3]"')
     out = tmp_path / "ppo"
-    trained = subprocess.run(
-        [sys.executable, str(SCRIPT), "--episodes", "1", "--steps", "100", "--out", str(out)],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert trained.returncode == 0, trained.stderr
+    trained = _train_ppo(out, episodes=1)
     table = tmp_path / "worlds.csv"
     evaluate = Path(__file__).parents[1] / "scripts" / "ppo_perturbed.py"
     done = subprocess.run(

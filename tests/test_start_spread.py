@@ -13,10 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helpers import trained_seeds
 from proleg.config import MAX_START_SPREAD_M, load_config
-from proleg.formats.policy_file import load_policy
-from proleg.learning.run_folder import read_metrics
-from proleg.learning.trainer import Trainer, start_shifts_m
+from proleg.learning.trainer import start_shifts_m
 from proleg.world.episode import EpisodeRunner
 
 #: two updates of ARS's 8 candidates on short episodes: a few seconds
@@ -24,16 +23,7 @@ TINY = ["training.episodes=16", "episode.steps=60", "reward.flat_steps=40"]
 
 
 def _train(tmp: Path, name: str, seeds: list[int], overrides: list[str]) -> dict:
-    config = load_config("climb", None, [*TINY, *overrides])
-    dirs = [tmp / name / f"seed{seed}" for seed in seeds]
-    Trainer.create(config, seeds, dirs).train()
-    out = {}
-    for seed, run_dir in zip(seeds, dirs, strict=True):
-        rows = read_metrics(run_dir / "metrics.csv")
-        for row in rows:
-            row.pop("wall_s")
-        out[seed] = (rows, load_policy(run_dir / "policy.json").weights.tolist())
-    return out
+    return trained_seeds(load_config("climb", None, [*TINY, *overrides]), seeds, tmp / name)
 
 
 def test_the_shifts_are_uniform_in_the_spread_and_depend_on_seed_and_update_alone():
