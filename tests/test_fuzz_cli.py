@@ -314,3 +314,14 @@ def test_options_that_are_no_numbers_are_one_line(world, data, which):
     if command == "sweep":
         argv.insert(1, str(world.root / "partial.toml"))
     assert _check(argv, world) == 2
+
+
+def test_a_refusal_after_a_rounded_budget_is_one_line():
+    # found by test_config_show_with_anything (--hypothesis-seed=1): the rounding note of
+    # learner.population=6 came before the refusal of scenario.name=1
+    argv = ["config", "--show", "--set", "scenario.name=1", "--set", "learner.population=6"]
+    code, err = _call(argv)
+    assert code == 2
+    assert err.strip().splitlines() == [
+        "proleg config: error: --set scenario.name=1: scenario.name must be a string, got 1"
+    ]

@@ -653,35 +653,39 @@ def load_config(
         preset = {section: dict(keys) for section, keys in LEARNER_PRESETS[learner].items()}
         _merge(data, preset, f"--learner {learner}", sources)
     _apply_overrides(data, overrides, sources)
-    if round_episodes is not None:
-        _round_episodes(data, sources, round_episodes)
-    return build(Config, data, "", sources)
+    note = _round_episodes(data, sources) if round_episodes is not None else None
+    config = build(Config, data, "", sources)
+    if note is not None:  # told only of a configuration that builds: a refusal is one line
+        assert round_episodes is not None
+        round_episodes(note)
+    return config
 
 
-def _round_episodes(
-    data: dict[str, Any], sources: dict[str, str], note: typing.Callable[[str], None]
-) -> None:
+def _round_episodes(data: dict[str, Any], sources: dict[str, str]) -> str | None:
     """Round ``training.episodes`` of the merged tables up to whole updates (in place).
 
     Anything that is not a number of episodes in range, or a learner section that does not
     build, is left as it is: ``build`` refuses it with its own message.
+
+    Returns:
+        The note that says so (``rounding_note``), or None where nothing was rounded.
     """
     training = data.get("training", {})
     learner_table = data.get("learner", {})
     if not isinstance(training, dict) or not isinstance(learner_table, dict):
-        return
+        return None
     episodes = training.get("episodes", TrainingConfig.episodes)
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
-        return
+        return None
     try:
         learner = build(LearnerConfig, learner_table, "learner", sources)
     except ConfigError:
-        return
+        return None
     rounded = whole_updates(episodes, learner)
     if rounded == episodes or rounded > MAX_EPISODES:
-        return
+        return None
     data.setdefault("training", {})["episodes"] = rounded
-    note(rounding_note(sources.get("training.episodes", "the default"), episodes, learner))
+    return rounding_note(sources.get("training.episodes", "the default"), episodes, learner)
 
 
 def _apply_overrides(
